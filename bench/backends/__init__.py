@@ -1,0 +1,114 @@
+"""Every backend the suite knows, by kind, with availability (qpsolvers-style guarded registration).
+
+Kinds: ``qp`` (bench/backends/qp.py: ``qpsolvers:*``, ``direct:*``, ``casadi:<conic>``), ``nlp``
+(bench/backends/nlp.py: ``casadi:<nlpsol>``), ``numpy`` (closed forms), and whatever a family
+registers with :func:`register_backend` (``toppra:seidel``, peers). A missing solver is never an
+error: it is listed as unavailable with the reason.
+
+Families call :func:`make_qp` (not ``qp.qp_backend`` directly) so that the fault-injecting test
+backends (``test:raise|abort|hang|nan``, enabled by ``TRAJBENCH_TEST_BACKENDS=1``) reach them.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Callable
+
+
+@dataclass
+class BackendInfo:
+    name: str
+    kind: str
+    available: bool
+    version: str = ""
+    reason: str = ""
+
+
+_EXTRA: dict[str, tuple[str, Callable[[], tuple[bool, str, str]]]] = {}
+
+
+def register_backend(name: str, kind: str, probe: Callable[[], tuple[bool, str, str]]) -> None:
+    """Register a non-QP/NLP backend; ``probe() -> (available, version, reason)``."""
+    _EXTRA[name] = (kind, probe)
+
+
+register_backend("numpy", "numpy", lambda: (True, __import__("numpy").__version__, ""))
+
+
+def test_backends_enabled() -> bool:
+    return os.environ.get("TRAJBENCH_TEST_BACKENDS", "") not in ("", "0")
+
+
+_TABLE: list[BackendInfo] | None = None
+
+
+def backend_table() -> list[BackendInfo]:
+    """Every known backend with availability, version and the reason when unavailable."""
+    global _TABLE
+    if _TABLE is None:
+        from . import nlp, qp
+
+        rows = [BackendInfo(**r) if isinstance(r, dict) else r for r in qp.backend_table()]
+        known = {r.name for r in rows}
+        for r in nlp_backend_table(nlp):
+            if r.name not in known:
+                rows.append(r)
+        for name, (kind, probe) in _EXTRA.items():
+            try:
+                ok, version, reason = probe()
+            except Exception as e:  # a broken probe is an unavailable backend, not an error
+                ok, version, reason = False, "", f"{type(e).__name__}: {e}"
+            rows.append(BackendInfo(name, kind, ok, version, reason))
+        if test_backends_enabled():
+            from .faults import FAULTS
+
+            rows += [BackendInfo(f"test:{f}", "qp", True, "test", "") for f in FAULTS]
+        _TABLE = rows
+    return _TABLE
+
+
+def nlp_backend_table(nlp) -> list[BackendInfo]:
+    if hasattr(nlp, "backend_table"):
+        return [BackendInfo(**r) if isinstance(r, dict) else r for r in nlp.backend_table()]
+    return [BackendInfo(n, "nlp", True, "", "") for n in nlp.nlp_backend_names()]
+
+
+def backend_names(kind: str | None = None, available_only: bool = True) -> list[str]:
+    return [
+        b.name for b in backend_table()
+        if (kind is None or b.kind == kind) and (b.available or not available_only)
+    ]
+
+
+def is_available(name: str) -> bool:
+    return any(b.name == name and b.available for b in backend_table())
+
+
+KINDS = ("qp", "nlp")
+
+
+def expand(tokens: tuple[str, ...] | list[str]) -> list[str]:
+    """Concrete available backend names for a method's accepted tokens (kinds or names)."""
+    out: list[str] = []
+    for tok in tokens:
+        names = backend_names(tok) if tok in KINDS else [tok] if is_available(tok) else []
+        out += [n for n in names if n not in out]
+    return out
+
+
+def accepts(tokens: tuple[str, ...] | list[str], name: str) -> bool:
+    """Does a method with these accepted tokens accept backend ``name`` (available or not)?"""
+    kind = next((b.kind for b in backend_table() if b.name == name), None)
+    return name in tokens or (kind is not None and kind in tokens)
+
+
+def make_qp(name: str, settings: str = "default", time_limit: float | None = None):
+    """A QP backend object (see bench/backends/qp.py for the uniform interface)."""
+    if name.startswith("test:") and test_backends_enabled():
+        from .faults import fault_backend
+
+        return fault_backend(name)
+    from .qp import qp_backend
+
+    return qp_backend(name, settings, time_limit)

@@ -1,0 +1,327 @@
+"""Registry of problem families, their instances, methods and metric columns (DESIGN.md §1–2).
+
+A family module in ``problems/`` defines one module-level ``FAMILY = Family(...)``. The harness
+imports every module named in ``problems.FAMILY_MODULES`` and never needs to know more.
+
+Life of one case × repeat inside a worker process (bench/runner.py):
+
+1. ``instance = family.build(params)``                 built once per worker and cached (not timed)
+2. ``solve = method.prepare(ctx)``                      timed as ``setup_time_s``
+3. ``output = solve()``                                 timed as ``solve_time_s`` (perf_counter_ns)
+4. ``outcome = family.evaluate(ctx, output)``           the suite's own checks; never timed
+5. the runner writes the CSV row and, for repeat 0, logs ``outcome.series`` to rerun.
+
+``ctx`` is a :class:`Ctx`. ``prepare`` must do all problem building; ``solve`` must neither log,
+print nor write files. An exception anywhere becomes status ``error``; a dead worker ``crash``.
+
+Series (``Outcome.series``) is a flat ``dict[str, np.ndarray]`` whose key prefixes say how it is
+drawn (bench/rerun_log.py and report/ read the same keys):
+
+- ``"t"``: the time axis (1-D, seconds or step index), shared by every ``ts/`` entry;
+- ``"ts/<name>"``: a time series, shape (T,) or (T, k) (k columns become ``<name>/<j>``);
+- ``"path3d/<name>"``: a static 3-D polyline, shape (K, 3) (desired / actual end-effector path);
+- ``"skeleton3d"``: the arm's link skeleton over time, shape (T, L, 3) (subsample to ≤ 200 frames);
+- ``"curve2d/<name>"``: a static 2-D curve, shape (K, 2) (phase plane, error against ψ);
+- ``"dist/<name>"``: a 1-D sample (per-target times, iterations) for distributions.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+STATUSES = ("ok", "failed", "infeasible", "timeout", "crash", "error", "skipped")
+COMMON_COLUMNS = (
+    "run_id", "family", "instance", "method", "backend", "settings", "repeat", "status",
+    "success", "solver_status", "wall_time_s", "setup_time_s", "solve_time_s", "iterations",
+    "objective", "message",
+)
+PARAM_TYPES = (
+    "int", "float", "str", "bool", "list[float]", "float|list[float]", "list[list[float]]",
+    "list[str]",
+)
+
+
+class InputError(ValueError):
+    """Bad user input: the CLI prints the message as one line and exits 2."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """A typed, documented parameter of an instance or a method."""
+
+    name: str
+    type: str  # one of PARAM_TYPES
+    default: Any
+    doc: str
+    choices: tuple | None = None
+    min: float | None = None  # inclusive lower bound for numbers (and every list element)
+    max: float | None = None
+
+    def check(self, value: Any, where: str) -> Any:
+        """Return ``value`` converted to the parameter's type, or raise InputError."""
+        bad = f"{where}: parameter '{self.name}' must be {self._describe()}, got {value!r}"
+        try:
+            out = _convert(self.type, value)
+        except (TypeError, ValueError):
+            raise InputError(bad) from None
+        for x in _numbers(out):
+            if not math.isfinite(x) or (self.min is not None and x < self.min) or (
+                self.max is not None and x > self.max
+            ):
+                raise InputError(bad)
+        if self.choices is not None and out not in self.choices:
+            raise InputError(bad)
+        return out
+
+    def _describe(self) -> str:
+        s = {"list[float]": "a list of numbers", "float|list[float]": "a number or a list of "
+             "numbers", "list[list[float]]": "a list of lists of numbers", "list[str]":
+             "a list of strings", "bool": "true or false"}.get(self.type, f"a{'n' if self.type[0] in 'i' else ''} {self.type}")
+        if self.type in ("int", "float", "list[float]", "float|list[float]", "list[list[float]]"):
+            s += " (finite"
+            if self.min is not None:
+                s += f", >= {self.min}"
+            if self.max is not None:
+                s += f", <= {self.max}"
+            s += ")"
+        if self.choices is not None:
+            s += " (one of " + ", ".join(map(str, self.choices)) + ")"
+        return s
+
+
+def _convert(kind: str, v: Any) -> Any:
+    if kind == "int":
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v:
+            raise TypeError
+        return int(v)
+    if kind == "float":
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise TypeError
+        return float(v)
+    if kind == "str":
+        if not isinstance(v, str):
+            raise TypeError
+        return v
+    if kind == "bool":
+        if not isinstance(v, bool):
+            raise TypeError
+        return v
+    if kind == "list[str]":
+        if not isinstance(v, (list, tuple)) or not all(isinstance(x, str) for x in v):
+            raise TypeError
+        return list(v)
+    if kind == "list[float]":
+        if not isinstance(v, (list, tuple)) or not v:
+            raise TypeError
+        return [_convert("float", x) for x in v]
+    if kind == "float|list[float]":
+        return _convert("list[float]", v) if isinstance(v, (list, tuple)) else _convert("float", v)
+    if kind == "list[list[float]]":
+        if not isinstance(v, (list, tuple)) or not v:
+            raise TypeError
+        rows = [_convert("list[float]", r) for r in v]
+        if len({len(r) for r in rows}) != 1:
+            raise ValueError
+        return rows
+    raise ValueError(f"unknown parameter type {kind}")
+
+
+def _numbers(v: Any):
+    if isinstance(v, bool) or isinstance(v, str):
+        return
+    if isinstance(v, (int, float)):
+        yield float(v)
+    elif isinstance(v, list):
+        for x in v:
+            yield from _numbers(x)
+
+
+@dataclass
+class Outcome:
+    """What ``Family.evaluate`` returns: the suite's verdict and the family's metric columns."""
+
+    status: str = "ok"  # ok | failed | infeasible (the runner sets timeout/crash/error/skipped)
+    success: bool = False  # the suite's verdict, independent of the solver's own flag
+    solver_status: str = ""
+    iterations: float | None = None
+    objective: float | None = None
+    message: str = ""
+    metrics: dict[str, Any] = field(default_factory=dict)
+    series: dict[str, np.ndarray] = field(default_factory=dict)
+    # extra tidy tables: {"ik_targets_detail": [row dict, ...]} -> <name>.csv (case key prepended)
+    tables: dict[str, list[dict]] = field(default_factory=dict)
+
+
+@dataclass
+class Method:
+    """An algorithm of a family and the backends it accepts."""
+
+    name: str
+    prepare: Callable[["Ctx"], Callable[[], Any]]
+    backends: tuple[str, ...]  # backend names or kinds: "qp" (every QP backend), "nlp", "numpy", ...
+    default_backend: str
+    doc: str = ""
+    params: tuple[Param, ...] = ()
+    peer: bool = False  # a peer library's method (a reference row)
+    requires: tuple[str, ...] = ()  # importable modules it needs; missing -> status "skipped"
+
+
+@dataclass
+class Family:
+    name: str
+    doc: str
+    params: tuple[Param, ...]  # instance parameters (types, defaults, docs)
+    build: Callable[[dict], Any]  # resolved params -> instance object
+    methods: dict[str, Method]
+    evaluate: Callable[["Ctx", Any], Outcome]
+    metrics: tuple[str, ...]  # metric columns, in order, after COMMON_COLUMNS
+    instances: dict[str, dict]  # built-in instance name -> parameter overrides
+    suites: dict[str, list[dict]] = field(default_factory=dict)  # "quick"/"nightly" -> selections
+    validate: Callable[[dict], None] | None = None  # raise ValueError for impossible parameters
+    tables: dict[str, tuple[str, ...]] = field(default_factory=dict)  # extra table -> columns
+
+    def resolve_params(self, overrides: dict, where: str) -> dict:
+        """Defaults overlaid with ``overrides``, every value type-checked (InputError if bad)."""
+        known = {p.name: p for p in self.params}
+        for k in overrides:
+            if k not in known:
+                raise InputError(
+                    f"{where}: unknown parameter '{k}' for family {self.name}; accepted: "
+                    + ", ".join(known)
+                )
+        out = {}
+        for name, p in known.items():
+            v = overrides.get(name, p.default)
+            out[name] = None if v is None else p.check(v, where)
+        if self.validate is not None:
+            try:
+                self.validate(out)
+            except InputError:
+                raise
+            except ValueError as e:
+                raise InputError(f"{where}: {e}") from None
+        return out
+
+
+@dataclass
+class Ctx:
+    """Everything a method or an evaluation sees of its case."""
+
+    family: Family
+    instance_name: str
+    instance: Any
+    params: dict  # resolved instance parameters
+    method: Method
+    method_params: dict  # resolved method parameters
+    backend: str
+    settings: str
+    time_limit: float | None = None
+    repeat: int = 0
+
+
+# ---------------------------------------------------------------- method specs "dls(k=0.05)"
+
+_SPEC = re.compile(r"^\s*([A-Za-z_][\w]*)\s*(?:\((.*)\))?\s*$")
+
+
+def parse_method_spec(spec: str) -> tuple[str, dict[str, str]]:
+    """``"lm(schedule=chan,lam=0.1)"`` -> ``("lm", {"schedule": "chan", "lam": "0.1"})``."""
+    m = _SPEC.match(spec)
+    if not m:
+        raise InputError(f"malformed method '{spec}': expected NAME or NAME(key=value,...)")
+    name, body = m.group(1), m.group(2)
+    kw: dict[str, str] = {}
+    if body and body.strip():
+        for part in body.split(","):
+            if "=" not in part:
+                raise InputError(f"malformed method '{spec}': '{part.strip()}' is not key=value")
+            k, v = part.split("=", 1)
+            kw[k.strip()] = v.strip()
+    return name, kw
+
+
+def _coerce_text(p: Param, text: str) -> Any:
+    if p.type == "int":
+        return int(text)
+    if p.type == "float":
+        return float(text)
+    if p.type == "bool":
+        if text.lower() in ("true", "1", "yes"):
+            return True
+        if text.lower() in ("false", "0", "no"):
+            return False
+        raise ValueError
+    return text
+
+
+def resolve_method(family: Family, spec: str) -> tuple[Method, dict, str]:
+    """Method object, resolved parameters and the canonical label used in the ``method`` column."""
+    name, kw = parse_method_spec(spec)
+    if name not in family.methods:
+        raise InputError(
+            f"unknown method '{name}' for family {family.name}; accepted: "
+            + ", ".join(family.methods)
+        )
+    method = family.methods[name]
+    known = {p.name: p for p in method.params}
+    params = {p.name: p.default for p in method.params}
+    given = {}
+    for k, text in kw.items():
+        if k not in known:
+            raise InputError(
+                f"unknown parameter '{k}' for method {name}; accepted: "
+                + (", ".join(known) or "none")
+            )
+        try:
+            v = _coerce_text(known[k], text)
+        except ValueError:
+            raise InputError(
+                f"method {name}: parameter '{k}' must be {known[k]._describe()}, got {text!r}"
+            ) from None
+        params[k] = known[k].check(v, f"method {name}")
+        given[k] = params[k]
+    label = name
+    changed = {k: v for k, v in given.items() if v != known[k].default}
+    if changed:
+        label += "(" + ",".join(f"{k}={_fmt(changed[k])}" for k in sorted(changed)) + ")"
+    return method, params, label
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+# ---------------------------------------------------------------- loading the families
+
+_FAMILIES: dict[str, Family] | None = None
+
+
+def families() -> dict[str, Family]:
+    """Every registered family, by name (imports problems.FAMILY_MODULES once)."""
+    global _FAMILIES
+    if _FAMILIES is None:
+        import problems
+
+        found: dict[str, Family] = {}
+        for modname in problems.family_modules():
+            mod = importlib.import_module(f"problems.{modname}")
+            fams = getattr(mod, "FAMILIES", None) or [mod.FAMILY]
+            for fam in fams:
+                found[fam.name] = fam
+        _FAMILIES = found
+    return _FAMILIES
+
+
+def get_family(name: str) -> Family:
+    fams = families()
+    if name not in fams:
+        raise InputError(f"unknown family '{name}'; accepted: " + ", ".join(fams))
+    return fams[name]
