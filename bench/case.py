@@ -100,6 +100,14 @@ def execute(spec: CaseSpec, run_id: str = "") -> CaseResult:
                    "'peers' extra: pip install -e '.[peers]')")
         row["wall_time_s"] = (time.perf_counter_ns() - t_wall) * 1e-9
         return CaseResult(row)
+    from . import backends as bk
+
+    if not bk.is_available(spec.backend):
+        info = next((b for b in bk.backend_table() if b.name == spec.backend), None)
+        row.update(status="skipped", message=f"backend {spec.backend} is not available here"
+                   + (f": {info.reason}" if info and info.reason else ""))
+        row["wall_time_s"] = (time.perf_counter_ns() - t_wall) * 1e-9
+        return CaseResult(row)
     try:
         params = {k: _thaw(v) for k, v in spec.params}
         inst = get_instance(family, spec.instance, params)

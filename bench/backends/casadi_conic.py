@@ -1,0 +1,128 @@
+"""``casadi:<plugin>`` QP backends through ``casadi.conic`` (dense sparsity).
+
+casadi's form is  lba ≤ a·x ≤ uba,  lbx ≤ x ≤ ubx; G rows get lba = −inf, A rows lba = uba = b.
+Building a conic Function is slow (ms), so one is cached per (plugin, shape, options) for the
+whole process.  casadi's multipliers are positive at an active upper bound, which is
+qpsolvers' convention for z and z_box.
+"""
+
+from __future__ import annotations
+
+from time import perf_counter_ns
+from typing import Any
+
+import numpy as np
+
+from bench.backends.qp import QP, BackendInfo, QPBackend, RawResult, package_version, quiet_output
+from bench.settings import deep_merge
+
+#: general-QP plugins tried, in table order
+PLUGINS = ("qpoases", "osqp", "proxqp", "highs", "daqp", "qrqp", "ipqp", "superscs")
+#: plugins that load but need an OCP-structured QP (stage-wise ordering, N/nx/nu); not a
+#: dense general-QP backend, so listed as unavailable here
+STRUCTURED = {"fatrop": "OCP-structured solver (needs N/nx/nu stage ordering); not a general "
+                        "dense QP backend",
+              "hpipm": "OCP-structured solver (needs N/nx/nu stage ordering); rejects a dense "
+                       "general QP"}
+#: plugins that print warnings from C++ during a solve (ipqp: "LDL factorization has zeros in
+#: D"); solved with stdout/stderr silenced, the redirect outside the timed region
+NOISY = frozenset({"ipqp"})
+_COMMON = {"error_on_fail": False, "print_time": False, "record_time": True}
+_CACHE: dict[tuple, Any] = {}
+
+
+class CasadiConic(QPBackend):
+    """One casadi conic plugin; the conic Function is cached per shape."""
+
+    def __init__(self, plugin: str, settings: str = "default",
+                 time_limit: float | None = None) -> None:
+        self.plugin = plugin
+        self.name = self.solver_key = f"casadi:{plugin}"
+        super().__init__(settings, time_limit)
+        self.options = deep_merge(self.options, _COMMON)
+        import casadi
+
+        self._ca = casadi
+        self._opt_key = repr(sorted(self.options.items()))
+        self._key = None
+        self._fn = None
+
+    def _function(self, n: int, m: int):
+        key = (self.plugin, n, m, self._opt_key)
+        fn = _CACHE.get(key)
+        if fn is None:
+            ca = self._ca
+            with quiet_output():  # qpOASES prints its banner regardless of printLevel
+                fn = ca.conic(f"qp_{self.plugin}_{n}_{m}", self.plugin,
+                              {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)},
+                              self.options)
+            _CACHE[key] = fn
+        self._key, self._fn = (n, m), fn
+        return fn
+
+    def _solve(self, qp: QP, initvals) -> RawResult:
+        n = qp.q.shape[0]
+        m_in = 0 if qp.G is None else qp.G.shape[0]
+        m_eq = 0 if qp.A is None else qp.A.shape[0]
+        m = m_in + m_eq
+        fn = self._fn if self._key == (n, m) else self._function(n, m)
+        if m_in and m_eq:
+            M = np.concatenate((qp.G, qp.A))
+            lba = np.concatenate((np.full(m_in, -np.inf), qp.b))
+            uba = np.concatenate((qp.h, qp.b))
+        elif m_in:
+            M, lba, uba = qp.G, np.full(m_in, -np.inf), qp.h
+        elif m_eq:
+            M, lba, uba = qp.A, qp.b, qp.b
+        else:
+            M, lba, uba = np.zeros((0, n)), np.zeros(0), np.zeros(0)
+        args = {"h": qp.P, "g": qp.q, "a": M, "lba": lba, "uba": uba,
+                "lbx": -np.inf if qp.lb is None else qp.lb,
+                "ubx": np.inf if qp.ub is None else qp.ub}
+        if initvals is not None:
+            args["x0"] = np.asarray(initvals, dtype=float)
+        if self.plugin in NOISY:
+            with quiet_output():
+                t0 = perf_counter_ns()
+                out = fn(**args)
+                t1 = perf_counter_ns()
+        else:
+            t0 = perf_counter_ns()
+            out = fn(**args)
+            t1 = perf_counter_ns()
+        st = fn.stats()
+        t = st.get("t_wall_solver") or st.get("t_wall_total") or (t1 - t0) * 1e-9
+        x = np.asarray(out["x"]).ravel()
+        lam_a = np.asarray(out["lam_a"]).ravel()
+        box = qp.lb is not None or qp.ub is not None
+        it = st.get("iter_count")
+        return (x, bool(st.get("success")), str(st.get("return_status")),
+                None if it is None or it < 0 else int(it), float(t),
+                lam_a[m_in:] if m_eq else None, lam_a[:m_in] if m_in else None,
+                np.asarray(out["lam_x"]).ravel() if box else None)
+
+
+def register() -> list[BackendInfo]:
+    """Plugins that load (general QP) plus the structured ones, unavailable with the reason."""
+    try:
+        import casadi as ca
+    except Exception as exc:
+        return [BackendInfo("casadi:*", "qp", False, "", f"casadi not importable: {exc}")]
+    ver = f"casadi {package_version('casadi') or ca.__version__}"
+    out = []
+    for plugin in PLUGINS:
+        name = f"casadi:{plugin}"
+        try:
+            ca.load_conic(plugin)
+        except Exception as exc:
+            out.append(BackendInfo(name, "qp", False, ver,
+                                   f"casadi conic plugin does not load: {str(exc)[:120]}"))
+            continue
+
+        def factory(settings="default", time_limit=None, _p=plugin):
+            return CasadiConic(_p, settings, time_limit)
+
+        out.append(BackendInfo(name, "qp", True, ver, "", factory))
+    for plugin, reason in STRUCTURED.items():
+        out.append(BackendInfo(f"casadi:{plugin}", "qp", False, ver, reason))
+    return out

@@ -1,0 +1,330 @@
+"""Uniform QP interface, residual checks, least-squares entry and the QP backend registry.
+
+Every QP backend takes the qpsolvers form
+
+    min ½ xᵀPx + qᵀx   s.t.  Gx ≤ h,  Ax = b,  lb ≤ x ≤ ub
+
+and returns a :class:`QPResult` whose residuals are computed by the suite (qpsolvers'
+``Solution`` conventions), never taken from the solver.  Backends register by guarded
+imports: a missing or broken solver is listed as unavailable with a reason, never an error.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import os
+from dataclasses import dataclass
+from time import perf_counter_ns
+from typing import Any, Callable
+
+import numpy as np
+
+from bench.settings import check_preset, solver_options
+
+NAN = float("nan")
+
+
+@dataclass
+class QP:
+    """Dense QP in qpsolvers form (None where a constraint block is absent)."""
+
+    P: np.ndarray
+    q: np.ndarray
+    G: np.ndarray | None = None
+    h: np.ndarray | None = None
+    A: np.ndarray | None = None
+    b: np.ndarray | None = None
+    lb: np.ndarray | None = None
+    ub: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        return self.q.shape[0]
+
+
+@dataclass
+class QPResult:
+    """Outcome of one backend call; times in seconds, residuals computed by the suite."""
+
+    x: np.ndarray | None
+    found: bool
+    status: str
+    iterations: int | None
+    solve_time_s: float
+    call_time_s: float
+    primal_residual: float = NAN
+    dual_residual: float = NAN
+    duality_gap: float = NAN
+    y: np.ndarray | None = None
+    z: np.ndarray | None = None
+    z_box: np.ndarray | None = None
+    objective: float = NAN
+
+    def is_optimal(self, tol: float) -> bool:
+        """True when found and all three residuals are below ``tol`` (nan counts as failing)."""
+        return bool(
+            self.found
+            and self.primal_residual <= tol
+            and self.dual_residual <= tol
+            and self.duality_gap <= tol
+        )
+
+
+# --------------------------------------------------------------------------- residuals
+
+
+def primal_dual_residuals(
+    qp: QP,
+    x: np.ndarray | None,
+    y: np.ndarray | None,
+    z: np.ndarray | None,
+    z_box: np.ndarray | None,
+) -> tuple[float, float, float]:
+    """(primal residual, dual residual, duality gap) as in qpsolvers' ``Solution``.
+
+    r_p = max(‖Ax−b‖∞, [Gx−h]⁺, [lb−x]⁺, [x−ub]⁺);  r_d = ‖Px + q + Aᵀy + Gᵀz + z_box‖∞;
+    r_g = |xᵀPx + qᵀx + bᵀy + hᵀz + lbᵀz_box⁻ + ubᵀz_box⁺|.  nan where x, or a dual that the
+    problem needs, is missing.
+    """
+    if x is None:
+        return NAN, NAN, NAN
+    P, q, G, h, A, b, lb, ub = qp.P, qp.q, qp.G, qp.h, qp.A, qp.b, qp.lb, qp.ub
+    rp = 0.0
+    if G is not None and G.shape[0]:
+        rp = max(rp, float((G @ x - h).max()))
+    if A is not None and A.shape[0]:
+        rp = max(rp, float(np.abs(A @ x - b).max()))
+    if lb is not None:
+        rp = max(rp, float((lb - x).max()))
+    if ub is not None:
+        rp = max(rp, float((x - ub).max()))
+    Px = P @ x
+    grad = Px + q
+    gap = float(x @ Px + q @ x)
+    has_duals = True
+    if A is not None and A.shape[0]:
+        if y is None:
+            has_duals = False
+        else:
+            grad = grad + A.T @ y
+            gap += float(b @ y)
+    if has_duals and G is not None and G.shape[0]:
+        if z is None:
+            has_duals = False
+        else:
+            grad = grad + G.T @ z
+            gap += float(h @ z)
+    if has_duals and (lb is not None or ub is not None):
+        if z_box is None:
+            has_duals = False
+        else:
+            grad = grad + z_box
+            if lb is not None:
+                fin = np.isfinite(lb)
+                gap += float(lb[fin] @ np.minimum(z_box[fin], 0.0))
+            if ub is not None:
+                fin = np.isfinite(ub)
+                gap += float(ub[fin] @ np.maximum(z_box[fin], 0.0))
+    if not has_duals:
+        return rp, NAN, NAN
+    return rp, float(np.abs(grad).max()) if grad.size else 0.0, abs(gap)
+
+
+# --------------------------------------------------------------------------- backends
+
+#: What ``_solve`` returns: x, found, status, iterations, solve_time_s, y, z, z_box.
+RawResult = tuple[
+    np.ndarray | None, bool, str, int | None, float,
+    np.ndarray | None, np.ndarray | None, np.ndarray | None,
+]
+
+
+class QPBackend:
+    """Base class: subclasses implement :meth:`_solve`; this class times, guards and checks."""
+
+    name: str = ""
+    #: key into bench.settings tables
+    solver_key: str = ""
+
+    def __init__(self, settings: str = "default", time_limit: float | None = None) -> None:
+        self.settings = check_preset(settings)
+        self.time_limit = time_limit
+        self.options: dict[str, Any] = solver_options(self.solver_key, settings, time_limit)
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.name} settings={self.settings}>"
+
+    def _solve(self, qp: QP, initvals: np.ndarray | None) -> RawResult:  # pragma: no cover
+        raise NotImplementedError
+
+    def solve(
+        self, qp: QP, initvals: np.ndarray | None = None, residuals: bool = True
+    ) -> QPResult:
+        """Solve ``qp``; exceptions and non-finite answers become ``found=False``, never raise."""
+        t0 = perf_counter_ns()
+        try:
+            x, found, status, iters, t_solve, y, z, z_box = self._solve(qp, initvals)
+        except Exception as exc:  # a solver failure is a result, not an error
+            x, found, status, iters, y, z, z_box = None, False, _exc_text(exc), None, None, None, None
+            t_solve = NAN
+        t1 = perf_counter_ns()
+        if found and (x is None or not np.isfinite(x).all()):
+            found, status = False, f"{status} (non-finite x)"
+        res = QPResult(x, found, status, iters, t_solve if t_solve == t_solve else (t1 - t0) * 1e-9,
+                       (t1 - t0) * 1e-9, y=y, z=z, z_box=z_box)
+        if residuals and x is not None and np.isfinite(x).all():
+            res.primal_residual, res.dual_residual, res.duality_gap = primal_dual_residuals(
+                qp, x, y, z, z_box
+            )
+            res.objective = float(0.5 * x @ (qp.P @ x) + qp.q @ x)
+        return res
+
+    def solve_ls(
+        self,
+        R: np.ndarray,
+        s: np.ndarray,
+        G: np.ndarray | None = None,
+        h: np.ndarray | None = None,
+        A: np.ndarray | None = None,
+        b: np.ndarray | None = None,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
+        W: np.ndarray | None = None,
+        initvals: np.ndarray | None = None,
+    ) -> QPResult:
+        """min ½‖Rx − s‖²_W as the QP P = RᵀWR, q = −RᵀWs (W a vector of weights or a matrix)."""
+        qp = ls_to_qp(R, s, G, h, A, b, lb, ub, W)
+        return self.solve(qp, initvals=initvals)
+
+
+def ls_to_qp(R, s, G=None, h=None, A=None, b=None, lb=None, ub=None, W=None) -> QP:
+    """Convert a weighted least-squares problem to QP form (seed 4.71: the normal equations)."""
+    R = np.asarray(R, dtype=float)
+    s = np.asarray(s, dtype=float)
+    if W is None:
+        WR = R
+    else:
+        W = np.asarray(W, dtype=float)
+        WR = W[:, None] * R if W.ndim == 1 else W @ R
+    P = R.T @ WR
+    P = 0.5 * (P + P.T)
+    return QP(P, -(WR.T @ s), G, h, A, b, lb, ub)
+
+
+def _exc_text(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"exception {type(exc).__name__}: {text[-1] if text else ''}"[:300]
+
+
+# --------------------------------------------------------------------------- registry
+
+
+@dataclass(frozen=True)
+class BackendInfo:
+    """One known backend: whether it loads, and how to make it."""
+
+    name: str
+    kind: str  # "qp" or "nlp"
+    available: bool
+    version: str = ""
+    reason: str = ""
+    factory: Callable[..., Any] | None = None
+
+    def row(self) -> dict[str, Any]:
+        return {"name": self.name, "kind": self.kind, "available": self.available,
+                "version": self.version, "reason": self.reason}
+
+
+_QP_MODULES = ("bench.backends.qpsolvers_backend", "bench.backends.direct",
+               "bench.backends.casadi_conic")
+_REGISTRY: dict[str, BackendInfo] | None = None
+
+
+def _collect(module_names: tuple[str, ...], kind: str) -> dict[str, BackendInfo]:
+    out: dict[str, BackendInfo] = {}
+    for mod_name in module_names:
+        try:
+            infos = importlib.import_module(mod_name).register()
+        except Exception as exc:  # a broken backend module is never fatal
+            infos = [BackendInfo(f"{mod_name}:*", kind, False, "", _exc_text(exc))]
+        for info in infos:
+            out[info.name] = info
+    return out
+
+
+def _registry() -> dict[str, BackendInfo]:
+    global _REGISTRY
+    if _REGISTRY is None:
+        _REGISTRY = _collect(_QP_MODULES, "qp")
+    return _REGISTRY
+
+
+def qp_backend_names(available_only: bool = True) -> list[str]:
+    """Names of QP backends (``qpsolvers:*``, ``direct:*``, ``casadi:*``)."""
+    return [n for n, i in _registry().items() if i.available or not available_only]
+
+
+def qp_backend(name: str, settings: str = "default", time_limit: float | None = None) -> QPBackend:
+    """Make the QP backend ``name``; ValueError if it is unknown or unavailable."""
+    info = _registry().get(name)
+    if info is None or not info.available or info.factory is None:
+        why = f" ({info.reason})" if info is not None and info.reason else ""
+        raise ValueError(
+            f"QP backend {name!r} is {'unavailable' if info else 'unknown'}{why}; "
+            f"available: {', '.join(qp_backend_names())}"
+        )
+    return info.factory(settings=settings, time_limit=time_limit)
+
+
+def backend_table() -> list[dict[str, Any]]:
+    """Every known backend, QP and NLP: name, kind, available, version, reason."""
+    rows = [i.row() for i in _registry().values()]
+    try:
+        from bench.backends.nlp import nlp_backend_infos
+
+        rows += [i.row() for i in nlp_backend_infos()]
+    except Exception as exc:
+        rows.append(BackendInfo("casadi:*", "nlp", False, "", _exc_text(exc)).row())
+    return rows
+
+
+def package_version(dist: str) -> str:
+    """Installed version of distribution ``dist`` ('' if unknown)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return ""
+
+
+@contextlib.contextmanager
+def quiet_output():
+    """Send the process's stdout/stderr (file descriptors 1, 2) to /dev/null for a while.
+
+    For solvers that print unconditionally from C/C++ (banners, iteration chatter).  Used
+    around setup, and around a solve only outside its timed region.
+    """
+    import ctypes
+    import sys
+
+    libc = ctypes.CDLL(None)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:
+            pass
+    libc.fflush(None)
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        libc.fflush(None)
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)

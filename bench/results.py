@@ -1,0 +1,194 @@
+"""The run folder: family CSVs appended and flushed per case, series files, run.json (DESIGN.md §5).
+
+A row is written with one ``write`` of a complete line and flushed, so a killed run loses at most
+the cases in flight; on ``--resume`` a torn last line is cut off and completed rows are skipped.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .registry import COMMON_COLUMNS, families
+
+KEY_COLUMNS = ("family", "instance", "method", "backend", "settings")
+TABLE_KEY = ("run_id", "family", "instance", "method", "backend", "settings", "repeat")
+
+
+class OutputError(Exception):
+    """The output folder cannot be written (the CLI exits 2 with the message)."""
+
+
+def family_columns(family: str) -> list[str]:
+    return list(COMMON_COLUMNS) + list(families()[family].metrics)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, (bool, np.bool_)):
+        return "True" if v else "False"
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        return "" if math.isnan(v) else repr(v)
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return str(v)
+
+
+def _line(values: list) -> str:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow([_fmt(v) for v in values])
+    return buf.getvalue()
+
+
+def _cut_torn_tail(path: Path) -> None:
+    """Drop a last line without its newline (a write interrupted by a kill)."""
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    data = path.read_bytes()
+    if not data.endswith(b"\n"):
+        path.write_bytes(data[: data.rfind(b"\n") + 1])
+
+
+def case_id(key: tuple, repeat: int | None = None) -> str:
+    s = "__".join(key[1:]) + ("" if repeat is None else f"__r{repeat}")
+    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", s)[:180]
+
+
+class RunWriter:
+    def __init__(self, out_dir: Path, resume: bool):
+        self.dir = Path(out_dir)
+        try:
+            self.dir.mkdir(parents=True, exist_ok=True)
+            probe = self.dir / ".write-probe"
+            probe.write_text("ok")
+            probe.unlink()
+        except OSError as e:
+            raise OutputError(f"cannot write to output folder '{self.dir}': "
+                              f"{e.strerror or e}") from None
+        self._files: dict[str, io.TextIOBase] = {}
+        self._cols: dict[str, list[str]] = {}
+        self.done: set[tuple] = set()
+        if resume:
+            for f in self.dir.glob("*.csv"):
+                _cut_torn_tail(f)
+            self.done = self._completed()
+            self._drop_orphan_table_rows()
+
+    # ---------------------------------------------------------------- resume
+    def _completed(self) -> set[tuple]:
+        done = set()
+        for fam in families():
+            p = self.dir / f"{fam}.csv"
+            if not p.exists():
+                continue
+            with p.open(newline="") as fh:
+                for row in csv.DictReader(fh):
+                    done.add((tuple(row[c] for c in KEY_COLUMNS), int(row["repeat"])))
+        return done
+
+    def _drop_orphan_table_rows(self) -> None:
+        """Extra-table rows of a case whose main row never landed would duplicate on resume."""
+        for fam in families().values():
+            for t in fam.tables:
+                p = self.dir / f"{t}.csv"
+                if not p.exists():
+                    continue
+                with p.open(newline="") as fh:
+                    rows = list(csv.reader(fh))
+                if not rows:
+                    continue
+                hdr, body = rows[0], rows[1:]
+                idx = [hdr.index(c) for c in KEY_COLUMNS]
+                rep = hdr.index("repeat")
+                keep = [r for r in body if (tuple(r[i] for i in idx), int(r[rep])) in self.done]
+                with p.open("w", newline="") as fh:
+                    csv.writer(fh, lineterminator="\n").writerows([hdr] + keep)
+
+    # ---------------------------------------------------------------- writing
+    def _open(self, name: str, cols: list[str]):
+        if name not in self._files:
+            p = self.dir / f"{name}.csv"
+            new = not p.exists() or p.stat().st_size == 0
+            try:
+                fh = p.open("a", newline="")
+                if new:
+                    fh.write(_line(cols))
+                    fh.flush()
+                else:
+                    with p.open(newline="") as r:
+                        cols = next(csv.reader(r))
+            except OSError as e:
+                raise OutputError(f"cannot write '{p}': {e.strerror or e}") from None
+            self._files[name] = fh
+            self._cols[name] = cols
+        return self._files[name], self._cols[name]
+
+    def write(self, result) -> None:
+        """Append one case × repeat: extra-table rows, series file, then the main row."""
+        row = result.row
+        fam = row["family"]
+        key = tuple(str(row[c]) for c in KEY_COLUMNS)
+        for tname, rows in (result.tables or {}).items():
+            if not rows:
+                continue
+            tcols = list(TABLE_KEY) + list(families()[fam].tables.get(tname, rows[0].keys()))
+            fh, cols = self._open(tname, tcols)
+            base = {c: row[c] for c in TABLE_KEY}
+            self._emit(fh, "".join(_line([{**base, **r}.get(c) for c in cols]) for r in rows))
+        if result.series:
+            self.save_series(key, result.series)
+        fh, cols = self._open(fam, family_columns(fam))
+        self._emit(fh, _line([row.get(c) for c in cols]))
+        self.done.add((key, int(row["repeat"])))
+
+    def _emit(self, fh, text: str) -> None:
+        try:
+            fh.write(text)
+            fh.flush()
+        except OSError as e:
+            raise OutputError(f"cannot write to '{self.dir}': {e.strerror or e}") from None
+
+    def save_series(self, key: tuple, series: dict) -> None:
+        d = self.dir / "series" / key[0]
+        d.mkdir(parents=True, exist_ok=True)
+        arrays = {k.replace("/", "__"): np.asarray(v) for k, v in series.items()}
+        meta = dict(zip(KEY_COLUMNS, key))
+        tmp = d / (case_id(key) + ".tmp.npz")
+        np.savez_compressed(tmp, _meta=np.array(json.dumps(meta)), **arrays)
+        os.replace(tmp, d / (case_id(key) + ".npz"))
+
+    def close(self) -> None:
+        for fh in self._files.values():
+            fh.close()
+        self._files.clear()
+
+
+def load_series(run_dir: Path, family: str) -> list[tuple[dict, dict]]:
+    """Every saved series of a family: [(key dict, {series key: array})]."""
+    out = []
+    for p in sorted((Path(run_dir) / "series" / family).glob("*.npz")):
+        if p.name.endswith(".tmp.npz"):
+            continue
+        with np.load(p, allow_pickle=False) as z:
+            meta = json.loads(str(z["_meta"]))
+            data = {k.replace("__", "/"): z[k] for k in z.files if k != "_meta"}
+        out.append((meta, data))
+    return out
+
+
+def write_json(path: Path, data: dict) -> None:
+    tmp = Path(str(path) + ".tmp")
+    try:
+        tmp.write_text(json.dumps(data, indent=2, default=str))
+        os.replace(tmp, path)
+    except OSError as e:
+        raise OutputError(f"cannot write '{path}': {e.strerror or e}") from None

@@ -1,0 +1,167 @@
+"""Runs a list of case × repeat jobs on an executor and writes every result as it ends.
+
+Executors (DESIGN.md §6–7):
+- ``serial``: one isolated worker process, jobs one after another (the quietest numbers);
+- ``process``: N isolated worker processes (default: the core count), one thread each here;
+- ``dask``: a Dask cluster (``--scheduler`` or a local one); each Dask worker keeps its own isolated
+  worker subprocess, so a crash or a hang is still a row, not a lost task.
+Every worker is single-threaded for BLAS/OpenMP (bench/worker.py sets the variables).
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import threading
+import time
+from dataclasses import dataclass
+
+from .case import CaseResult, CaseSpec, base_row
+from .progress import Progress
+from .results import RunWriter
+from .worker import WorkerDied, WorkerProc, WorkerTimeout
+
+
+@dataclass
+class ExecutorInfo:
+    executor: str
+    workers: int
+    scheduler: str = ""
+
+
+def failure_result(spec: CaseSpec, run_id: str, status: str, message: str) -> CaseResult:
+    from .case import _one_line
+
+    try:
+        label = spec.method_label
+    except Exception:
+        label = spec.method
+    row = base_row(spec, run_id, label)
+    row.update(status=status, message=_one_line(message))
+    return CaseResult(row)
+
+
+def run_job(wp_holder: list, spec: CaseSpec, run_id: str) -> CaseResult:
+    """Run one job on the worker in ``wp_holder[0]`` (replaced when it dies or hangs)."""
+    if wp_holder[0] is None or not wp_holder[0].alive():
+        wp_holder[0] = WorkerProc()
+    wp = wp_holder[0]
+    t0 = time.perf_counter()
+    try:
+        return wp.run((spec, run_id), spec.time_limit)
+    except WorkerTimeout:
+        wp.close()
+        wp_holder[0] = None
+        res = failure_result(spec, run_id, "timeout",
+                             f"no result after {spec.time_limit:g} s; worker killed and replaced")
+    except WorkerDied:
+        desc = wp.exit_description()
+        wp.close()
+        wp_holder[0] = None
+        res = failure_result(spec, run_id, "crash", f"{desc} during the case")
+    res.row["wall_time_s"] = time.perf_counter() - t0
+    return res
+
+
+def _thread_pool(jobs: list[CaseSpec], run_id: str, n: int, sink) -> None:
+    todo: queue.Queue = queue.Queue()
+    for j in jobs:
+        todo.put(j)
+    done: queue.Queue = queue.Queue()
+
+    def loop():
+        holder = [None]
+        try:
+            while True:
+                try:
+                    spec = todo.get_nowait()
+                except queue.Empty:
+                    return
+                done.put(run_job(holder, spec, run_id))
+        finally:
+            if holder[0] is not None:
+                holder[0].close()
+            done.put(None)
+
+    threads = [threading.Thread(target=loop, daemon=True) for _ in range(max(1, n))]
+    for t in threads:
+        t.start()
+    finished = 0
+    while finished < len(threads):
+        item = done.get()
+        if item is None:
+            finished += 1
+        else:
+            sink(item)
+
+
+# ---------------------------------------------------------------- dask
+
+_DASK_WORKER: list = [None]
+
+
+def _dask_task(spec: CaseSpec, run_id: str) -> CaseResult:
+    return run_job(_DASK_WORKER, spec, run_id)
+
+
+def _dask_pool(jobs, run_id, n, scheduler, sink, info: ExecutorInfo) -> None:
+    try:
+        import dask
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        from .registry import InputError
+
+        raise InputError("--executor dask needs the 'dask' extra: pip install -e '.[dask]'")
+    cluster = None
+    if scheduler:
+        client = Client(scheduler, timeout="20s")
+    else:
+        dask.config.set({"distributed.worker.daemon": False})
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=50)
+        client = Client(cluster)
+    try:
+        info.scheduler = client.scheduler.address
+        info.workers = len(client.scheduler_info().get("workers", {})) or n
+        # bounded in-flight submissions keep the scheduler small and results streaming
+        futs = [client.submit(_dask_task, j, run_id, pure=False, key=f"job-{i}")
+                for i, j in enumerate(jobs)]
+        for fut in as_completed(futs):
+            try:
+                sink(fut.result())
+            except Exception as e:  # the Dask worker itself died: isolation at this level too
+                spec = jobs[int(fut.key.split("-")[1])]
+                sink(failure_result(spec, run_id, "crash", f"dask task lost: {e}"))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# ---------------------------------------------------------------- entry point
+
+def execute_jobs(jobs: list[CaseSpec], run_id: str, writer: RunWriter, executor: str,
+                 workers: int | None, scheduler: str | None = None,
+                 progress: Progress | None = None, on_result=None) -> ExecutorInfo:
+    """Run the jobs not yet in ``writer.done``; every result is written as soon as it ends."""
+    todo = [j for j in jobs if (tuple(str(x) for x in j.key), j.repeat) not in writer.done]
+    n = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
+    info = ExecutorInfo(executor, n, scheduler or "")
+    progress = progress or Progress(len(jobs), len(jobs) - len(todo))
+
+    def sink(res: CaseResult) -> None:
+        writer.write(res)
+        progress.update(res.row)
+        if on_result is not None:
+            on_result(res)
+
+    if executor in ("serial", "process"):
+        _thread_pool(todo, run_id, n, sink)
+    elif executor == "dask":
+        _dask_pool(todo, run_id, n, scheduler, sink, info)
+    else:
+        from .registry import InputError
+
+        raise InputError(f"unknown executor '{executor}'; accepted: serial, process, dask")
+    progress.finish()
+    return info
