@@ -35,11 +35,11 @@ def _tol_table(eps: float) -> dict[str, dict[str, Any]]:
         "highs": {"primal_feasibility_tolerance": eps, "dual_feasibility_tolerance": eps},
         "osqp": {"eps_abs": eps, "eps_rel": 0.0},
         "piqp": {
-            "eps_abs": eps, "eps_rel": 0.0,
+            "eps_abs": eps, "eps_rel": 0.0, "check_duality_gap": True,
             "eps_duality_gap_abs": eps, "eps_duality_gap_rel": 0.0,
         },
         "proxqp": {
-            "eps_abs": eps, "eps_rel": 0.0,
+            "eps_abs": eps, "eps_rel": 0.0, "check_duality_gap": True,
             "eps_duality_gap_abs": eps, "eps_duality_gap_rel": 0.0,
         },
         "qpalm": {"eps_abs": eps, "eps_rel": 0.0},

@@ -19,13 +19,13 @@ So ``oMf[dh_i]`` equals the seed's ``0A_i`` (eq. 2.40) exactly, for every q.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["DHRow", "DHTable", "dh_matrix", "dh_fk_chain", "dh_to_model"]
+__all__ = ["DHRow", "DHTable", "dh_fk_chain", "dh_matrix", "dh_to_model"]
 
 
 @dataclass(frozen=True)

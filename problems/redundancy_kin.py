@@ -8,6 +8,8 @@ step, no Python-level loops over joints).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -39,36 +41,61 @@ class Kin:
         return M, pin.getFrameJacobian(m, d, self.fid, self._lwa)
 
 
-def manipulability_and_gradient(J: np.ndarray, rows: tuple[int, ...]) -> tuple[float, np.ndarray]:
-    """w = sqrt(det(J_r J_rᵀ)) (2.76) and ∂w/∂q from the kinematic Hessian (revolute joints).
+class ManipGrad:
+    """w = sqrt(det(J_r J_rᵀ)) (2.76) and its analytic gradient ∂w/∂q, lean (buffers kept).
 
-    ∂w/∂q_i = w · Σ_{ρ,j} (A⁻¹J_r)_{ρj} (∂J_r/∂q_i)_{ρj} with A = J_r J_rᵀ, and the geometric
-    Jacobian's Hessian (Haviland & Corke, Part I) ∂J_vj/∂q_i = J_ω,a × J_v,b (a = min(i, j),
-    b = max(i, j)), ∂J_ωj/∂q_i = J_ω,i × J_ω,j for i < j (else 0).  Zero at a singularity.
-    """
-    n = J.shape[1]
-    Jr = J[rows, :]
-    A = Jr @ Jr.T
-    det = np.linalg.det(A)
-    if not det > 0.0:
-        return 0.0, np.zeros(n)
-    w = float(np.sqrt(det))
-    K = np.zeros((6, n))
-    K[rows, :] = np.linalg.solve(A, Jr)
-    Jv, Jw = J[:3], J[3:]
-    # C[:, a, b] = J_ω,a × J_v,b and D[:, a, b] = J_ω,a × J_ω,b, both 3×n×n
-    wa = Jw[:, :, None]
-    C = np.cross(wa, Jv[:, None, :], axis=0)
-    D = np.cross(wa, Jw[:, None, :], axis=0)
-    # linear part: H_v[i, j] = C[min, max] -> Σ_j K_v[:, j]·C[:, i, j] (j ≥ i) + K_v[:, j]·C[:, j, i] (j < i)
-    G1 = np.einsum("rj,rij->ij", K[:3], C)  # K_vj · C[i, j]
-    G2 = np.einsum("rj,rji->ij", K[:3], C)  # K_vj · C[j, i]
-    up = np.triu(np.ones((n, n), dtype=bool))
-    g = np.where(up, G1, G2).sum(axis=1)
-    # angular part: Σ_{j>i} K_ωj · (J_ω,i × J_ω,j)
-    G3 = np.einsum("rj,rij->ij", K[3:], D)
-    g += np.triu(G3, 1).sum(axis=1)
-    return w, w * g
+    ∂w/∂q_i = w · Σ_{ρ,j} K_{ρj} (∂J/∂q_i)_{ρj} with K = (J_r J_rᵀ)⁻¹ J_r zero-padded to 6
+    rows, and the geometric Jacobian's Hessian (Haviland & Corke, Part I, revolute joints):
+    ∂J_vj/∂q_i = J_ω,a × J_v,b (a = min(i, j), b = max(i, j)), ∂J_ωj/∂q_i = J_ω,i × J_ω,j for
+    i < j (else 0).  With triple products, K_vj·(J_ωi × J_vj) = J_ωi·(J_vj × K_vj) etc., the sum
+    over j becomes three (3×n)·(n×n) triangular products, so one call is ~20 numpy ops.
+    Returns (0, 0) at a singularity."""
+
+    def __init__(self, n: int, rows: tuple[int, ...]) -> None:
+        self.n, self.rows = n, tuple(rows)
+        r = self.rows
+        self._sl = slice(0, len(r)) if r == tuple(range(len(r))) else list(r)
+        self.K = np.zeros((6, n))
+        self.a = np.empty((3, 3 * n))
+        self.b = np.empty((3, 3 * n))
+        self.X = np.empty((3, 3 * n))
+        self.Z = np.empty((3, 2 * n))
+        # X = [u | s | t] with u = J_v × K_v, s = K_v × J_ω, t = J_ω × K_ω (columns j);
+        # Z[:, :n] = Σ_{j<i} s_j,  Z[:, n:] = Σ_{j≥i} u_j + Σ_{j>i} t_j
+        one = np.ones((n, n))
+        T = np.zeros((3 * n, 2 * n))
+        T[n:2 * n, :n] = np.triu(one, 1)
+        T[:n, n:] = np.tril(one)
+        T[2 * n:, n:] = np.tril(one, -1)
+        self.T = T
+
+    def __call__(self, J: np.ndarray) -> tuple[float, np.ndarray]:
+        n = self.n
+        Jr = J[self._sl]
+        A = Jr @ Jr.T
+        det = np.linalg.det(A)
+        if not det > 0.0:
+            return 0.0, np.zeros(n)
+        w = math.sqrt(det)
+        K = self.K
+        K[self._sl] = np.linalg.solve(A, Jr)
+        a, b, X = self.a, self.b, self.X
+        a[:, :n] = J[:3]
+        a[:, n:2 * n] = K[:3]
+        a[:, 2 * n:] = J[3:]
+        b[:, :n] = K[:3]
+        b[:, n:2 * n] = J[3:]
+        b[:, 2 * n:] = K[3:]
+        np.multiply(a[1], b[2], out=X[0])
+        X[0] -= a[2] * b[1]
+        np.multiply(a[2], b[0], out=X[1])
+        X[1] -= a[0] * b[2]
+        np.multiply(a[0], b[1], out=X[2])
+        X[2] -= a[1] * b[0]
+        Z = np.matmul(X, self.T, out=self.Z)
+        g = (J[:3] * Z[:, :n]).sum(axis=0)
+        g += (J[3:] * Z[:, n:]).sum(axis=0)
+        return w, w * g
 
 
 def manipulability(J: np.ndarray, rows: tuple[int, ...]) -> float:

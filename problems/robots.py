@@ -30,9 +30,8 @@ import math
 import os
 import sys
 import sysconfig
-from dataclasses import dataclass
-from functools import lru_cache
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
+from functools import cache
 
 import numpy as np
 import pinocchio as pin
@@ -41,7 +40,7 @@ from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from problems.dh import DHRow, DHTable, dh_to_model
 
-__all__ = ["Robot", "list_robots", "load_robot", "task_jacobian", "TASK_ROWS", "erd_robots_dir"]
+__all__ = ["TASK_ROWS", "Robot", "erd_robots_dir", "list_robots", "load_robot", "task_jacobian"]
 
 DEG = math.pi / 180.0
 INCH = 0.0254
@@ -157,7 +156,8 @@ class Robot:
             raise ValueError(
                 f"{what} must have shape ({self.n},) for robot {self.name!r}, got {q.shape}."
             )
-        if not math.isfinite(q @ q) and not np.isfinite(q).all():  # q @ q: cheap screen
+        # cheap screen: a sum of floats is finite iff all are (unless it overflows)
+        if not math.isfinite(sum(q.tolist())) and not np.isfinite(q).all():
             raise ValueError(f"{what} must be finite for robot {self.name!r}, got {q}.")
         return q
 
@@ -167,8 +167,11 @@ class Robot:
         qd = np.asarray(qd, dtype=float)
         qdd = np.asarray(qdd, dtype=float)
         s = (self.n,)
-        if q.shape != s or qd.shape != s or qdd.shape != s or not math.isfinite(
-            q @ q + qd @ qd + qdd @ qdd
+        if (
+            q.shape != s
+            or qd.shape != s
+            or qdd.shape != s
+            or not math.isfinite(sum(q.tolist()) + sum(qd.tolist()) + sum(qdd.tolist()))
         ):
             return self._check_q(q), self._check_q(qd, "qd"), self._check_q(qdd, "qdd")
         return q, qd, qdd
@@ -633,7 +636,7 @@ def list_robots() -> list[str]:
     return list(_BUILDERS)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _load(name: str) -> Robot:
     return _BUILDERS[name]()
 

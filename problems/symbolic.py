@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["joint_axes", "build_fk", "build_jacobian", "build_rnea"]
+__all__ = ["build_fk", "build_jacobian", "build_rnea", "joint_axes"]
 
 
 def joint_axes(model: pin.Model) -> list[tuple[str, np.ndarray]]:

@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from problems.robots import load_robot  # noqa: E402
+from problems.robots import load_robot
 
 
 def median_us(fn, repeats: int = 2000, batch: int = 20) -> float:

@@ -12,9 +12,20 @@ import pytest
 
 from bench.backends.nlp import nlp_backend, nlp_backend_names
 from bench.backends.qp import (
-    QP, QPBackend, backend_table, primal_dual_residuals, qp_backend, qp_backend_names,
+    QP,
+    QPBackend,
+    backend_table,
+    primal_dual_residuals,
+    qp_backend,
+    qp_backend_names,
 )
-from bench.settings import PRESETS, SETTINGS_TOL, SOLVER_SETTINGS, solver_options, time_limit_options
+from bench.settings import (
+    PRESETS,
+    SETTINGS_TOL,
+    SOLVER_SETTINGS,
+    solver_options,
+    time_limit_options,
+)
 
 #: solution error allowed, as a multiple of the preset's residual tolerance (λ_min(P) ≥ 1 in
 #: every problem below, so |x − x*| is of the order of the residuals)
@@ -67,7 +78,32 @@ PROBLEMS = {"unconstrained": _unconstrained, "equality": _equality, "box": _box,
             "inequality": _inequality}
 
 #: (backend, preset, problem) misses observed on this machine; "*" matches anything.
-KNOWN_MISSES: dict[tuple[str, str, str], str] = {}
+_ADMM_DEFAULT = "first-order solver at its own default tolerance (≈1e-3..1e-5) misses 1e-6"
+KNOWN_MISSES: dict[tuple[str, str, str], str] = {
+    ("qpsolvers:osqp", "default", "*"): "osqp " + _ADMM_DEFAULT,
+    ("direct:osqp", "default", "*"): "osqp " + _ADMM_DEFAULT,
+    ("casadi:osqp", "default", "*"): "osqp " + _ADMM_DEFAULT,
+    ("qpsolvers:proxqp", "default", "*"): "proxqp default eps_abs=1e-5, duality gap unchecked",
+    ("direct:proxqp", "default", "*"): "proxqp default eps_abs=1e-5, duality gap unchecked",
+    ("casadi:proxqp", "default", "*"): "proxqp default eps_abs=1e-5, duality gap unchecked",
+    ("casadi:proxqp", "*", "inequality"): "casadi's proxqp interface: duality gap not controlled "
+                                          "(gap 1.6e-2 at 1e-3, x error 6e-6 at 1e-9)",
+    ("casadi:proxqp", "high_accuracy", "box"): "casadi's proxqp interface: gap 2.7e-9 > 1e-9",
+    ("qpsolvers:qpalm", "default", "*"): "qpalm " + _ADMM_DEFAULT,
+    ("qpsolvers:scs", "default", "*"): "scs " + _ADMM_DEFAULT,
+    ("qpsolvers:ecos", "*", "*"): "ecos solves qpsolvers' SOCP reformulation; x accurate to "
+                                  "≈1e-5 and duals of the QP not controlled by its tolerances",
+    ("qpsolvers:cvxopt", "*", "box"): "cvxopt duality gap on box QP above the preset "
+                                      "(4.0e-3 at 1e-3, 4.05e-9 at 1e-9)",
+    ("qpsolvers:highs", "high_accuracy", "*"): "HiGHS QP: primal feasibility tolerance has no "
+                                               "effect on QPs (HiGHS#996); x error ≈2e-8..1e-7",
+    ("casadi:highs", "high_accuracy", "*"): "HiGHS QP: primal feasibility tolerance has no "
+                                            "effect on QPs (HiGHS#996); x error ≈2e-8..1e-7",
+    ("casadi:ipqp", "*", "equality"): "casadi ipqp: LDL zero pivots on equality-constrained "
+                                      "KKT, returns non-finite x with 'success'",
+    ("casadi:superscs", "*", "*"): "casadi superscs: wrong x (err 0.12) with success on "
+                                   "equality-constrained QPs; residuals just above preset elsewhere",
+}
 
 #: backends that do not report infeasibility on the test problem, with the reason
 NO_INFEASIBILITY_DETECTION: dict[str, str] = {}
@@ -168,7 +204,7 @@ def test_residuals_match_qpsolvers_solution():
     qp, _ = _equality()
     P, q, A, b = qp.P, qp.q, qp.A, qp.b
     lb, ub = -np.ones(4), np.ones(4)
-    G, h = np.ones((1, 4)), np.array([0.8])
+    G, h = np.ones((1, 4)), np.array([2.0])
     problem = qpsolvers.Problem(P, q, G, h, A, b, lb, ub)
     sol = qpsolvers.solve_problem(problem, solver="quadprog")
     sol.x = sol.x + 1e-4  # make the residuals nonzero
@@ -239,5 +275,5 @@ def test_nlp_rosenbrock_with_constraint(name, preset):
     assert res.found, f"{name} [{preset}]: {res.status}"
     tol = 1e-2 if preset == "low_accuracy" else 1e-5
     assert np.abs(res.x - ROSENBROCK_DISK).max() <= tol
-    assert res.g[0] <= 1.0 + max(SETTINGS_TOL[preset], 1e-8)
+    assert res.x @ res.x <= 1.0 + max(SETTINGS_TOL[preset], 1e-8)  # g from x: bonmin's g is nan
     assert res.call_time_s > 0

@@ -12,8 +12,8 @@ backends (``test:raise|abort|hang|nan``, enabled by ``TRAJBENCH_TEST_BACKENDS=1`
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 
 @dataclass

@@ -106,7 +106,7 @@ def register() -> list[BackendInfo]:
     """Plugins that load (general QP) plus the structured ones, unavailable with the reason."""
     try:
         import casadi as ca
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - a failing solver is a result
         return [BackendInfo("casadi:*", "qp", False, "", f"casadi not importable: {exc}")]
     ver = f"casadi {package_version('casadi') or ca.__version__}"
     out = []
@@ -114,7 +114,7 @@ def register() -> list[BackendInfo]:
         name = f"casadi:{plugin}"
         try:
             ca.load_conic(plugin)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - a failing solver is a result
             out.append(BackendInfo(name, "qp", False, ver,
                                    f"casadi conic plugin does not load: {str(exc)[:120]}"))
             continue

@@ -57,6 +57,7 @@ class DaqpDirect(QPBackend):
         self._up_inf = np.full(n, BIG)
         self._lo_inf = np.full(max(n, m_in), -BIG)
         self._empty = np.zeros((0, n))
+        self._none = np.zeros(0)
         self._key = key
 
     def _solve(self, qp: QP, initvals) -> RawResult:
@@ -89,7 +90,7 @@ class DaqpDirect(QPBackend):
         elif up:
             bupper, blower = np.concatenate(up), np.concatenate(lo)
         else:
-            bupper = blower = self._empty[0]
+            bupper = blower = self._none
         kw = self.options
         if initvals is not None:
             kw = {**kw, "primal_start": np.asarray(initvals, dtype=float)}
@@ -201,7 +202,8 @@ class OsqpDirect(QPBackend):
         a_idx = np.tile(np.arange(m), (n, 1))
         if box:
             a_idx = np.hstack((a_idx, m + np.arange(n)[:, None]))
-        self._a_struct = (a_idx.ravel(), np.arange(0, n * per_col + 1, per_col))
+        self._a_struct = (a_idx.ravel().astype(np.int64),
+                          np.arange(n + 1, dtype=np.int64) * per_col)
         self._a_shape = (m + (n if box else 0), n)
         self._ax = np.ones((n, per_col))
         self._inf = np.full(max(n, m_in), np.inf)
@@ -277,7 +279,7 @@ class PiqpDirect(QPBackend):
 
     def _solve(self, qp: QP, initvals) -> RawResult:
         key = _dims(qp)
-        n, m_in, m_eq, box = key
+        _, m_in, m_eq, box = key
         A = np.asfortranarray(qp.A) if m_eq else None
         G = np.asfortranarray(qp.G) if m_in else None
         P = qp.P.T if qp.P.flags.c_contiguous else np.asfortranarray(qp.P)  # symmetric
@@ -321,7 +323,7 @@ class ClarabelDirect(QPBackend):
         self._settings = st
 
     def _solve(self, qp: QP, initvals) -> RawResult:
-        cl, sp = self._cl, self._sp
+        cl = self._cl
         n, m_in, m_eq, box = _dims(qp)
         blocks, rhs = [], []
         if m_eq:
@@ -347,8 +349,10 @@ class ClarabelDirect(QPBackend):
             cones.append(cl.ZeroConeT(m_eq))
         if M.shape[0] > m_eq:
             cones.append(cl.NonnegativeConeT(M.shape[0] - m_eq))
-        P = sp.csc_matrix(np.triu(qp.P))
-        solver = cl.DefaultSolver(P, qp.q, sp.csc_matrix(M), rhs, cones, self._settings)
+        # dense → csc drops structural zeros (smaller KKT than a dense pattern); the
+        # conversion is most of this backend's overhead (scipy validation, ~40 µs/matrix)
+        P, Mc = self._sp.csc_matrix(np.triu(qp.P)), self._sp.csc_matrix(M)
+        solver = cl.DefaultSolver(P, qp.q, Mc, rhs, cones, self._settings)
         r = solver.solve()
         found = r.status == cl.SolverStatus.Solved
         zc = np.asarray(r.z)
@@ -440,7 +444,7 @@ def register() -> list[BackendInfo]:
         name = f"direct:{solver}"
         try:
             cls()  # imports the solver module
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - a failing solver is a result
             out.append(BackendInfo(name, "qp", False, "", f"{type(exc).__name__}: {exc}"))
             continue
         out.append(BackendInfo(name, "qp", True, f"{solver} {package_version(dist)}", "", cls))

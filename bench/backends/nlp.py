@@ -81,7 +81,7 @@ class NLPBackend:
             t0 = perf_counter_ns()
             try:
                 out = handle(**args)
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - a failing solver is a result
                 out = exc
             t1 = perf_counter_ns()
         if isinstance(out, Exception):
@@ -90,7 +90,7 @@ class NLPBackend:
                              t, t)
         try:
             st = handle.stats()
-        except Exception:
+        except Exception:  # noqa: BLE001 - a failing solver is a result
             st = {}
         x = np.asarray(out["x"], dtype=float).ravel()
         found = bool(st.get("success", False)) and bool(np.isfinite(x).all())
@@ -109,7 +109,7 @@ def nlp_backend_infos() -> list[BackendInfo]:
     """Every nlpsol plugin considered: available if casadi loads it."""
     try:
         import casadi as ca
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - a failing solver is a result
         return [BackendInfo("casadi:*", "nlp", False, "", f"casadi not importable: {exc}")]
     ver = f"casadi {package_version('casadi') or ca.__version__}"
     out = []
@@ -117,7 +117,7 @@ def nlp_backend_infos() -> list[BackendInfo]:
         name = f"casadi:{plugin}"
         try:
             ca.load_nlpsol(plugin)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - a failing solver is a result
             out.append(BackendInfo(name, "nlp", False, ver,
                                    f"casadi nlpsol plugin does not load: {str(exc)[:120]}"))
             continue

@@ -13,10 +13,12 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from time import perf_counter_ns
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -165,13 +167,13 @@ class QPBackend:
         t0 = perf_counter_ns()
         try:
             x, found, status, iters, t_solve, y, z, z_box = self._solve(qp, initvals)
-        except Exception as exc:  # a solver failure is a result, not an error
+        except Exception as exc:  # noqa: BLE001 - a solver failure is a result, not an error
             x, found, status, iters, y, z, z_box = None, False, _exc_text(exc), None, None, None, None
             t_solve = NAN
         t1 = perf_counter_ns()
         if found and (x is None or not np.isfinite(x).all()):
             found, status = False, f"{status} (non-finite x)"
-        res = QPResult(x, found, status, iters, t_solve if t_solve == t_solve else (t1 - t0) * 1e-9,
+        res = QPResult(x, found, status, iters, t_solve if not math.isnan(t_solve) else (t1 - t0) * 1e-9,
                        (t1 - t0) * 1e-9, y=y, z=z, z_box=z_box)
         if residuals and x is not None and np.isfinite(x).all():
             res.primal_residual, res.dual_residual, res.duality_gap = primal_dual_residuals(
@@ -246,7 +248,7 @@ def _collect(module_names: tuple[str, ...], kind: str) -> dict[str, BackendInfo]
     for mod_name in module_names:
         try:
             infos = importlib.import_module(mod_name).register()
-        except Exception as exc:  # a broken backend module is never fatal
+        except Exception as exc:  # noqa: BLE001 - a broken backend module is never fatal
             infos = [BackendInfo(f"{mod_name}:*", kind, False, "", _exc_text(exc))]
         for info in infos:
             out[info.name] = info
@@ -284,7 +286,7 @@ def backend_table() -> list[dict[str, Any]]:
         from bench.backends.nlp import nlp_backend_infos
 
         rows += [i.row() for i in nlp_backend_infos()]
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - a failing solver is a result
         rows.append(BackendInfo("casadi:*", "nlp", False, "", _exc_text(exc)).row())
     return rows
 
@@ -313,7 +315,7 @@ def quiet_output():
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
-        except Exception:
+        except Exception:  # noqa: BLE001, S110 - a closed stream needs no flush
             pass
     libc.fflush(None)
     saved = [os.dup(1), os.dup(2)]

@@ -58,7 +58,7 @@ def _extras_info(solver: str, sol) -> tuple[str, int | None]:
         elif solver == "ecos" and isinstance(info, dict):
             status = str(info.get("infostring", status))
             iters = info.get("iter")
-    except Exception:  # extras are best effort
+    except Exception:  # noqa: BLE001, S110 - extras are best effort
         pass
     return status, iters
 
@@ -85,10 +85,12 @@ class QpsolversBackend(QPBackend):
     def _solve(self, qp: QP, initvals: np.ndarray | None) -> RawResult:
         qs = self._qpsolvers
         problem = qs.Problem(qp.P, qp.q, qp.G, qp.h, qp.A, qp.b, qp.lb, qp.ub)
-        t0 = perf_counter()
-        sol = qs.solve_problem(problem, solver=self.solver, initvals=initvals, verbose=False,
-                               **self.options)
-        t1 = perf_counter()
+        with warnings.catch_warnings():  # pytest & co. reset the module-level filter
+            warnings.simplefilter("ignore")
+            t0 = perf_counter()
+            sol = qs.solve_problem(problem, solver=self.solver, initvals=initvals,
+                                   verbose=False, **self.options)
+            t1 = perf_counter()
         status, iters = _extras_info(self.solver, sol)
         t_solve = sol.solve_time if sol.solve_time is not None else t1 - t0
         x = None if sol.x is None else np.asarray(sol.x, dtype=float)
@@ -99,7 +101,7 @@ def register() -> list[BackendInfo]:
     """One entry per solver qpsolvers found at import."""
     try:
         import qpsolvers
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - a failing solver is a result
         return [BackendInfo("qpsolvers:*", "qp", False, "", f"qpsolvers not importable: {exc}")]
     qv = qpsolvers.__version__
     out = []

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import importlib.util
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -119,7 +120,7 @@ class ToppraProblem:
                  tau_max=None, inv_dyn=None, backend: str = "toppra:seidel") -> None:
         import toppra as ta
         import toppra.algorithm as algo
-        import toppra.constraint as constraint
+        from toppra import constraint
 
         logging.getLogger("toppra").setLevel(logging.ERROR)
         interp = constraint.DiscretizationType.Interpolation
@@ -149,10 +150,10 @@ class ToppraProblem:
         sdd, sd, _ = self.alg.compute_parameterization(0.0, 0.0)
         code = self.alg.problem_data.return_code
         if code != RC.Ok or sd is None or not np.all(np.isfinite(sd)):
-            return ToppraResult(False, str(code), self.gridpoints, sd, None,
+            return ToppraResult(False, f"{code.name}: {code.value}", self.gridpoints, sd, None,
                                 code == RC.FailUncontrollable)
         traj = self._ta.ParametrizeConstAccel(self.path, self.gridpoints, sd)
-        return ToppraResult(True, str(code), self.gridpoints, np.asarray(sd), traj, False)
+        return ToppraResult(True, code.name, self.gridpoints, np.asarray(sd), traj, False)
 
     def feasible_sets(self) -> np.ndarray:
         """(N, 2) bounds on ṡ² at each grid point from the constraints alone (the

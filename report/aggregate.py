@@ -1,0 +1,236 @@
+"""Reading a run folder and aggregating timings (DESIGN.md §7, reference/anchors.md methodology).
+
+- shifted geometric mean: ``sgm = exp(mean ln(t_i + sh)) - sh``, the shift ``sh`` in seconds,
+  of the order of the family's typical solve time; failures charged a penalty time;
+- Dolan–Moré performance profiles: ``r_ps = t_ps / min_s t_ps`` (∞ on failure) and
+  ``rho_s(tau)`` = share of problems with ``r_ps <= tau``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import shlex
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bench.registry import COMMON_COLUMNS, InputError
+
+KEY = ["family", "instance", "method", "backend", "settings"]
+SOLVER = ["method", "backend", "settings"]
+PEERS = {"pink", "rtb_ik_lm"}
+DEFAULT_TIMEOUT_S = 600.0
+PENALTY_FACTOR = 10.0
+
+
+@dataclass
+class Run:
+    dir: Path
+    meta: dict
+    frames: dict[str, pd.DataFrame]  # family -> main CSV
+    extra: dict[str, pd.DataFrame] = field(default_factory=dict)  # other CSVs (detail tables)
+
+    @property
+    def timeout_s(self) -> tuple[float, bool]:
+        """The run's per-case time limit and whether it was given on the command line."""
+        for k in ("timeout", "timeout_s"):
+            if isinstance(self.meta.get(k), (int, float)):
+                return float(self.meta[k]), True
+        try:
+            argv = shlex.split(str(self.meta.get("command", "")))
+        except ValueError:
+            argv = str(self.meta.get("command", "")).split()
+        for i, a in enumerate(argv):
+            try:
+                if a == "--timeout" and i + 1 < len(argv):
+                    return float(argv[i + 1]), True
+                if a.startswith("--timeout="):
+                    return float(a.split("=", 1)[1]), True
+            except ValueError:
+                pass
+        return DEFAULT_TIMEOUT_S, False
+
+
+def _read_csv(p: Path) -> pd.DataFrame:
+    df = pd.read_csv(p, keep_default_na=True, dtype={c: str for c in KEY + ["run_id"]})
+    for c in KEY:
+        if c in df:
+            df[c] = df[c].fillna("").astype(str)
+    if "success" in df:
+        df["success"] = df["success"].astype(str).str.lower().isin(["true", "1", "1.0"])
+    if "status" in df:
+        df["status"] = df["status"].fillna("").astype(str)
+    for c in df.columns:
+        if c not in KEY + ["run_id", "status", "success", "solver_status", "message"] and \
+                df[c].dtype == object:
+            conv = pd.to_numeric(df[c], errors="coerce")
+            if conv.notna().sum() >= df[c].notna().sum() * 0.99 and df[c].notna().any():
+                df[c] = conv
+    return df
+
+
+def load_run(run_dir) -> Run:
+    d = Path(run_dir)
+    if not d.exists():
+        raise InputError(f"run folder '{d}' does not exist")
+    if not d.is_dir():
+        raise InputError(f"'{d}' is not a folder; give a run folder (it holds run.json and <family>.csv)")
+    meta = {}
+    mp = d / "run.json"
+    if mp.exists():
+        try:
+            meta = json.loads(mp.read_text())
+        except (OSError, ValueError) as e:
+            raise InputError(f"'{mp}' is not readable JSON ({e})") from None
+    frames, extra = {}, {}
+    for p in sorted(d.glob("*.csv")):
+        try:
+            with p.open() as fh:
+                header = fh.readline().strip().split(",")
+        except OSError:
+            continue
+        if tuple(header[: len(COMMON_COLUMNS)]) == tuple(COMMON_COLUMNS):
+            df = _read_csv(p)
+            if len(df):
+                frames[p.stem] = df
+        elif all(c in header for c in KEY):
+            extra[p.stem] = _read_csv(p)
+    if not mp.exists() and not frames:
+        raise InputError(f"'{d}' is not a run folder: it has neither run.json nor a family CSV")
+    return Run(d, meta, frames, extra)
+
+
+# ---------------------------------------------------------------- time aggregation
+
+
+def nice_shift(times) -> float:
+    """A round shift (10^k s) of the order of the typical successful time."""
+    t = np.asarray([x for x in times if np.isfinite(x) and x > 0], float)
+    if not len(t):
+        return 1e-3
+    return float(10.0 ** math.floor(math.log10(np.median(t))))
+
+
+def sgm(values, shift: float) -> float:
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return float("nan")
+    return float(np.exp(np.mean(np.log(v + shift))) - shift)
+
+
+@dataclass
+class Penalty:
+    value: float
+    rule: str  # caption text
+
+
+def penalty(df: pd.DataFrame, run: Run, col: str = "solve_time_s") -> Penalty:
+    limit, given = run.timeout_s
+    ok = df.loc[df["success"], col] if col in df else pd.Series(dtype=float)
+    ok = pd.to_numeric(ok, errors="coerce").dropna()
+    lim_txt = f"the run's time limit ({fmt_time(limit)}{'' if given else ', the default'})"
+    if len(ok) and PENALTY_FACTOR * ok.max() < limit:
+        return Penalty(float(PENALTY_FACTOR * ok.max()),
+                       f"failures are charged {PENALTY_FACTOR:g} × the largest successful time "
+                       f"in this family ({fmt_time(PENALTY_FACTOR * ok.max())}), which is below "
+                       f"{lim_txt}")
+    return Penalty(limit, f"failures are charged {lim_txt}")
+
+
+def charged_times(df: pd.DataFrame, pen: float, col: str = "solve_time_s") -> pd.Series:
+    t = pd.to_numeric(df[col], errors="coerce") if col in df else pd.Series(np.nan, df.index)
+    t = t.where(df["success"] & t.notna(), pen)
+    return t.astype(float)
+
+
+def case_times(df: pd.DataFrame, pen: float, col: str = "solve_time_s") -> pd.DataFrame:
+    """Per case the median over repeats of the charged time, and the success share."""
+    d = df.assign(_t=charged_times(df, pen, col), _s=df["success"].astype(float))
+    g = d.groupby(KEY, sort=False)
+    return g.agg(t=("_t", "median"), success=("_s", "mean"), n=("_s", "size")).reset_index()
+
+
+# ---------------------------------------------------------------- performance profiles
+
+
+def profile_ratios(times: pd.DataFrame) -> pd.DataFrame:
+    """times: index problems, columns solvers, NaN/inf = failed. Returns r_ps (inf on failure).
+
+    Problems that every solver failed are dropped (their ratio is undefined)."""
+    t = times.astype(float).where(np.isfinite(times.astype(float)) & (times > 0))
+    best = t.min(axis=1)
+    keep = best.notna()
+    r = t[keep].div(best[keep], axis=0)
+    return r.fillna(np.inf)
+
+
+def profile_curve(r: pd.Series) -> tuple[np.ndarray, np.ndarray]:
+    """Step-function points (tau, rho) of one solver's ratios."""
+    v = np.sort(np.asarray(r, float))
+    n = len(v)
+    fin = v[np.isfinite(v)]
+    taus = np.unique(np.concatenate([[1.0], fin]))
+    rho = np.array([(v <= tau).sum() / n for tau in taus]) if n else np.zeros(len(taus))
+    return taus, rho
+
+
+# ---------------------------------------------------------------- formatting
+
+
+def fmt_time(s) -> str:
+    try:
+        s = float(s)
+    except (TypeError, ValueError):
+        return "–"
+    if not np.isfinite(s):
+        return "–"
+    a = abs(s)
+    if a == 0:
+        return "0 s"
+    if a < 1e-3:
+        return f"{s * 1e6:.3g} µs"
+    if a < 1:
+        return f"{s * 1e3:.3g} ms"
+    return f"{s:.3g} s"
+
+
+def fmt_num(v, digits: int = 3) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        s = str(v)
+        return s if s and s != "nan" else "–"
+    if not np.isfinite(f):
+        return "–" if math.isnan(f) else ("∞" if f > 0 else "−∞")
+    if f == int(f) and abs(f) < 1e6:
+        return str(int(f))
+    a = abs(f)
+    if a >= 1e4 or a < 1e-3:
+        return f"{f:.{digits - 1}e}"
+    return f"{f:.{digits}g}"
+
+
+def method_label(method: str) -> str:
+    return f"{method} *(peer)*" if method in PEERS else method
+
+
+def solver_label(method: str, backend: str, settings: str, show_settings: bool) -> str:
+    s = f"{method}{' (peer)' if method in PEERS else ''} · {backend}"
+    return f"{s} · {settings}" if show_settings else s
+
+
+def parse_float(rx: str, text: str) -> float:
+    m = re.search(rx, text)
+    try:
+        return float(m.group(1)) if m else float("nan")
+    except ValueError:
+        return float("nan")
