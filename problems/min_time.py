@@ -739,7 +739,7 @@ INSTANCES: dict[str, dict] = {
     # acceleration limits only, straight joint-space line (3-4-5 is +20.1 %, seed 5.4)
     "panda_line_accel": dict(robot="panda", velocity_scale=0.0, acceleration_limit=PANDA_ACC,
                              waypoints=[_panda_path()[0], _panda_path()[2]], gridpoints=1000),
-    "panda_spline": dict(robot="panda", waypoints=_panda_path(), torque_scale=0.6),
+    "panda_spline": dict(robot="panda", waypoints=_panda_path(), torque_scale=0.4),
     "panda_accel": dict(robot="panda", waypoints=_panda_path(), torque_scale=0.6,
                         acceleration_limit=PANDA_ACC),
     "puma560_spline": dict(robot="puma560", waypoints=PUMA_PATH, torque_scale=0.5),

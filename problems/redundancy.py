@@ -470,23 +470,34 @@ def _series(inst: Instance, out: RunOutput, m: dict, qd_ratio: np.ndarray) -> di
 
 # ============================================================================ instances, suites
 
-_PANDA_Q0 = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, math.pi / 4]
-
+# Start configurations and paths picked (seeded search, scripts/bench_redundancy.py --help) so
+# that the minimum-norm baseline stays at, or drifts to, low manipulability or a joint limit.
 INSTANCES = {
-    "planar3r_line": dict(robot="planar3r", task="position", path="line",
-                          displacement=[1.2, 0.6, 0.0], duration=5.0, dt=0.01, k_w=2.0),
+    # pinv runs into the joint-3 limit (−2.8 rad) on the second turn; the others do not
     "planar3r_circle": dict(robot="planar3r", task="position", path="circle", radius=0.5,
-                            duration=8.0, dt=0.005, k_w=2.0),
+                            turns=2.0, q0=[0.2, 0.3, 2.4], duration=8.0, dt=0.005, K=40.0,
+                            k_w=2.0),
+    "planar3r_line": dict(robot="planar3r", task="position", path="line", q0=[0.2, 2.2, 0.4],
+                          displacement=[0.8, 0.6, 0.0], duration=5.0, dt=0.01, k_w=2.0),
+    # pinv keeps the poor start posture (w ≈ 0.085) all along
     "panda_line": dict(robot="panda", task="position", path="line",
-                       displacement=[0.35, 0.0, -0.25], duration=5.0, dt=0.005, k_w=5.0),
-    "panda_circle": dict(robot="panda", task="position", path="circle", radius=0.2,
-                         normal=[1.0, 0.0, 0.0], duration=8.0, dt=0.002, k_w=5.0),
+                       q0=[0.764, -0.274, -1.48, -1.105, 0.103, 1.367, -0.057],
+                       displacement=[-0.023, 0.139, 0.265], duration=5.0, dt=0.005, k_w=10.0),
+    # gradient projection pushes joint 6 past its limit; the QP's damper holds it
+    "panda_limits": dict(robot="panda", task="position", path="line",
+                         q0=[-0.387, -0.744, -1.66, -1.402, -0.817, 2.321, -1.219],
+                         displacement=[0.15, 0.072, -0.25], duration=5.0, dt=0.002, k_w=20.0),
     "panda_pose_line": dict(robot="panda", task="pose", path="line",
-                            displacement=[0.3, 0.2, 0.0], duration=6.0, dt=0.005, k_w=5.0),
+                            q0=[-1.304, -0.256, -2.004, -2.07, -0.32, 0.828, 0.54],
+                            displacement=[0.007, -0.292, 0.068], duration=6.0, dt=0.005,
+                            k_w=10.0),
     "iiwa14_line": dict(robot="iiwa14", task="position", path="line",
-                        displacement=[0.3, 0.0, -0.3], duration=5.0, dt=0.005, k_w=5.0),
-    "iiwa14_pose_circle": dict(robot="iiwa14", task="pose", path="circle", radius=0.15,
-                               normal=[0.0, 0.0, 1.0], duration=10.0, dt=0.001, k_w=5.0),
+                        q0=[-0.99, -0.591, 1.305, -1.197, 0.416, 0.67, -1.335],
+                        displacement=[0.234, 0.085, -0.167], duration=10.0, dt=0.001, k_w=10.0),
+    "iiwa14_pose_line": dict(robot="iiwa14", task="pose", path="line",
+                             q0=[-1.328, 0.724, 1.048, 0.196, 1.749, -0.863, 1.5],
+                             displacement=[0.084, 0.136, -0.254], duration=5.0, dt=0.005,
+                             k_w=10.0),
 }
 
 _QUICK_QP = ["direct:daqp", "qpsolvers:proxqp", "casadi:qpoases"]
@@ -505,7 +516,7 @@ SUITES = {
          "repeat": 5},
         {"instances": list(INSTANCES), "methods": ["pink", "pink(secondary=posture)"],
          "repeat": 5},
-        {"instances": ["planar3r_line", "planar3r_circle", "panda_line", "iiwa14_line"],
+        {"instances": ["planar3r_line", "planar3r_circle", "panda_line", "panda_limits"],
          "methods": ["nlp_path"], "repeat": 5},
     ],
 }
