@@ -131,6 +131,7 @@ def _serve(r_job: int, w_res: int) -> None:
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)  # C-level solver output must not reach the protocol pipe
     os.dup2(devnull, 2)
+    os.environ["TRAJBENCH_QUIET"] = "1"  # backends need not redirect output per call
     from .case import execute
 
     parent = os.getppid()

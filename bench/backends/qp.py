@@ -311,6 +311,9 @@ def quiet_output():
     import ctypes
     import sys
 
+    if os.environ.get("TRAJBENCH_QUIET") == "1":  # a worker: fds 1 and 2 are /dev/null already
+        yield
+        return
     libc = ctypes.CDLL(None)
     for stream in (sys.stdout, sys.stderr):
         try:

@@ -1,0 +1,239 @@
+"""Tests of the min_time family (issue 7): closed forms, cross-method agreement on the same
+discretisation, the seed's 3-4-5 / cycloidal baselines, grid convergence, infeasibility.
+
+Instances with dynamics are checked at 1000 grid points on three of them (planar2r_accel,
+puma560_spline, panda_spline) to keep the file fast; scripts/bench_min_time.py covers all."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.interpolate import CubicSpline
+
+from bench.case import run_inline
+from bench.registry import InputError, get_family
+from problems import min_time as mt
+from problems.trajectory import (
+    PEAKS, NaturalSpline, cycloidal, min_duration_straight, poly345,
+)
+
+FAM = "min_time"
+
+
+def row(instance, method, backend=None, **over):
+    return run_inline(FAM, instance, method, backend=backend, overrides=over or None).row
+
+
+# ---------------------------------------------------------------- primitives (seed 5.2–5.5)
+
+
+def test_natural_spline_matches_scipy_and_seed_end_conditions():
+    rng = np.random.default_rng(3)
+    W = rng.normal(size=(6, 3))
+    sp = NaturalSpline.through(W)
+    ref = CubicSpline(sp.knots, W, bc_type="natural")
+    s = np.linspace(0, 1, 777)
+    for order in range(3):
+        assert np.allclose(sp(s, order), ref(s, order), atol=1e-10)
+    assert np.allclose(sp(sp.knots), W, atol=1e-12)
+    assert np.allclose(sp(np.array([0.0, 1.0]), 2), 0.0, atol=1e-10)  # s''_1 = s''_N = 0
+
+
+def test_two_waypoints_give_a_straight_line_linear_in_s():
+    sp = NaturalSpline.through([[0.0, 1.0], [2.0, -1.0]])
+    s = np.linspace(0, 1, 11)
+    assert np.allclose(sp(s), np.outer(1 - s, [0, 1]) + np.outer(s, [2, -1]))
+    assert np.allclose(sp(s, 2), 0.0)
+
+
+@pytest.mark.parametrize("form,fn", [("poly345", poly345), ("cycloidal", cycloidal)])
+def test_normal_forms_boundary_conditions_and_peaks(form, fn):
+    t = np.linspace(0, 1, 200001)
+    s, ds, dds = fn(t)
+    assert np.allclose([s[0], s[-1], ds[0], ds[-1], dds[0], dds[-1]], [0, 1, 0, 0, 0, 0],
+                       atol=1e-12)
+    assert np.max(ds) == pytest.approx(PEAKS[form][0], rel=1e-9)  # eqs 5.3 / 5.5
+    assert np.max(np.abs(dds)) == pytest.approx(PEAKS[form][1], rel=1e-8)  # eqs 5.4 / 5.6
+    # derivatives consistent with s itself
+    assert np.allclose(np.gradient(s, t), ds, atol=1e-4)
+
+
+# ---------------------------------------------------------------- closed form: trapezoid
+
+
+def _trapezoid_T():
+    p = mt.INSTANCES["single_joint_trapezoid"]
+    d = abs(p["waypoints"][1][0] - p["waypoints"][0][0])
+    from problems.robots import load_robot
+
+    v = p["velocity_scale"] * load_robot("planar2r").qd_max[0]
+    a = p["acceleration_limit"]
+    assert d > v * v / a  # the trapezoid has a cruise phase
+    return d / v + v / a
+
+
+@pytest.mark.parametrize("method,backend", [("toppra", None), ("convex", "casadi:ipopt"),
+                                            ("convex", "direct:clarabel-socp")])
+def test_single_joint_trapezoid_matches_closed_form(method, backend):
+    r = row("single_joint_trapezoid", method, backend, gridpoints=1000)
+    assert r["status"] == "ok" and r["success"], r["message"]
+    assert r["duration_s"] == pytest.approx(_trapezoid_T(), rel=5e-3)
+
+
+# ---------------------------------------------------------------- toppra vs convex, dynamics
+
+DYN_CASES = [("planar2r_accel", "casadi:ipopt"), ("puma560_spline", "direct:clarabel-socp"),
+             ("panda_spline", "direct:clarabel-socp")]
+
+
+@pytest.mark.parametrize("instance,backend", DYN_CASES)
+def test_toppra_and_convex_agree_and_pass_resampled_checks(instance, backend):
+    a = row(instance, "toppra", gridpoints=1000)
+    b = row(instance, "convex", backend, gridpoints=1000)
+    for r in (a, b):
+        assert r["status"] == "ok" and r["success"], (r["method"], r["message"])
+        assert r["torque_violation"] <= 1e-3 and r["vel_violation"] <= 1e-3
+        assert r["path_deviation"] <= 1e-6 and r["endpoint_error"] <= 1e-6
+    assert b["duration_s"] == pytest.approx(a["duration_s"], rel=5e-3)
+
+
+def test_socp_backends_and_ipopt_agree():
+    d = [row("planar2r_spline", "convex", be)["duration_s"]
+         for be in ("casadi:ipopt", "direct:clarabel-socp", "direct:ecos-socp")]
+    assert max(d) - min(d) <= 1e-4 * min(d)
+
+
+def test_collocation_close_to_toppra():
+    a = row("planar2r_spline", "toppra")
+    c = row("planar2r_spline", "collocation")
+    assert c["status"] == "ok" and c["success"], c["message"]
+    assert c["duration_s"] == pytest.approx(a["duration_s"], rel=5e-3)
+
+
+# ---------------------------------------------------------------- baselines (seed 5.2–5.3)
+
+
+@pytest.mark.parametrize("instance", [i for i in mt.INSTANCES
+                                      if not i.startswith("panda_grid") and "infeasible" not in i])
+def test_baselines_never_faster_than_toppra(instance):
+    t = row(instance, "toppra")
+    assert t["status"] == "ok"
+    for m in ("poly345", "cycloidal"):
+        r = row(instance, m)
+        assert r["status"] == "ok" and r["success"], (m, r["message"])
+        assert r["duration_s"] >= t["duration_s"]
+
+
+def test_poly345_is_20_1_percent_slower_on_acceleration_limited_line():
+    p = mt.INSTANCES["panda_line_accel"]
+    dq = np.subtract(p["waypoints"][1], p["waypoints"][0])
+    acc = np.asarray(p["acceleration_limit"])
+    T_opt = 2.0 * math.sqrt(np.max(np.abs(dq) / acc))  # bang-bang optimum
+    t = row("panda_line_accel", "toppra", gridpoints=1000)
+    assert t["duration_s"] == pytest.approx(T_opt, rel=1e-3)
+    r = row("panda_line_accel", "poly345")
+    assert r["duration_s"] == pytest.approx(min_duration_straight(dq, None, acc), rel=1e-12)
+    slow = 100.0 * (r["duration_s"] / t["duration_s"] - 1.0)
+    assert slow == pytest.approx(20.1, abs=0.5)
+    c = row("panda_line_accel", "cycloidal")
+    assert 100.0 * (c["duration_s"] / T_opt - 1.0) == pytest.approx(25.3, abs=0.5)
+
+
+# ---------------------------------------------------------------- grid convergence
+
+
+def test_durations_converge_as_grid_is_refined():
+    grids = (50, 100, 200, 500, 1000, 2000)
+    T = np.array([row("planar2r_spline", "toppra", gridpoints=n)["duration_s"] for n in grids])
+    ref = run_inline(FAM, "planar2r_spline", "toppra", overrides={"gridpoints": 2000})
+    inst = mt.build(get_family(FAM).resolve_params(
+        dict(mt.INSTANCES["planar2r_spline"], gridpoints=2000), "t"))
+    T_inf = inst.ref_duration  # 4000 points
+    assert ref.row["status"] == "ok"
+    err = np.abs(T - T_inf)
+    assert np.all(np.diff(err) < 0)  # monotone convergence
+    assert err[-1] < 0.2 * err[0]
+    rate = np.polyfit(np.log(grids[:-1]), np.log(err[:-1]), 1)[0]
+    assert rate < -0.7  # at least ~first order (TOPP-RA's Interpolation scheme)
+
+
+# ---------------------------------------------------------------- infeasible instance
+
+ALL_METHODS = [("toppra", None), ("convex", "casadi:ipopt"), ("convex", "direct:clarabel-socp"),
+               ("convex", "direct:ecos-socp"), ("collocation", None), ("poly345", None),
+               ("cycloidal", None)]
+
+
+@pytest.mark.parametrize("method,backend", ALL_METHODS)
+def test_infeasible_instance_reports_infeasible(method, backend):
+    r = row("planar2r_infeasible", method, backend, gridpoints=60)
+    assert r["status"] == "infeasible", r
+    assert not r["success"]
+    assert math.isnan(r["duration_s"])
+    assert "gravity load" in r["message"]
+
+
+# ---------------------------------------------------------------- the suite's own checks
+
+
+def test_resampled_checks_catch_a_too_fast_trajectory():
+    fam = get_family(FAM)
+    params = fam.resolve_params(dict(mt.INSTANCES["planar2r_spline"]), "t")
+    inst = mt.build(params)
+    st, T, _, _ = mt.scaled_duration(inst, "poly345")
+    from bench.registry import Ctx
+    from problems.trajectory import ScaledTimeLaw, joint_motion
+
+    ctx = Ctx(fam, "planar2r_spline", inst, params, fam.methods["poly345"], {}, "numpy",
+              "default")
+    for scale, ok in ((1.0, True), (0.97, False)):
+        law = ScaledTimeLaw("poly345", scale * T)
+        out = mt.MinTimeOutput("ok", duration=scale * T,
+                               sample=lambda t, law=law: joint_motion(inst.path, law, t))
+        o = fam.evaluate(ctx, out)
+        assert o.success is ok, o.message
+        if not ok:
+            assert o.metrics["torque_violation"] > 1e-3
+    # a trajectory off the path is caught too
+    law = ScaledTimeLaw("poly345", T)
+
+    def off(t):
+        q, qd, qdd = joint_motion(inst.path, law, t)
+        return q + 1e-3 * np.sin(np.pi * t / T)[:, None], qd, qdd
+
+    o = fam.evaluate(ctx, mt.MinTimeOutput("ok", duration=T, sample=off))
+    assert not o.success and o.metrics["path_deviation"] > 1e-4
+
+
+def test_torque_recomputation_matches_closed_form_planar2r():
+    """The RNEA used by the checks equals the closed-form 2R rod dynamics (seed 3.3)."""
+    from problems.robots import load_robot
+
+    r = load_robot("planar2r")
+    q, qd, qdd = np.array([0.3, -0.7]), np.array([1.1, -0.4]), np.array([0.5, 2.0])
+    m, a, g = 1.0, 1.0, 9.81
+    I = m * a * a / 12
+    c2 = math.cos(q[1])
+    M11 = 2 * I + m * (a / 2) ** 2 + m * (a * a + (a / 2) ** 2 + 2 * a * (a / 2) * c2)
+    M12 = I + m * ((a / 2) ** 2 + a * (a / 2) * c2)
+    M22 = I + m * (a / 2) ** 2
+    h = m * a * (a / 2) * math.sin(q[1])
+    C = np.array([-h * qd[1] * (2 * qd[0] + qd[1]), h * qd[0] ** 2])
+    G = np.array([m * g * (a / 2) * math.cos(q[0]) + m * g * (a * math.cos(q[0]) + a / 2 *
+                  math.cos(q[0] + q[1])), m * g * a / 2 * math.cos(q[0] + q[1])])
+    tau = np.array([[M11, M12], [M12, M22]]) @ qdd + C + G
+    assert np.allclose(r.rnea(q, qd, qdd), tau, atol=1e-9)
+
+
+def test_bad_parameters_are_rejected_with_one_sentence():
+    fam = get_family(FAM)
+    with pytest.raises(InputError, match="waypoints"):
+        fam.resolve_params({"robot": "planar2r", "waypoints": [[0, 0, 0], [1, 1, 1]]}, "x")
+    with pytest.raises(InputError, match="acceleration_limit"):
+        fam.resolve_params({"robot": "planar2r", "waypoints": [[0, 0], [1, 1]],
+                            "acceleration_limit": [1.0, 2.0, 3.0]}, "x")
+    with pytest.raises(InputError, match="no dynamics"):
+        fam.resolve_params({"robot": "stanford", "waypoints": [[0, 0, 0.5, 0, 0, 0],
+                            [0.3, 0.2, 0.6, 0, 0, 0]], "torque_scale": 1.0}, "x")

@@ -1,0 +1,215 @@
+"""Tests of the redundancy family (issue 4): seed 2.4 identities, method claims, backend agreement,
+the suite's own success verdict."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bench.case import get_instance, run_inline
+from bench.registry import Ctx, InputError, get_family
+from problems.redundancy import RunOutput, evaluate, run_steps
+from problems.redundancy_kin import (
+    Kin, ManipGrad, damper_bounds, gradient_projection_velocity, manipulability,
+    null_space_projection, pinv_velocity, task_error,
+)
+from problems.robots import load_robot
+
+FAM = "redundancy"
+
+
+def _inst(name: str, **over):
+    fam = get_family(FAM)
+    p = fam.resolve_params({**fam.instances[name], **over}, name)
+    return get_instance(fam, name, p), p
+
+
+# ----------------------------------------------------------------- kernels
+
+
+@pytest.mark.parametrize("robot,rows", [("panda", (0, 1, 2)), ("panda", (0, 1, 2, 3, 4, 5)),
+                                        ("iiwa14", (0, 1, 2, 3, 4, 5)), ("planar3r", (0, 1))])
+def test_manipulability_gradient_matches_finite_differences_and_engine(robot, rows):
+    r = load_robot(robot)
+    kin, mg = Kin(r.model), ManipGrad(r.n, rows)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q = r.random_q(rng, 0.1)
+        J = kin(q)[1]
+        w, g = mg(J)
+        assert w == pytest.approx(r.manipulability(q, rows), rel=1e-12)
+        h = 1e-6
+        fd = np.array([(manipulability(kin(q + h * e)[1], rows)
+                        - manipulability(kin(q - h * e)[1], rows)) / (2 * h) for e in np.eye(r.n)])
+        np.testing.assert_allclose(g, fd, atol=1e-7 * max(1.0, np.abs(fd).max()))
+        np.testing.assert_allclose(g, r.manipulability_gradient(q, rows), atol=1e-12)
+
+
+def test_null_space_term_leaves_task_velocity_unchanged():
+    """Seed 2.66: J (1 − J⁺J) q̇₀ = 0, hence gradient projection still gives J q̇ = v (2.75)."""
+    rng = np.random.default_rng(0)
+    for robot, rows in (("panda", [0, 1, 2]), ("iiwa14", list(range(6))), ("planar3r", [0, 1])):
+        r = load_robot(robot)
+        q = r.random_q(rng, 0.1)
+        Jr = r.jacobian(q)[rows]
+        q0 = rng.normal(size=r.n)
+        assert np.abs(Jr @ null_space_projection(Jr, q0)).max() < 1e-12
+        v = rng.normal(size=len(rows))
+        qd_min = pinv_velocity(Jr, v)
+        qd = gradient_projection_velocity(Jr, v, q0)
+        np.testing.assert_allclose(Jr @ qd, v, atol=1e-12)
+        np.testing.assert_allclose(Jr @ qd_min, v, atol=1e-12)
+        # the minimum-norm solution is orthogonal to the null space (2.71 is min-norm)
+        assert abs(qd_min @ null_space_projection(Jr, q0)) < 1e-10
+        assert np.linalg.norm(qd_min) <= np.linalg.norm(qd) + 1e-12
+
+
+def test_velocity_damper_bounds():
+    q_min, q_max, qd = np.array([-1.0]), np.array([1.0]), np.array([2.0])
+    lb, ub = damper_bounds(np.array([0.0]), q_min, q_max, qd, 1.0, 0.9, 0.05)
+    assert (lb[0], ub[0]) == (-2.0, 2.0)  # outside the influence distance
+    lb, ub = damper_bounds(np.array([1.0 - 0.05]), q_min, q_max, qd, 1.0, 0.9, 0.05)
+    assert ub[0] == pytest.approx(0.0, abs=1e-12) and lb[0] == -2.0
+    lb, ub = damper_bounds(np.array([-1.0 + 0.475]), q_min, q_max, qd, 1.0, 0.9, 0.05)
+    assert lb[0] == pytest.approx(-0.5)
+
+
+# ----------------------------------------------------------------- the control laws
+
+
+def _task_velocity_residual(inst, out: RunOutput, mp=None):
+    """max |J(q_k) q̇_k − (ẋd_k + K e_k)| over steps where no velocity bound/damper is near."""
+    r, rows = inst.robot, inst.rows
+    kin = Kin(r.model)
+    K = inst.params["K"]
+    Q = out.q
+    qd = np.diff(Q, axis=0) / inst.dt
+    worst, used = 0.0, 0
+    for k in range(len(qd)):
+        M, J = kin(Q[k])
+        e = task_error(M, inst.path.p[k], inst.path.R[k], rows)
+        v = inst.v_des[k] + K * e
+        if mp is not None:
+            lb, ub = damper_bounds(Q[k], inst.q_min, inst.q_max, inst.qd_max, mp["eta"],
+                                   mp["rho_i"], mp["rho_s"])
+            if (qd[k] - lb).min() < 1e-6 or (ub - qd[k]).min() < 1e-6:
+                continue
+        worst = max(worst, float(np.abs(J[list(rows)] @ qd[k] - v).max()))
+        used += 1
+    return worst, used
+
+
+@pytest.mark.parametrize("name", ["planar3r_line", "panda_line", "panda_pose_line"])
+def test_task_equality_holds_for_pinv_gradient_projection_and_qp(name):
+    inst, _ = _inst(name, duration=0.6)
+    mp = {p.name: p.default for p in get_family(FAM).methods["qp"].params}
+    from problems.redundancy import QPStep
+
+    for law in ("pinv", "gradient_projection"):
+        worst, used = _task_velocity_residual(inst, run_steps(inst, law))
+        assert used > 50 and worst < 1e-9, (law, worst)
+    step = QPStep(inst, "direct:daqp", "high_accuracy", None, mp)
+    out = run_steps(inst, "qp", qp_step=step)
+    assert out.failed_at is None and out.slack_steps == 0
+    worst, used = _task_velocity_residual(inst, out, mp)
+    assert used > 50 and worst < 1e-9, ("qp", worst)
+
+
+@pytest.mark.parametrize("name", ["planar3r_line", "panda_line"])
+def test_gradient_projection_and_qp_raise_mean_manipulability_over_pinv(name):
+    rows = {m: run_inline(FAM, name, m).row for m in ("pinv", "gradient_projection", "qp")}
+    base = rows["pinv"]["w_mean"]
+    for m in ("gradient_projection", "qp"):
+        assert rows[m]["status"] == "ok" and rows[m]["success"], rows[m]["message"]
+        assert rows[m]["w_mean"] > 1.05 * base, (m, rows[m]["w_mean"], base)
+        assert rows[m]["w_gain_vs_pinv_pct"] > 5.0
+
+
+def test_qp_gain_on_panda_limits_with_damper_where_gradient_projection_violates():
+    qp = run_inline(FAM, "panda_limits", "qp").row
+    gp = run_inline(FAM, "panda_limits", "gradient_projection").row
+    assert qp["success"] and qp["pos_limit_violation"] == 0.0 and qp["vel_limit_violation"] == 0
+    assert qp["w_gain_vs_pinv_pct"] >= 30.0
+    assert gp["pos_limit_violation"] > 1e-3 and not gp["success"]
+
+
+def test_nlp_path_reaches_at_least_the_qp_value_on_planar3r():
+    qp = run_inline(FAM, "planar3r_line", "qp").row
+    nlp = run_inline(FAM, "planar3r_line", "nlp_path", backend="casadi:ipopt").row
+    assert nlp["status"] == "ok" and nlp["success"], nlp["message"]
+    assert nlp["w_mean"] >= qp["w_mean"]
+
+
+# ----------------------------------------------------------------- QP backends agree
+
+
+def _qp_backends():
+    from bench.backends import expand
+
+    return expand(("qp",))
+
+
+#: backends that cannot reach the 1e-9 preset on this QP (observed here; reason given)
+INACCURATE = {}
+
+
+@pytest.mark.parametrize("backend", _qp_backends())
+def test_qp_trajectory_is_the_same_on_every_backend_at_high_accuracy(backend):
+    over = {"duration": 0.5, "dt": 0.005}
+    ref = run_inline(FAM, "panda_limits", "qp", backend="direct:daqp", settings="high_accuracy",
+                     overrides=over)
+    if backend in INACCURATE:
+        pytest.xfail(INACCURATE[backend])
+    res = run_inline(FAM, "panda_limits", "qp", backend=backend, settings="high_accuracy",
+                     overrides=over)
+    assert res.row["status"] == "ok", res.row["message"]
+    dq = np.abs(res.series["ts/q"] - ref.series["ts/q"]).max()
+    assert dq < 1e-6, dq
+
+
+# ----------------------------------------------------------------- the suite's verdict
+
+
+def test_no_success_while_a_limit_is_violated():
+    fam = get_family(FAM)
+    inst, p = _inst("planar3r_circle")
+    row = run_inline(FAM, "planar3r_circle", "pinv").row  # pinv runs into joint 3's limit
+    assert row["pos_limit_violation"] > 0.1 and not row["success"]
+    m = fam.methods["pinv"]
+    ctx = Ctx(fam, "planar3r_circle", inst, p, m, {}, "numpy", "default")
+    good = run_steps(inst, "gradient_projection")
+    assert evaluate(ctx, good).success
+    pos = good.q.copy()
+    pos[-1, 0] = inst.q_max[0] + 1e-4  # one sample past the position limit
+    out = evaluate(ctx, RunOutput(good.t, pos, good.step_ns))
+    assert not out.success and out.metrics["pos_limit_violation"] == pytest.approx(1e-4, rel=1e-3)
+    vel = good.q.copy()
+    vel[5:, 1] += 1.05 * inst.qd_max[1] * inst.dt  # one step 5 % too fast on joint 2
+    out = evaluate(ctx, RunOutput(good.t, vel, good.step_ns))
+    assert not out.success and out.metrics["vel_limit_violation"] > 0.0
+
+
+@pytest.mark.parametrize("name,method,backend", [
+    ("planar3r_circle", "gradient_projection", None), ("planar3r_circle", "qp", "direct:daqp"),
+    ("panda_limits", "gradient_projection", None), ("panda_limits", "pink", "qpsolvers:daqp"),
+])
+def test_success_implies_no_violation(name, method, backend):
+    if method == "pink":
+        pytest.importorskip("pink")
+    row = run_inline(FAM, name, method, backend=backend).row
+    if row["success"]:
+        assert row["pos_limit_violation"] <= 1e-6 and row["vel_limit_violation"] <= 1e-6
+        assert row["track_err_max"] <= 1e-3
+    else:
+        assert (row["pos_limit_violation"] > 1e-6 or row["vel_limit_violation"] > 1e-6
+                or row["track_err_max"] > 1e-3 or row["status"] != "ok")
+
+
+def test_bad_instances_are_rejected_with_one_sentence():
+    fam = get_family(FAM)
+    with pytest.raises(InputError, match="no redundancy"):
+        fam.resolve_params({"robot": "planar3r", "task": "pose"}, "x")
+    with pytest.raises(InputError, match="unknown robot"):
+        fam.resolve_params({"robot": "nope"}, "x")
+    with pytest.raises(InputError, match="K·dt"):
+        fam.resolve_params({"K": 200.0, "dt": 0.01}, "x")
