@@ -178,9 +178,11 @@ def test_infeasible_instance_reports_infeasible(method, backend):
 # ---------------------------------------------------------------- the suite's own checks
 
 
-def test_resampled_checks_catch_a_too_fast_trajectory():
+@pytest.mark.parametrize("vscale,key", [(1.0, "vel_violation"), (0.0, "torque_violation")])
+def test_resampled_checks_catch_a_too_fast_trajectory(vscale, key):
     fam = get_family(FAM)
-    params = fam.resolve_params(dict(mt.INSTANCES["planar2r_spline"]), "t")
+    params = fam.resolve_params(dict(mt.INSTANCES["planar2r_spline"], velocity_scale=vscale),
+                                "t")
     inst = mt.build(params)
     st, T, _, _ = mt.scaled_duration(inst, "poly345")
     from bench.registry import Ctx
@@ -195,7 +197,7 @@ def test_resampled_checks_catch_a_too_fast_trajectory():
         o = fam.evaluate(ctx, out)
         assert o.success is ok, o.message
         if not ok:
-            assert o.metrics["torque_violation"] > 1e-3
+            assert o.metrics[key] > 1e-2
     # a trajectory off the path is caught too
     law = ScaledTimeLaw("poly345", T)
 

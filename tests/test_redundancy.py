@@ -150,7 +150,14 @@ def _qp_backends():
 
 
 #: backends that cannot reach the 1e-9 preset on this QP (observed here; reason given)
-INACCURATE = {}
+INACCURATE = {
+    "direct:proxqp": "bench/backends/direct.py: proxqp's warm start raises 'the dimension wrt "
+                     "inequality constrained variables for warm start is not valid' (box-only QP "
+                     "with equalities); reported to the backend owner",
+    "casadi:ipqp": "casadi's ipqp stops at its iteration limit at tolerance 1e-9 on step 0",
+    "casadi:superscs": "SuperSCS (first-order) reports success with answers ~5e-2 away at the "
+                       "1e-9 preset",
+}
 
 
 @pytest.mark.parametrize("backend", _qp_backends())

@@ -106,7 +106,11 @@ class NLPBackend:
 
 
 def nlp_backend_infos() -> list[BackendInfo]:
-    """Every nlpsol plugin considered: available if casadi loads it."""
+    """Every nlpsol plugin considered: available if casadi loads it (probed once)."""
+    return list(_infos().values())
+
+
+def _probe_infos() -> list[BackendInfo]:
     try:
         import casadi as ca
     except Exception as exc:  # noqa: BLE001 - a failing solver is a result
@@ -137,7 +141,7 @@ _INFOS: dict[str, BackendInfo] | None = None
 def _infos() -> dict[str, BackendInfo]:
     global _INFOS
     if _INFOS is None:
-        _INFOS = {i.name: i for i in nlp_backend_infos()}
+        _INFOS = {i.name: i for i in _probe_infos()}
     return _INFOS
 
 
