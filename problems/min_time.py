@@ -31,20 +31,24 @@ recompute gaps against the best row of a run. ``solve_time_s`` is the harness's 
 from __future__ import annotations
 
 import math
-import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-import bench.backends.toppra_backend as toppra_backend
-from bench.backends import register_backend
+from bench.backends import register_backend, toppra_backend
 from bench.registry import Ctx, Family, Method, Outcome, Param
 from problems.robots import list_robots, load_robot
 from problems.trajectory import (
-    NORMAL_FORMS, PEAKS, ConstAccelTimeLaw, NaturalSpline, PiecewiseQuadraticTimeLaw,
-    ScaledTimeLaw, joint_motion, min_duration_straight,
+    NORMAL_FORMS,
+    ConstAccelTimeLaw,
+    NaturalSpline,
+    PiecewiseQuadraticTimeLaw,
+    ScaledTimeLaw,
+    joint_motion,
+    min_duration_straight,
 )
 
 #: relative tolerance on every re-measured limit violation, per settings preset
@@ -299,8 +303,8 @@ def path_domain_lp(inst: MinTimeInstance, s: np.ndarray) -> PathDomainLP:
     N = len(s)
     ds = np.diff(s)
     nb, na = N - 2, N - 1
-    bcol = lambda k: k - 1  # noqa: E731  (column of b_k, k = 1..N-2)
-    acol = lambda k: nb + k  # noqa: E731
+    bcol = lambda k: k - 1
+    acol = lambda k: nb + k
     qs, qss = inst.path(s, 1), inst.path(s, 2)
     # b_{k+1} - b_k - 2 ds_k a_k = 0
     r, c, v = [], [], []
@@ -399,8 +403,8 @@ def _prepare_socp(ctx: Ctx, inst, s, lp: PathDomainLP):
 
     nb, na = lp.nb, lp.na
     nx = 2 * nb + 2 * na
-    ob, oa, oc, od = 0, nb, nb + na, 2 * nb + na
-    pad = lambda M: sp.hstack([M, sp.csr_matrix((M.shape[0], nb + na))])  # noqa: E731
+    ob, oc, od = 0, nb + na, 2 * nb + na  # offsets of b, c, d (a starts at nb)
+    pad = lambda M: sp.hstack([M, sp.csr_matrix((M.shape[0], nb + na))])
     cost = np.concatenate([np.zeros(nb + na + nb), 2.0 * lp.ds])
     Aeq, beq = pad(lp.E), np.zeros(na)
     # linear inequalities G x ≤ hi, −G x ≤ −lo, b ≤ bmax, −b ≤ 0, −c ≤ 0 (finite rows only)
@@ -576,7 +580,7 @@ def prepare_collocation(ctx: Ctx):
     dyn = ca.vertcat(S[1:] - S[:-1] - h * SD[:-1] - 0.5 * h**2 * U,
                      SD[1:] - SD[:-1] - h * U)
     g_list, lo, hi = [dyn], [np.zeros(2 * (K - 1))], [np.zeros(2 * (K - 1))]
-    rep = lambda v: ca.repmat(v.T, n, 1)  # noqa: E731  row vector (1, K') -> (n, K')
+    rep = lambda v: ca.repmat(v.T, n, 1)
     if inst.qd_max is not None:
         V = QS * rep(SD)
         g_list.append(ca.vec(V))
@@ -671,7 +675,7 @@ def evaluate(ctx: Ctx, out: MinTimeOutput) -> Outcome:
     t = np.arange(0.0, T, SAMPLE_DT)
     t = np.append(t, T) if len(t) == 0 or t[-1] < T - 1e-12 else t
     q, qd, qdd = (np.asarray(a, float) for a in out.sample(t))
-    v_exc, v_ratio = _excess(qd, inst.qd_max)
+    v_exc, _ = _excess(qd, inst.qd_max)
     a_exc, _ = _excess(qdd, inst.qdd_max)
     tau = None
     t_exc = 0.0
@@ -735,7 +739,7 @@ INSTANCES: dict[str, dict] = {
                            acceleration_limit=[6.0, 8.0]),
     # arm held horizontal at the start (gravity loads ≈ 19.6 / 4.9 N·m) with 3 N·m limits
     "planar2r_infeasible": dict(robot="planar2r", waypoints=[[0.0, 0.0], [0.6, -0.3]],
-                                torque_scale=0.1),
+                                torque_scale=0.1, gridpoints=100),
     # acceleration limits only, straight joint-space line (3-4-5 is +20.1 %, seed 5.4)
     "panda_line_accel": dict(robot="panda", velocity_scale=0.0, acceleration_limit=PANDA_ACC,
                              waypoints=[_panda_path()[0], _panda_path()[2]], gridpoints=1000),

@@ -99,7 +99,7 @@ class NaturalSpline:
     D: np.ndarray
 
     @classmethod
-    def through(cls, waypoints, knots=None) -> "NaturalSpline":
+    def through(cls, waypoints, knots=None) -> NaturalSpline:
         """Spline through ``waypoints`` (N, d); knots default to normalised chord length."""
         Y = np.asarray(waypoints, dtype=float)
         if Y.ndim != 2 or len(Y) < 2:

@@ -137,15 +137,16 @@ def penalty(df: pd.DataFrame, run: Run, col: str = "solve_time_s") -> Penalty:
     if len(ok) and PENALTY_FACTOR * ok.max() < limit:
         return Penalty(float(PENALTY_FACTOR * ok.max()),
                        f"failures are charged {PENALTY_FACTOR:g} × the largest successful time "
-                       f"in this family ({fmt_time(PENALTY_FACTOR * ok.max())}), which is below "
-                       f"{lim_txt}")
+                       f"in this family ({fmt_time(PENALTY_FACTOR * ok.max())}, below {lim_txt}; "
+                       f"a failure that took longer is charged its own time)")
     return Penalty(limit, f"failures are charged {lim_txt}")
 
 
 def charged_times(df: pd.DataFrame, pen: float, col: str = "solve_time_s") -> pd.Series:
     t = pd.to_numeric(df[col], errors="coerce") if col in df else pd.Series(np.nan, df.index)
-    t = t.where(df["success"] & t.notna(), pen)
-    return t.astype(float)
+    # a failure costs the penalty, or its own time where that was longer
+    fail = np.fmax(t.to_numpy(float), pen)
+    return pd.Series(np.where(df["success"] & t.notna(), t, fail), index=df.index, dtype=float)
 
 
 def case_times(df: pd.DataFrame, pen: float, col: str = "solve_time_s") -> pd.DataFrame:

@@ -52,7 +52,8 @@ def _time(v) -> str:
 
 def _pct(v) -> str:
     try:
-        return "–" if not np.isfinite(float(v)) else f"{float(v):+.1f} %"
+        v = float(v)
+        return "–" if not np.isfinite(v) else ("0.0 %" if abs(v) < 0.05 else f"{v:+.1f} %")
     except (TypeError, ValueError):
         return "–"
 

@@ -16,7 +16,11 @@ from bench.case import run_inline
 from bench.registry import InputError, get_family
 from problems import min_time as mt
 from problems.trajectory import (
-    PEAKS, NaturalSpline, cycloidal, min_duration_straight, poly345,
+    PEAKS,
+    NaturalSpline,
+    cycloidal,
+    min_duration_straight,
+    poly345,
 )
 
 FAM = "min_time"
@@ -184,7 +188,7 @@ def test_resampled_checks_catch_a_too_fast_trajectory(vscale, key):
     params = fam.resolve_params(dict(mt.INSTANCES["planar2r_spline"], velocity_scale=vscale),
                                 "t")
     inst = mt.build(params)
-    st, T, _, _ = mt.scaled_duration(inst, "poly345")
+    _, T, _, _ = mt.scaled_duration(inst, "poly345")
     from bench.registry import Ctx
     from problems.trajectory import ScaledTimeLaw, joint_motion
 

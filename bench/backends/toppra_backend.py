@@ -147,7 +147,7 @@ class ToppraProblem:
     def solve(self) -> ToppraResult:
         from toppra.algorithm import ParameterizationReturnCode as RC
 
-        sdd, sd, _ = self.alg.compute_parameterization(0.0, 0.0)
+        _, sd, _ = self.alg.compute_parameterization(0.0, 0.0)
         code = self.alg.problem_data.return_code
         if code != RC.Ok or sd is None or not np.all(np.isfinite(sd)):
             return ToppraResult(False, f"{code.name}: {code.value}", self.gridpoints, sd, None,
