@@ -23,7 +23,7 @@ from bench.registry import Family, Method, Outcome, Param
 from bench.settings import SETTINGS_TOL
 from problems import paths
 from problems.redundancy_kin import (
-    Kin, ManipGrad, damper_bounds, gradient_projection_velocity, manipulability, task_error,
+    DamperBounds, Kin, ManipGrad, gradient_projection_velocity, manipulability, task_error,
     task_rows,
 )
 
@@ -216,7 +216,8 @@ class QPStep:
         self.n, self.r = n, r
         self.kw = float(inst.params["k_w"])
         self.q_min, self.q_max, self.qd_max = inst.q_min, inst.q_max, inst.qd_max
-        self.eta, self.rho_i, self.rho_s = mp["eta"], mp["rho_i"], mp["rho_s"]
+        self.bounds = DamperBounds(inst.q_min, inst.q_max, inst.qd_max, mp["eta"], mp["rho_i"],
+                                   mp["rho_s"])
         self.mode = mp["slack"]
         self.P = np.eye(n)
         self.Ps = np.diag(np.r_[np.ones(n), np.full(r, mp["slack_weight"])])
@@ -237,8 +238,7 @@ class QPStep:
         self.last_status = ""
 
     def __call__(self, q, Jr, v, g):
-        lb, ub = damper_bounds(q, self.q_min, self.q_max, self.qd_max, self.eta, self.rho_i,
-                               self.rho_s)
+        lb, ub = self.bounds(q)
         c = -self.kw * g
         if self.mode != "always":
             res = self.solver.solve(self.QP(self.P, c, A=Jr, b=v, lb=lb, ub=ub),
@@ -483,6 +483,11 @@ INSTANCES = {
     "panda_line": dict(robot="panda", task="position", path="line",
                        q0=[0.764, -0.274, -1.48, -1.105, 0.103, 1.367, -0.057],
                        displacement=[-0.023, 0.139, 0.265], duration=5.0, dt=0.005, k_w=10.0),
+    # the same at a 10 ms period (the small panda case of the every-backend sweeps)
+    "panda_line_coarse": dict(robot="panda", task="position", path="line",
+                              q0=[0.764, -0.274, -1.48, -1.105, 0.103, 1.367, -0.057],
+                              displacement=[-0.023, 0.139, 0.265], duration=5.0, dt=0.01,
+                              k_w=10.0),
     # gradient projection pushes joint 6 past its limit; the QP's damper holds it
     "panda_limits": dict(robot="panda", task="position", path="line",
                          q0=[-0.387, -0.744, -1.66, -1.402, -0.817, 2.321, -1.219],
@@ -493,7 +498,7 @@ INSTANCES = {
                             k_w=10.0),
     "iiwa14_line": dict(robot="iiwa14", task="position", path="line",
                         q0=[-0.99, -0.591, 1.305, -1.197, 0.416, 0.67, -1.335],
-                        displacement=[0.234, 0.085, -0.167], duration=10.0, dt=0.001, k_w=10.0),
+                        displacement=[0.234, 0.085, -0.167], duration=5.0, dt=0.001, k_w=10.0),
     "iiwa14_pose_line": dict(robot="iiwa14", task="pose", path="line",
                              q0=[-1.328, 0.724, 1.048, 0.196, 1.749, -0.863, 1.5],
                              displacement=[0.084, 0.136, -0.254], duration=5.0, dt=0.005,
@@ -502,22 +507,32 @@ INSTANCES = {
 
 _QUICK_QP = ["direct:daqp", "qpsolvers:proxqp", "casadi:qpoases"]
 
+#: fast QP backends for the per-instance sweep; every backend runs on the two small instances
+_FAST_QP = ["direct:daqp", "qpsolvers:daqp", "direct:quadprog", "direct:piqp", "casadi:daqp",
+            "casadi:qpoases"]
+_SMALL = ["planar3r_line", "panda_line_coarse"]
+
 SUITES = {
     "quick": [
-        {"instances": ["planar3r_line", "panda_line"],
+        {"instances": ["planar3r_line", "panda_line_coarse"],
          "methods": ["pinv", "gradient_projection"]},
-        {"instances": ["planar3r_line", "panda_line"], "methods": ["qp"], "backends": _QUICK_QP},
+        {"instances": ["planar3r_line", "panda_line_coarse"], "methods": ["qp"],
+         "backends": _QUICK_QP},
         {"instances": ["planar3r_line"], "methods": ["nlp_path(knots=30)"],
          "backends": ["casadi:ipopt"]},
-        {"instances": ["panda_line"], "methods": ["pink"], "backends": ["qpsolvers:daqp"]},
+        {"instances": ["panda_line_coarse"], "methods": ["pink"], "backends": ["qpsolvers:daqp"]},
     ],
     "nightly": [
-        {"instances": list(INSTANCES), "methods": ["pinv", "gradient_projection", "qp"],
-         "repeat": 5},
+        {"instances": list(INSTANCES), "methods": ["pinv", "gradient_projection"], "repeat": 5},
+        {"instances": list(INSTANCES), "methods": ["qp"], "backends": _FAST_QP, "repeat": 5},
+        {"instances": _SMALL, "methods": ["qp"], "repeat": 5},  # every available QP backend
         {"instances": list(INSTANCES), "methods": ["pink", "pink(secondary=posture)"],
-         "repeat": 5},
+         "backends": ["qpsolvers:daqp"], "repeat": 5},
+        {"instances": _SMALL, "methods": ["pink"], "repeat": 5},  # pink's four solvers
         {"instances": ["planar3r_line", "planar3r_circle", "panda_line", "panda_limits"],
-         "methods": ["nlp_path"], "repeat": 5},
+         "methods": ["nlp_path"], "backends": ["casadi:ipopt"], "repeat": 5},
+        {"instances": ["planar3r_line", "planar3r_circle"], "methods": ["nlp_path"],
+         "backends": ["casadi:sqpmethod"], "repeat": 5},  # sqpmethod fails on the panda NLPs
     ],
 }
 

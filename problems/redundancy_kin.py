@@ -56,17 +56,21 @@ class ManipGrad:
         r = self.rows
         self._sl = slice(0, len(r)) if r == tuple(range(len(r))) else list(r)
         self.K = np.zeros((6, n))
-        self.a = np.empty((3, 3 * n))
-        self.b = np.empty((3, 3 * n))
-        self.X = np.empty((3, 3 * n))
-        self.Z = np.empty((3, 2 * n))
-        # X = [u | s | t] with u = J_v × K_v, s = K_v × J_ω, t = J_ω × K_ω (columns j);
+        # X = [u | s | t] with u = J_v × K_v, s = K_v × J_ω, t = J_ω × K_ω (columns j); t = 0
+        # for position-only tasks (K_ω = 0) and is then left out.
         # Z[:, :n] = Σ_{j<i} s_j,  Z[:, n:] = Σ_{j≥i} u_j + Σ_{j>i} t_j
+        self.has_w = any(i >= 3 for i in r)
+        m = 3 if self.has_w else 2
+        self.a = np.empty((3, m * n))
+        self.b = np.empty((3, m * n))
+        self.X = np.empty((3, m * n))
+        self.Z = np.empty((3, 2 * n))
         one = np.ones((n, n))
-        T = np.zeros((3 * n, 2 * n))
+        T = np.zeros((m * n, 2 * n))
         T[n:2 * n, :n] = np.triu(one, 1)
         T[:n, n:] = np.tril(one)
-        T[2 * n:, n:] = np.tril(one, -1)
+        if self.has_w:
+            T[2 * n:, n:] = np.tril(one, -1)
         self.T = T
 
     def __call__(self, J: np.ndarray) -> tuple[float, np.ndarray]:
@@ -82,10 +86,11 @@ class ManipGrad:
         a, b, X = self.a, self.b, self.X
         a[:, :n] = J[:3]
         a[:, n:2 * n] = K[:3]
-        a[:, 2 * n:] = J[3:]
         b[:, :n] = K[:3]
         b[:, n:2 * n] = J[3:]
-        b[:, 2 * n:] = K[3:]
+        if self.has_w:
+            a[:, 2 * n:] = J[3:]
+            b[:, 2 * n:] = K[3:]
         np.multiply(a[1], b[2], out=X[0])
         X[0] -= a[2] * b[1]
         np.multiply(a[2], b[0], out=X[1])
@@ -141,3 +146,30 @@ def damper_bounds(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, qd_max: n
     ub = np.where(up < rho_i, np.minimum(qd_max, s * (up - rho_s)), qd_max)
     lb = np.where(lo < rho_i, np.maximum(-qd_max, -s * (lo - rho_s)), -qd_max)
     return lb, ub
+
+
+class DamperBounds:
+    """:func:`damper_bounds` with its constants folded and its buffers kept (the QP loop's)."""
+
+    def __init__(self, q_min, q_max, qd_max, eta: float, rho_i: float, rho_s: float) -> None:
+        self.s = eta / (rho_i - rho_s)
+        self.c_up, self.c_lo = q_max - rho_s, q_min + rho_s
+        self.on_up, self.on_lo = q_max - rho_i, q_min + rho_i  # damper acts beyond these
+        self.qd, self.nqd = np.array(qd_max, float), -np.array(qd_max, float)
+        n = len(self.qd)
+        self.lb, self.ub = np.empty(n), np.empty(n)
+        self.m = np.empty(n, dtype=bool)
+
+    def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lb, ub, m = self.lb, self.ub, self.m
+        np.subtract(self.c_up, q, out=ub)
+        ub *= self.s
+        np.minimum(ub, self.qd, out=ub)
+        np.less_equal(q, self.on_up, out=m)
+        np.copyto(ub, self.qd, where=m)
+        np.subtract(self.c_lo, q, out=lb)
+        lb *= self.s
+        np.maximum(lb, self.nqd, out=lb)
+        np.greater_equal(q, self.on_lo, out=m)
+        np.copyto(lb, self.nqd, where=m)
+        return lb, ub

@@ -14,8 +14,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .aggregate import (PEERS, Run, case_times, fmt_time, load_run, penalty, profile_ratios,
-                        solver_label)
+from .aggregate import (
+    PEERS,
+    Run,
+    case_times,
+    fmt_time,
+    load_run,
+    penalty,
+    profile_ratios,
+    solver_label,
+)
 from .doc import Doc, Figure, Para, Raw, Section, Table, render_html, render_md
 from .families import DETAIL_PROFILE, FAMILY_SECTIONS, Ctx, _safe
 from .figures import performance_profile

@@ -13,7 +13,7 @@ import pandas as pd
 from bench.results import load_series
 
 from .aggregate import KEY, PEERS, fmt_num, fmt_time, parse_float
-from .doc import Figure, Para, Table
+from .doc import Figure, Para
 from .figures import legend, plt, save, style, subplots
 from .tables import case_medians, case_table
 

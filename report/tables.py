@@ -7,8 +7,18 @@ import pandas as pd
 
 from bench.registry import COMMON_COLUMNS
 
-from .aggregate import (KEY, PEERS, SOLVER, Penalty, case_times, fmt_num, fmt_time,
-                        method_label, nice_shift, sgm)
+from .aggregate import (
+    KEY,
+    PEERS,
+    SOLVER,
+    Penalty,
+    case_times,
+    fmt_num,
+    fmt_time,
+    method_label,
+    nice_shift,
+    sgm,
+)
 from .doc import Table
 
 STATUS_ORDER = ("ok", "failed", "infeasible", "timeout", "crash", "error", "skipped")

@@ -10,7 +10,7 @@ from bench.case import get_instance, run_inline
 from bench.registry import Ctx, InputError, get_family
 from problems.redundancy import RunOutput, evaluate, run_steps
 from problems.redundancy_kin import (
-    Kin, ManipGrad, damper_bounds, gradient_projection_velocity, manipulability,
+    DamperBounds, Kin, ManipGrad, damper_bounds, gradient_projection_velocity, manipulability,
     null_space_projection, pinv_velocity, task_error,
 )
 from problems.robots import load_robot
@@ -72,6 +72,13 @@ def test_velocity_damper_bounds():
     assert ub[0] == pytest.approx(0.0, abs=1e-12) and lb[0] == -2.0
     lb, ub = damper_bounds(np.array([-1.0 + 0.475]), q_min, q_max, qd, 1.0, 0.9, 0.05)
     assert lb[0] == pytest.approx(-0.5)
+    r = load_robot("panda")  # the loop's buffered version agrees with the plain one
+    fast = DamperBounds(r.q_min, r.q_max, r.qd_max, 1.0, 0.9, 0.05)
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        q = r.random_q(rng)
+        for a, b in zip(fast(q), damper_bounds(q, r.q_min, r.q_max, r.qd_max, 1.0, 0.9, 0.05)):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-14)
 
 
 # ----------------------------------------------------------------- the control laws

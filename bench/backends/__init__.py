@@ -26,11 +26,14 @@ class BackendInfo:
 
 
 _EXTRA: dict[str, tuple[str, Callable[[], tuple[bool, str, str]]]] = {}
+_TABLE: list[BackendInfo] | None = None
 
 
 def register_backend(name: str, kind: str, probe: Callable[[], tuple[bool, str, str]]) -> None:
     """Register a non-QP/NLP backend; ``probe() -> (available, version, reason)``."""
+    global _TABLE
     _EXTRA[name] = (kind, probe)
+    _TABLE = None
 
 
 register_backend("numpy", "numpy", lambda: (True, __import__("numpy").__version__, ""))
@@ -40,14 +43,14 @@ def test_backends_enabled() -> bool:
     return os.environ.get("TRAJBENCH_TEST_BACKENDS", "") not in ("", "0")
 
 
-_TABLE: list[BackendInfo] | None = None
-
-
 def backend_table() -> list[BackendInfo]:
     """Every known backend with availability, version and the reason when unavailable."""
     global _TABLE
     if _TABLE is None:
+        from ..registry import families
         from . import nlp, qp
+
+        families()  # families register their own backends (toppra, SOCP, peers) on import
 
         rows = [BackendInfo(**r) if isinstance(r, dict) else r for r in qp.backend_table()]
         known = {r.name for r in rows}

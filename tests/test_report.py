@@ -1,0 +1,312 @@
+"""The report (issue 8): built from small real runs made here with the harness.
+
+One run covers every family (a TOML suite of small, fast cases, plus the hidden ``testqp``
+family with injected failures), one run has a single family. Checks: every family has its
+section, every image the Markdown and HTML reference exists, table rows match the CSV's cases,
+bad input is one clear error, and the HTML opens in headless Chromium with every image loaded
+and no console message (skipped with a message only where Chromium is absent).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bench.registry import InputError
+
+ROOT = Path(__file__).resolve().parents[1]
+FAMILIES = ["redundancy", "ik_tracking", "ik_targets", "synthesis", "min_time"]
+
+SUITE = """
+name = "report-test"
+repeat = 1
+
+[[instance]]
+family = "ik_targets"
+name = "panda_20"
+robot = "panda"
+targets = 20
+
+[[case]]
+family = "redundancy"
+instances = ["planar3r_line"]
+methods = ["pinv", "gradient_projection", "qp"]
+backends = ["numpy", "direct:daqp", "qpsolvers:daqp"]
+
+[[case]]
+family = "redundancy"
+instances = ["panda_line"]
+methods = ["pinv", "pink"]
+backends = ["numpy", "qpsolvers:daqp"]
+
+[[case]]
+family = "ik_tracking"
+instances = ["planar3r_shoulder_e0.1", "planar3r_shoulder_e0.01", "planar3r_shoulder_e0.001"]
+methods = ["jacobian_inverse", "dls"]
+
+[[case]]
+family = "ik_targets"
+instances = ["planar3r_100", "panda_20"]
+methods = ["newton_pinv", "dls", "rtb_ik_lm"]
+
+[[case]]
+family = "synthesis"
+instances = ["sin_m10", "crank_rocker_pairs", "sin_m3"]
+methods = ["exact", "svd", "qp_ls", "nlp_minimax"]
+backends = ["numpy", "direct:daqp", "casadi:ipopt"]
+
+[[case]]
+family = "min_time"
+instances = ["single_joint_trapezoid", "panda_grid50", "panda_grid100"]
+methods = ["toppra", "cycloidal"]
+
+[[case]]
+family = "testqp"
+instances = ["box", "equality"]
+methods = ["qp"]
+backends = ["direct:daqp", "test:raise", "test:nan"]
+"""
+
+
+def _bench(args: list[str], cwd: Path) -> None:
+    env = {**os.environ, "TRAJBENCH_TEST_BACKENDS": "1", "MPLBACKEND": "Agg"}
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    p = subprocess.run([sys.executable, "-m", "bench", "run", *args, "--no-rerun"], cwd=cwd,
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    d = tmp_path_factory.mktemp("full")
+    (d / "suite.toml").write_text(SUITE)
+    _bench(["--suite", "suite.toml", "--out", "out", "--run-id", "r", "--timeout", "120"], d)
+    from report.build import build_report
+
+    t0 = time.perf_counter()
+    md = build_report(d / "out" / "r")
+    return d / "out" / "r", md, time.perf_counter() - t0
+
+
+@pytest.fixture(scope="module")
+def single(tmp_path_factory):
+    d = tmp_path_factory.mktemp("single")
+    _bench(["--suite", "quick", "--family", "synthesis", "--instance", "crank_rocker_pairs,sin_m10",
+            "--method", "svd,qp_ls", "--backend", "numpy,direct:daqp", "--repeat", "2",
+            "--out", "out", "--run-id", "s"], d)
+    from report.build import build_report
+
+    return d / "out" / "s", build_report(d / "out" / "s")
+
+
+# ---------------------------------------------------------------- helpers
+
+
+def md_tables(md: str) -> list[tuple[str, list[str], list[list[str]]]]:
+    """(the nearest heading above, header, rows) of every pipe table."""
+    out, heading = [], ""
+    lines = md.splitlines()
+    i = 0
+    while i < len(lines):
+        if lines[i].startswith("#"):
+            heading = lines[i]
+        if lines[i].startswith("|") and i + 1 < len(lines) and lines[i + 1].startswith("|-"):
+            split = lambda s: [c.strip() for c in re.split(r"(?<!\\)\|", s.strip()[1:-1])]
+            hdr, rows, j = split(lines[i]), [], i + 2
+            while j < len(lines) and lines[j].startswith("|"):
+                rows.append(split(lines[j]))
+                j += 1
+            out.append((heading, hdr, rows))
+            i = j
+            continue
+        i += 1
+    return out
+
+
+def family_md(md: str, fam: str) -> str:
+    m = re.search(rf"^## Family `{fam}`$(.*?)(?=^## |\Z)", md, re.DOTALL | re.MULTILINE)
+    assert m, f"no section for {fam}"
+    return m.group(1)
+
+
+def strip_peer(s: str) -> str:
+    return s.replace(" *(peer)*", "")
+
+
+def csv_cases(run: Path, fam: str) -> set[tuple]:
+    df = pd.read_csv(run / f"{fam}.csv", dtype=str)
+    return set(map(tuple, df[["instance", "method", "backend", "settings"]].to_numpy()))
+
+
+def images_referenced(report: Path) -> tuple[list[str], list[str]]:
+    md = (report / "index.md").read_text()
+    html = (report / "index.html").read_text()
+    return (re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md), re.findall(r'<img src="([^"]+)"', html))
+
+
+# ---------------------------------------------------------------- tests
+
+
+def test_every_family_has_its_section_and_figures(full):
+    run, md_path, _ = full
+    md = md_path.read_text()
+    for fam in FAMILIES + ["testqp"]:
+        sec = family_md(md, fam)
+        assert "sgm ×best" in sec and "Dolan–Moré" in sec, fam
+    assert "could not be built" not in md
+    for needle in ["ik_tracking_qd_peak_vs_eps.png", "ik_targets_success_vs_time.png",
+                   "ik_targets_time_dist.png", "synthesis_error_vs_psi.png", "min_time_phase.png",
+                   "min_time_grid.png", "redundancy_ts_planar3r_line.png", "synthesis_linkage_"]:
+        assert needle in md, needle
+    # header: commit, machine, command to reproduce
+    assert "reproduce" in md and "--suite suite.toml" in md and "commit" in md
+    # peers labelled, published numbers outside measured tables
+    assert "rtb_ik_lm *(peer)*" in md and "pink *(peer)*" in md
+    for _, hdr, rows in md_tables(md):
+        assert not any("published" in c.lower() for r in rows for c in r)
+
+
+def test_every_caption(full):
+    run, md_path, _ = full
+    md = md_path.read_text()
+    n_tables = len(md_tables(md))
+    n_figs = len(re.findall(r"^!\[", md, re.MULTILINE))
+    assert len(re.findall(r"^\*Table \d+\. .{40,}\*$", md, re.MULTILINE)) == n_tables
+    assert len(re.findall(r"^\*Figure \d+\. .{40,}\*$", md, re.MULTILINE)) == n_figs
+
+
+def test_images_exist_and_all_are_used(full, single):
+    for report in (full[0] / "report", single[0] / "report"):
+        md_imgs, html_imgs = images_referenced(report)
+        assert md_imgs and sorted(md_imgs) == sorted(html_imgs)
+        for name in md_imgs:
+            assert (report / name).is_file() and (report / name).stat().st_size > 1000, name
+        pngs = {p.name for p in report.glob("*.png")} - {"screenshot.png"}
+        assert pngs == set(md_imgs)
+
+
+@pytest.mark.parametrize("fam", FAMILIES + ["testqp"])
+def test_table_rows_match_csv_cases(full, fam):
+    run, md_path, _ = full
+    sec = family_md(md_path.read_text(), fam)
+    cases = csv_cases(run, fam)
+    tables = md_tables(sec)
+    quality = [rows for _, h, rows in tables if h[:5] == ["instance", "method", "backend",
+                                                          "settings", "status"]]
+    assert len(quality) == 1
+    got = [(r[0], strip_peer(r[1]), r[2], r[3]) for r in quality[0]]
+    assert len(got) == len(set(got)) and set(got) == cases
+    summary = [rows for _, h, rows in tables if "sgm ×best" in h]
+    assert len(summary) == 1
+    solvers = {(strip_peer(r[0]), r[1], r[2]) for r in summary[0]}
+    assert solvers == {c[1:] for c in cases}
+    assert len(summary[0]) == len(solvers)
+    assert min(float(r[6]) for r in summary[0] if r[6] != "–") == 1.0
+    status = [rows for _, h, rows in tables if "total" in h]
+    df = pd.read_csv(run / f"{fam}.csv")
+    assert sum(int(r[-1]) for r in status[0]) == len(df)
+
+
+def test_failures_are_shown(full):
+    run, md_path, _ = full
+    sec = family_md(md_path.read_text(), "testqp")
+    assert "injected failure" in sec and "| error |" in sec.replace("| 2 |", "")
+    hdr = next(h for _, h, _ in md_tables(sec) if "total" in h)
+    assert "error" in hdr and "failed" in hdr
+
+
+def test_single_family_run(single):
+    run, md_path = single
+    md = md_path.read_text()
+    assert re.findall(r"^## Family `(\w+)`", md, re.MULTILINE) == ["synthesis"]
+    sec = family_md(md, "synthesis")
+    q = next(rows for _, h, rows in md_tables(sec)
+             if h[:5] == ["instance", "method", "backend", "settings", "status"])
+    assert {(r[0], r[1], r[2], r[3]) for r in q} == csv_cases(run, "synthesis")
+    assert (run / "report" / "index.html").is_file()
+
+
+def test_build_time(full):
+    assert full[2] < 30.0
+
+
+def test_hooks_changes_and_extra_sections(full, tmp_path):
+    import matplotlib.pyplot as plt
+
+    from report.build import build_report
+
+    run = full[0]
+    png = tmp_path / "trend_solve.png"
+    fig, ax = plt.subplots(figsize=(3, 2))
+    ax.plot([1, 2, 3])
+    fig.savefig(png)
+    plt.close(fig)
+    md = build_report(run, baseline=run, changes_md="| case | change |\n|---|---|\n| a | **b** |\n",
+                      extra_sections=[("Trends", "Key medians over the last runs.", [png])])
+    text = md.read_text()
+    html = md.with_suffix(".html").read_text()
+    assert "## Changes since baseline" in text and "| a | **b** |" in text
+    assert "<td><strong>b</strong></td>" in html
+    assert "## Trends" in text and (md.parent / "trend_solve.png").is_file()
+    # rebuild without the hook so the other tests see the plain report
+    build_report(run)
+
+
+def test_bad_input(tmp_path):
+    from report.build import cmd_report
+
+    class A:
+        baseline = None
+        run_dir = str(tmp_path / "missing")
+
+    with pytest.raises(InputError, match="does not exist"):
+        cmd_report(A)
+    A.run_dir = str(tmp_path)
+    with pytest.raises(InputError, match="not a run folder"):
+        cmd_report(A)
+    p = subprocess.run([sys.executable, "-m", "bench", "report", str(tmp_path / "missing")],
+                       cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and p.stderr.count("\n") == 1
+
+
+def test_aggregates():
+    from report.aggregate import profile_curve, profile_ratios, sgm
+
+    assert sgm([1.0, 1.0], 0.1) == pytest.approx(1.0)
+    assert sgm([1.0, 4.0], 0.0) == pytest.approx(2.0)
+    t = pd.DataFrame({"a": [1.0, 2.0, np.inf], "b": [2.0, 1.0, 3.0]})
+    r = profile_ratios(t)
+    assert list(r["a"]) == [1.0, 2.0, np.inf] and list(r["b"]) == [2.0, 1.0, 1.0]
+    taus, rho = profile_curve(r["a"])
+    assert rho[0] == pytest.approx(1 / 3) and rho[-1] == pytest.approx(2 / 3)
+
+
+def test_html_in_headless_chromium(full):
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if not exe:
+        pytest.skip("chromium not installed (apt-get install chromium); HTML not checked")
+    report = full[0] / "report"
+    url = (report / "index.html").resolve().as_uri()
+    base = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+            "--disable-component-update", "--disable-sync", "--no-first-run",
+            f"--user-data-dir={report.parent / '.chromium'}", "--enable-logging=stderr", "--v=0",
+            "--virtual-time-budget=5000"]
+    dom = subprocess.run(base + ["--dump-dom", url], capture_output=True, text=True, timeout=120)
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    assert "<title>images-ok</title>" in dom.stdout, re.findall(r"<title>.*?</title>", dom.stdout)
+    shot = subprocess.run(base + [f"--screenshot={report / 'screenshot.png'}",
+                                  "--window-size=1280,2000", url],
+                          capture_output=True, text=True, timeout=120)
+    assert shot.returncode == 0 and (report / "screenshot.png").stat().st_size > 10_000
+    for err in (dom.stderr, shot.stderr):
+        assert not re.findall(r":CONSOLE\(?\d*\)?[:\]].*", err), err[-2000:]
+    shutil.rmtree(report.parent / ".chromium", ignore_errors=True)
