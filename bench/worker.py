@@ -72,6 +72,20 @@ class WorkerProc:
         os.close(r_job)
         os.close(w_res)
         self._w, self._r = w_job, r_res
+        self._ready = False  # the worker sends one byte once its imports are done
+
+    STARTUP_TIMEOUT = 300.0  # imports and backend probing, never charged to a case's --timeout
+
+    def _wait_ready(self) -> None:
+        if self._ready:
+            return
+        try:
+            if _read_exact(self._r, 1, time.monotonic() + self.STARTUP_TIMEOUT) != b"R":
+                raise WorkerDied()
+        except WorkerTimeout:
+            self.kill()
+            raise WorkerDied() from None
+        self._ready = True
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -79,6 +93,7 @@ class WorkerProc:
     def run(self, job, timeout: float | None):
         """Send one job, wait for its result; raises WorkerDied / WorkerTimeout."""
         data = pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL)
+        self._wait_ready()
         try:
             _write_all(self._w, _HDR.pack(len(data)) + data)
         except (BrokenPipeError, OSError):
@@ -132,8 +147,13 @@ def _serve(r_job: int, w_res: int) -> None:
     os.dup2(devnull, 1)  # C-level solver output must not reach the protocol pipe
     os.dup2(devnull, 2)
     os.environ["TRAJBENCH_QUIET"] = "1"  # backends need not redirect output per call
+    from . import backends
     from .case import execute
+    from .registry import families
 
+    families()  # warm up (imports, backend probes) before the first deadline starts
+    backends.backend_table()
+    _write_all(w_res, b"R")
     parent = os.getppid()
 
     def watchdog():  # a worker outlives no parent, even mid-hang

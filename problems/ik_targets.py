@@ -30,6 +30,7 @@ from problems.ik_common import (
     LM_DEFAULT_K, LM_SCHEDULES, PLANAR_ROWS, error_norms, fast_fk, fast_fk_jacobian,
     lm_damping, rtb_ets, within, wrap_into_limits,
 )
+from problems import ik_codegen
 from problems.robots import load_robot
 
 ROBOTS = ("planar3r", "puma560", "panda", "ur5", "iiwa14")
@@ -46,6 +47,7 @@ def _rtb_probe() -> tuple[bool, str, str]:
 
 
 register_backend(RTB_BACKEND, "peer", _rtb_probe)
+register_backend(ik_codegen.BACKEND, "codegen", ik_codegen.probe)
 
 
 # ============================================================================ instance
@@ -130,36 +132,42 @@ def _run_targets(inst: TargetsInstance, attempt: Callable) -> TargetsOutput:
     """The common outer loop: per target, attempts from q0 then the restarts until one
     converges inside the limits.  ``attempt(Td, q_start) -> (q, converged, iterations)``."""
     N, n = inst.n_targets, inst.robot.n
-    R = inst.q_restart.shape[1]
     q_out = np.zeros((N, n))
     t_out = np.zeros(N)
     it_out = np.zeros(N, dtype=int)
     rs_out = np.zeros(N, dtype=int)
     ok_out = np.zeros(N, dtype=bool)
-    qmin, qmax, rev = inst.robot.q_min, inst.robot.q_max, inst.revolute
     clock = time.perf_counter_ns
     for i in range(N):
-        Td = inst.targets[i]
         t0 = clock()
-        its = 0
-        q = inst.q0[i]
-        a = 0
-        ok = False
-        while True:
-            q_start = inst.q0[i] if a == 0 else inst.q_restart[i, a - 1]
-            q, conv, k = attempt(Td, q_start)
-            its += k
-            if conv:
-                q = wrap_into_limits(q, qmin, qmax, rev)
-                if within(q, qmin, qmax, 0.0):
-                    ok = True
-                    break
-            if a >= R:
-                break
-            a += 1
+        q, its, a, ok = _solve_target(inst, attempt, i)
         t_out[i] = (clock() - t0) * 1e-9
         q_out[i], it_out[i], rs_out[i], ok_out[i] = q, its, a, ok
     return TargetsOutput(q_out, t_out, it_out, rs_out, ok_out)
+
+
+def _solve_target(inst: TargetsInstance, attempt: Callable, i: int):
+    """One target: attempts from q0 then the restarts -> (q, iterations, restarts, ok)."""
+    R = inst.q_restart.shape[1]
+    qmin, qmax, rev = inst.robot.q_min, inst.robot.q_max, inst.revolute
+    Td = inst.targets[i]
+    its = 0
+    q = inst.q0[i]
+    a = 0
+    ok = False
+    while True:
+        q_start = inst.q0[i] if a == 0 else inst.q_restart[i, a - 1]
+        q, conv, k = attempt(Td, q_start)
+        its += k
+        if conv:
+            q = wrap_into_limits(q, qmin, qmax, rev)
+            if within(q, qmin, qmax, 0.0):
+                ok = True
+                break
+        if a >= R:
+            break
+        a += 1
+    return q, its, a, ok
 
 
 def _iterative_attempt(inst: TargetsInstance, step: Callable) -> Callable:
@@ -236,11 +244,64 @@ def _lm_k(mp: dict) -> float:
     return mp["k"] if mp["k"] > 0 else LM_DEFAULT_K[mp["schedule"]]
 
 
+def _lm_attempt(ctx: Ctx) -> Callable:
+    """The numpy LM attempt of method ``lm`` (schedule and k from the method parameters)."""
+    sched, k = ctx.method_params["schedule"], _lm_k(ctx.method_params)
+    return _iterative_attempt(ctx.instance, _damped_step(lambda E: lm_damping(sched, k, E)))
+
+
 def _prep_lm(ctx: Ctx):
     inst = ctx.instance
-    sched, k = ctx.method_params["schedule"], _lm_k(ctx.method_params)
-    att = _iterative_attempt(inst, _damped_step(lambda E: lm_damping(sched, k, E)))
+    att = _lm_attempt(ctx)
+    if ctx.backend == ik_codegen.BACKEND:
+        return _prep_lm_codegen(ctx, att)
     return lambda: _run_targets(inst, att)
+
+
+def _prep_lm_codegen(ctx: Ctx, numpy_attempt: Callable):
+    """``lm`` compiled (problems/ik_codegen.py): the same algorithm, one C call per target;
+    a target whose Cholesky factorisation fails is solved by the numpy path (``fallbacks``
+    in solver_status).  Generating and compiling (or loading the cached .so) is setup."""
+    inst = ctx.instance
+    lib = ik_codegen.load(inst.robot, inst.planar)
+    N, n = inst.n_targets, inst.robot.n
+    R = inst.q_restart.shape[1]
+    a, b = ik_codegen.lm_coefficients(ctx.method_params["schedule"], _lm_k(ctx.method_params))
+    c = np.array([a, b, inst.tol_pos**2, inst.tol_rot**2])
+    T = np.ascontiguousarray(inst.targets, float)
+    q0 = np.ascontiguousarray(inst.q0, float)
+    qr = np.ascontiguousarray(inst.q_restart, float)
+    qmin = np.ascontiguousarray(inst.robot.q_min, float)
+    qmax = np.ascontiguousarray(inst.robot.q_max, float)
+    rev = inst.revolute.astype(float)
+    q_out = np.zeros((N, n))
+    info = np.zeros((N, 3), np.intc)
+    # raw addresses: the timed loop does integer arithmetic and one ctypes call per target
+    pT, pq0, pqr, pc = T.ctypes.data, q0.ctypes.data, qr.ctypes.data, c.ctypes.data
+    pmin, pmax, prev = qmin.ctypes.data, qmax.ctypes.data, rev.ctypes.data
+    pout, pinfo = q_out.ctypes.data, info.ctypes.data
+    sT, sq, sr, si = 16 * 8, n * 8, R * n * 8, 3 * info.itemsize
+    fn, max_iter = lib._target, inst.max_iter
+
+    def solve():
+        t_out = np.zeros(N)
+        fallback = []
+        clock = time.perf_counter_ns
+        for i in range(N):
+            t0 = clock()
+            if fn(pT + i * sT, pq0 + i * sq, pqr + i * sr, R, pc, max_iter, pmin, pmax, prev,
+                  pout + i * sq, pinfo + i * si) == 2:
+                q, its, rs, ok = _solve_target(inst, numpy_attempt, i)
+                q_out[i] = q
+                info[i] = its, rs, ok
+                fallback.append(i)
+            t_out[i] = (clock() - t0) * 1e-9
+        out = TargetsOutput(q_out.copy(), t_out, info[:, 0].astype(int),
+                            info[:, 1].astype(int), info[:, 2].astype(bool))
+        out.solver_status = f"{len(fallback)} targets fell back to numpy" if fallback else ""
+        return out
+
+    return solve
 
 
 def _prep_qp(ctx: Ctx):
@@ -443,9 +504,10 @@ METHODS = {
     "dls": Method("dls", _prep_dls, ("numpy",), "numpy",
                   "damped least squares, constant λ: δ = (JᵀJ + λ²1)⁻¹Jᵀe (seed 5.17)",
                   params=(Param("lam", "float", 0.05, "damping λ", min=0.0),)),
-    "lm": Method("lm", _prep_lm, ("numpy",), "numpy",
+    "lm": Method("lm", _prep_lm, ("numpy", ik_codegen.BACKEND), "numpy",
                  "Levenberg–Marquardt, angle-axis pose error, damping schedule "
-                 "(Wampler constant, Chan λ = kE, Sugihara λ = E + k)",
+                 "(Wampler constant, Chan λ = kE, Sugihara λ = E + k); backend "
+                 "casadi:codegen runs the same algorithm compiled to C",
                  params=(Param("schedule", "str", "chan", "damping schedule",
                                choices=LM_SCHEDULES), _K)),
     "qp": Method("qp", _prep_qp, ("qp",), "direct:daqp",
@@ -465,9 +527,11 @@ _BIG = [f"{r}_1000" for r in ("puma560", "panda", "ur5", "iiwa14")]
 SUITES = {
     "quick": [
         {"instances": ["planar3r_100", "panda_100"],
-         "methods": ["newton_pinv", "dls", "lm", "lm(schedule=sugihara)", "rtb_ik_lm"]},
+         "methods": ["newton_pinv", "dls", "lm", "lm(schedule=sugihara)", "rtb_ik_lm"],
+         "backends": ["numpy", RTB_BACKEND]},
+        {"instances": ["panda_100"], "methods": ["lm"], "backends": [ik_codegen.BACKEND]},
         {"instances": ["panda_100"], "methods": ["qp"], "backends": _QUICK_QP},
-        {"instances": ["ur5_100"], "methods": ["nlp", "lm"]},
+        {"instances": ["ur5_100"], "methods": ["nlp", "lm"], "backends": ["casadi:ipopt", "numpy"]},
     ],
     "nightly": [
         {"instances": _BIG + ["planar3r_1000"],

@@ -23,7 +23,12 @@ from bench.registry import Family, Method, Outcome, Param
 from bench.settings import SETTINGS_TOL
 from problems import paths
 from problems.redundancy_kin import (
-    DamperBounds, Kin, ManipGrad, gradient_projection_velocity, manipulability, task_error,
+    DamperBounds,
+    Kin,
+    ManipGrad,
+    gradient_projection_velocity,
+    manipulability,
+    task_error,
     task_rows,
 )
 
@@ -35,23 +40,38 @@ SLACK_BOUND = 1e6  # finite stand-in for an unbounded slack (some QP solvers wan
 
 PARAMS = (
     Param("robot", "str", "panda", "robot model (problems.robots); must be redundant for the task"),
-    Param("task", "str", "position", "tracked task: position (r = 3, planar: x, y) or pose "
-          "(r = 6, planar: x, y, φ)", choices=("position", "pose")),
-    Param("path", "str", "line", "end-effector path shape, starting at fk(q0)",
-          choices=("line", "circle")),
+    Param(
+        "task",
+        "str",
+        "position",
+        "tracked task: position (r = 3, planar: x, y) or pose (r = 6, planar: x, y, φ)",
+        choices=("position", "pose"),
+    ),
+    Param(
+        "path",
+        "str",
+        "line",
+        "end-effector path shape, starting at fk(q0)",
+        choices=("line", "circle"),
+    ),
     Param("displacement", "list[float]", [0.3, 0.0, 0.0], "line: end point minus start point (m)"),
     Param("radius", "float", 0.15, "circle: radius (m)", min=1e-4),
     Param("normal", "list[float]", [0.0, 0.0, 1.0], "circle: plane normal"),
     Param("turns", "float", 1.0, "circle: number of turns", min=0.01),
     Param("duration", "float", 5.0, "path duration (s)", min=0.01),
     Param("dt", "float", 0.005, "control period (s)", min=1e-4, max=0.1),
-    Param("law", "str", "345", "timing law along the path (seed 5.2)",
-          choices=("345", "constant")),
+    Param("law", "str", "345", "timing law along the path (seed 5.2)", choices=("345", "constant")),
     Param("q0", "list[float]", None, "start configuration (default: the robot's q_nominal)"),
     Param("K", "float", 10.0, "closed-loop error gain (1/s), v = ẋd + K e", min=0.0),
     Param("k_w", "float", 1.0, "manipulability gain of gradient_projection and qp", min=0.0),
-    Param("qd_scale", "float", 1.0, "fraction of the robot's joint velocity limits to enforce",
-          min=1e-3, max=1.0),
+    Param(
+        "qd_scale",
+        "float",
+        1.0,
+        "fraction of the robot's joint velocity limits to enforce",
+        min=1e-3,
+        max=1.0,
+    ),
     Param("tol_pos", "float", 1e-3, "success: max position tracking error (m)", min=0.0),
     Param("tol_rot", "float", 1e-3, "success: max orientation tracking error (rad)", min=0.0),
 )
@@ -65,11 +85,15 @@ def validate(p: dict) -> None:
     r = load_robot(p["robot"])
     rows = task_rows(p["task"], r.planar)
     if len(rows) >= r.n:
-        raise ValueError(f"task '{p['task']}' (r = {len(rows)}) leaves robot {p['robot']} "
-                         f"(n = {r.n}) no redundancy; choose a smaller task or another robot")
+        raise ValueError(
+            f"task '{p['task']}' (r = {len(rows)}) leaves robot {p['robot']} "
+            f"(n = {r.n}) no redundancy; choose a smaller task or another robot"
+        )
     if any(t != "R" for t in r.joint_types):
-        raise ValueError(f"robot {p['robot']} has non-revolute joints; the analytic ∇w here "
-                         "assumes revolute joints")
+        raise ValueError(
+            f"robot {p['robot']} has non-revolute joints; the analytic ∇w here "
+            "assumes revolute joints"
+        )
     if p["q0"] is not None and (len(p["q0"]) != r.n or not r.within_limits(p["q0"])):
         raise ValueError(f"q0 must have {r.n} values within the joint limits of {p['robot']}")
     if len(p["displacement"]) != 3 or len(p["normal"]) != 3:
@@ -92,9 +116,8 @@ class Instance:
     q_min: np.ndarray
     q_max: np.ndarray
     qd_max: np.ndarray
-    x_des: np.ndarray  # (T, r) desired task positions on the rows that are positions (pos rows)
     v_des: np.ndarray  # (T, r) desired task velocity (feed-forward)
-    pinv_ref: dict = field(default_factory=dict)  # the pinv run: w_mean, q (for nlp x0)
+    pinv_ref: dict = field(default_factory=dict)  # the pinv run: q and w_mean (the baseline)
 
     @property
     def dt(self) -> float:
@@ -114,15 +137,33 @@ def build(p: dict) -> Instance:
     T0 = r.fk(q0)
     p0, R0 = T0[:3, 3], T0[:3, :3]
     if p["path"] == "line":
-        sp = paths.line(p0, p0 + np.asarray(p["displacement"]), p["duration"], p["dt"], R0=R0,
-                        law=p["law"])
+        sp = paths.line(
+            p0, p0 + np.asarray(p["displacement"]), p["duration"], p["dt"], R0=R0, law=p["law"]
+        )
     else:
-        sp = paths.circle(np.zeros(3), p["radius"], p["normal"], p["duration"], p["dt"],
-                          turns=p["turns"], R0=R0, law=p["law"])
+        sp = paths.circle(
+            np.zeros(3),
+            p["radius"],
+            p["normal"],
+            p["duration"],
+            p["dt"],
+            turns=p["turns"],
+            R0=R0,
+            law=p["law"],
+        )
         sp.p += p0 - sp.p[0]
     v6 = np.hstack((sp.v, sp.w))
-    inst = Instance(p, r, rows, sp, q0, r.q_min.copy(), r.q_max.copy(), r.qd_max * p["qd_scale"],
-                    x_des=sp.p, v_des=np.ascontiguousarray(v6[:, list(rows)]))
+    inst = Instance(
+        p,
+        r,
+        rows,
+        sp,
+        q0,
+        r.q_min.copy(),
+        r.q_max.copy(),
+        r.qd_max * p["qd_scale"],
+        v_des=np.ascontiguousarray(v6[:, list(rows)]),
+    )
     out = run_steps(inst, "pinv")
     inst.pinv_ref = {"q": out.q, "w_mean": float(np.mean(_measure_w(inst, out.q)))}
     return inst
@@ -182,10 +223,10 @@ def run_steps(inst: Instance, law: str, k_w: float | None = None, qp_step=None) 
         if law == "pinv":
             qd = Jr.T @ np.linalg.solve(Jr @ Jr.T, v)  # 2.71
         elif law == "gradient_projection":
-            w, g = mg(J)
+            _, g = mg(J)
             qd = gradient_projection_velocity(Jr, v, kw * g)  # 2.75
         else:
-            w, g = mg(J)
+            _, g = mg(J)
             qd = qp_step(q, Jr, v, g)
             if qd is None:
                 ns[k] = clock() - t0
@@ -216,8 +257,9 @@ class QPStep:
         self.n, self.r = n, r
         self.kw = float(inst.params["k_w"])
         self.q_min, self.q_max, self.qd_max = inst.q_min, inst.q_max, inst.qd_max
-        self.bounds = DamperBounds(inst.q_min, inst.q_max, inst.qd_max, mp["eta"], mp["rho_i"],
-                                   mp["rho_s"])
+        self.bounds = DamperBounds(
+            inst.q_min, inst.q_max, inst.qd_max, mp["eta"], mp["rho_i"], mp["rho_s"]
+        )
         self.mode = mp["slack"]
         self.P = np.eye(n)
         self.Ps = np.diag(np.r_[np.ones(n), np.full(r, mp["slack_weight"])])
@@ -229,6 +271,7 @@ class QPStep:
         self.reset()
 
     def reset(self) -> None:
+        self.warm = True
         self.x_prev = None
         self.xs_prev = None
         self.t_solver = 0.0
@@ -241,11 +284,17 @@ class QPStep:
         lb, ub = self.bounds(q)
         c = -self.kw * g
         if self.mode != "always":
-            res = self.solver.solve(self.QP(self.P, c, A=Jr, b=v, lb=lb, ub=ub),
-                                    initvals=self.x_prev, residuals=False)
+            qp = self.QP(self.P, c, A=Jr, b=v, lb=lb, ub=ub)
+            res = self.solver.solve(qp, initvals=self.x_prev, residuals=False)
             self._account(res)
+            if not res.found and self.x_prev is not None and res.status.startswith("exception"):
+                # the backend rejects our warm start (direct:proxqp does, and warm-starts
+                # itself from its previous result): solve cold and stop passing one
+                self.warm = False
+                res = self.solver.solve(qp, initvals=None, residuals=False)
+                self._account(res)
             if res.found:
-                self.x_prev = res.x
+                self.x_prev = res.x if self.warm else None
                 return res.x
             if self.mode == "never":
                 return None
@@ -254,13 +303,17 @@ class QPStep:
         self.qs[:n] = c
         self.lbs[:n] = lb
         self.ubs[:n] = ub
-        res = self.solver.solve(self.QP(self.Ps, self.qs, A=self.As, b=v, lb=self.lbs,
-                                        ub=self.ubs), initvals=self.xs_prev, residuals=False)
+        qp = self.QP(self.Ps, self.qs, A=self.As, b=v, lb=self.lbs, ub=self.ubs)
+        res = self.solver.solve(qp, initvals=self.xs_prev, residuals=False)
         self._account(res)
+        if not res.found and self.xs_prev is not None and res.status.startswith("exception"):
+            self.warm = False
+            res = self.solver.solve(qp, initvals=None, residuals=False)
+            self._account(res)
         if not res.found:
             return None
         self.slack_steps += 1
-        self.xs_prev = res.x
+        self.xs_prev = res.x if self.warm else None
         return res.x[:n]
 
     def _account(self, res) -> None:
@@ -270,15 +323,28 @@ class QPStep:
         self.last_status = res.status
 
     def output(self, t, Q, ns, failed_at=None) -> RunOutput:
-        return RunOutput(t, Q.copy(), ns.copy(), self.t_solver, self.t_call, self.iters,
-                         self.slack_steps, failed_at,
-                         f"QP failed at step {failed_at} ({self.last_status})"
-                         if failed_at is not None else "", self.last_status)
+        return RunOutput(
+            t,
+            Q.copy(),
+            ns.copy(),
+            self.t_solver,
+            self.t_call,
+            self.iters,
+            self.slack_steps,
+            failed_at,
+            f"QP failed at step {failed_at} ({self.last_status})" if failed_at is not None else "",
+            self.last_status,
+        )
 
 
 QP_PARAMS = (
-    Param("slack", "str", "auto", "auto: slack QP only when the hard QP fails; always; never",
-          choices=("auto", "always", "never")),
+    Param(
+        "slack",
+        "str",
+        "auto",
+        "auto: slack QP only when the hard QP fails; always; never",
+        choices=("auto", "always", "never"),
+    ),
     Param("slack_weight", "float", 1e4, "λ, weight of ½‖δ‖² in the slack variant", min=1e-6),
     Param("eta", "float", 1.0, "velocity-damper gain η (rad/s)", min=1e-6),
     Param("rho_i", "float", 0.9, "damper influence distance ρi (rad)", min=1e-6),
@@ -318,47 +384,99 @@ def _prep_pink(ctx):
 
 
 NLP_PARAMS = (
-    Param("knots", "int", 60, "path knots of the NLP (subsampled from the control grid)",
-          min=3, max=100),
-    Param("objective", "str", "sum_w", "maximise Σ w(q_k) or Σ log w(q_k)",
-          choices=("sum_w", "sum_log_w")),
+    Param(
+        "knots",
+        "int",
+        60,
+        "path knots of the NLP (subsampled from the control grid)",
+        min=3,
+        max=100,
+    ),
+    Param(
+        "objective",
+        "str",
+        "sum_w",
+        "maximise Σ w(q_k) or Σ log w(q_k)",
+        choices=("sum_w", "sum_log_w"),
+    ),
 )
 PINK_PARAMS = (
-    Param("secondary", "str", "manipulability", "pink's second task: its ManipulabilityTask "
-          "or a PostureTask towards q0", choices=("manipulability", "posture")),
-    Param("cost", "float", 1e-3, "weight of the secondary task (the frame task has cost 1)",
-          min=0.0),
+    Param(
+        "secondary",
+        "str",
+        "manipulability",
+        "pink's second task: its ManipulabilityTask or a PostureTask towards q0",
+        choices=("manipulability", "posture"),
+    ),
+    Param(
+        "cost", "float", 1e-3, "weight of the secondary task (the frame task has cost 1)", min=0.0
+    ),
     Param("rate", "float", 0.1, "ManipulabilityTask manipulability_rate", min=0.0),
 )
 
 METHODS = {
-    "pinv": Method("pinv", _prep_pinv, ("numpy",), "numpy",
-                   "minimum-norm q̇ = J⁺(ẋd + K e) (seed 2.71), no limits"),
+    "pinv": Method(
+        "pinv",
+        _prep_pinv,
+        ("numpy",),
+        "numpy",
+        "minimum-norm q̇ = J⁺(ẋd + K e) (seed 2.71), no limits",
+    ),
     "gradient_projection": Method(
-        "gradient_projection", _prep_gp, ("numpy",), "numpy",
-        "q̇ = J⁺v + k_w (1 − J⁺J) ∇w (seed 2.75 for the criterion −w), analytic ∇w, no limits"),
-    "qp": Method("qp", _prep_qp, ("qp",), "direct:daqp",
-                 "per-step QP: min ½‖q̇‖² − k_w∇wᵀq̇, J q̇ = v, velocity bounds + position "
-                 "dampers (Haviland & Corke 2020), slack variant, warm start", params=QP_PARAMS),
-    "nlp_path": Method("nlp_path", _prep_nlp, ("casadi:ipopt", "casadi:sqpmethod"),
-                       "casadi:ipopt",
-                       "one NLP over ≤ 100 knots of the path: max Σ w (or Σ log w) s.t. "
-                       "fk(q_k) = x_d(t_k), position limits, |q_{k+1} − q_k| ≤ q̇max Δt",
-                       params=NLP_PARAMS),
-    "pink": Method("pink", _prep_pink, ("qpsolvers:daqp", "qpsolvers:quadprog",
-                                        "qpsolvers:proxqp", "qpsolvers:osqp"),
-                   "qpsolvers:daqp",
-                   "pink.solve_ik: FrameTask + ManipulabilityTask (or PostureTask), "
-                   "ConfigurationLimit + VelocityLimit", params=PINK_PARAMS, peer=True,
-                   requires=("pink",)),
+        "gradient_projection",
+        _prep_gp,
+        ("numpy",),
+        "numpy",
+        "q̇ = J⁺v + k_w (1 − J⁺J) ∇w (seed 2.75 for the criterion −w), analytic ∇w, no limits",
+    ),
+    "qp": Method(
+        "qp",
+        _prep_qp,
+        ("qp",),
+        "direct:daqp",
+        "per-step QP: min ½‖q̇‖² − k_w∇wᵀq̇, J q̇ = v, velocity bounds + position "
+        "dampers (Haviland & Corke 2020), slack variant, warm start",
+        params=QP_PARAMS,
+    ),
+    "nlp_path": Method(
+        "nlp_path",
+        _prep_nlp,
+        ("casadi:ipopt", "casadi:sqpmethod"),
+        "casadi:ipopt",
+        "one NLP over ≤ 100 knots of the path: max Σ w (or Σ log w) s.t. "
+        "fk(q_k) = x_d(t_k), position limits, |q_{k+1} − q_k| ≤ q̇max Δt",
+        params=NLP_PARAMS,
+    ),
+    "pink": Method(
+        "pink",
+        _prep_pink,
+        ("qpsolvers:daqp", "qpsolvers:quadprog", "qpsolvers:proxqp", "qpsolvers:osqp"),
+        "qpsolvers:daqp",
+        "pink.solve_ik: FrameTask + ManipulabilityTask (or PostureTask), "
+        "ConfigurationLimit + VelocityLimit",
+        params=PINK_PARAMS,
+        peer=True,
+        requires=("pink",),
+    ),
 }
 
 # ============================================================================ evaluation
 
 METRICS = (
-    "steps", "track_err_max", "track_err_rms", "w_min", "w_mean", "w_gain_vs_pinv_pct",
-    "qd_max_ratio", "pos_limit_violation", "vel_limit_violation", "step_time_median_s",
-    "step_time_p95_s", "step_time_max_s", "qp_solver_time_s", "qp_call_time_s",
+    "steps",
+    "track_err_max",
+    "track_err_rms",
+    "w_min",
+    "w_mean",
+    "w_gain_vs_pinv_pct",
+    "qd_max_ratio",
+    "pos_limit_violation",
+    "vel_limit_violation",
+    "step_time_median_s",
+    "step_time_p95_s",
+    "step_time_max_s",
+    "qp_solver_time_s",
+    "qp_call_time_s",
 )
 
 
@@ -390,8 +508,15 @@ def measure(inst: Instance, out: RunOutput) -> dict[str, np.ndarray]:
     qd = np.diff(Q, axis=0) / dts[:, None] if len(Q) > 1 else np.zeros((0, r.n))
     pos_v = np.maximum(np.maximum(Q - inst.q_max, inst.q_min - Q), 0.0).max(initial=0.0)
     vel_v = np.maximum(np.abs(qd) - inst.qd_max, 0.0).max(initial=0.0)
-    return {"e_pos": e_pos, "e_rot": e_rot, "w": w, "qd": qd, "x": X,
-            "pos_viol": float(pos_v), "vel_viol": float(vel_v)}
+    return {
+        "e_pos": e_pos,
+        "e_rot": e_rot,
+        "w": w,
+        "qd": qd,
+        "x": X,
+        "pos_viol": float(pos_v),
+        "vel_viol": float(vel_v),
+    }
 
 
 def evaluate(ctx, out: RunOutput) -> Outcome:
@@ -440,9 +565,16 @@ def evaluate(ctx, out: RunOutput) -> Outcome:
     if extra:
         msg = "; ".join(x for x in [msg] + extra if x)
     success = status == "ok" and not checks
-    return Outcome(status=status, success=success, solver_status=out.solver_status,
-                   iterations=out.iterations, objective=out.objective, message=msg,
-                   metrics=metrics, series=_series(inst, out, m, qd_ratio))
+    return Outcome(
+        status=status,
+        success=success,
+        solver_status=out.solver_status,
+        iterations=out.iterations,
+        objective=out.objective,
+        message=msg,
+        metrics=metrics,
+        series=_series(inst, out, m, qd_ratio),
+    )
 
 
 def _stride(T: int, cap: int) -> np.ndarray:
@@ -474,65 +606,147 @@ def _series(inst: Instance, out: RunOutput, m: dict, qd_ratio: np.ndarray) -> di
 # that the minimum-norm baseline stays at, or drifts to, low manipulability or a joint limit.
 INSTANCES = {
     # pinv runs into the joint-3 limit (−2.8 rad) on the second turn; the others do not
-    "planar3r_circle": dict(robot="planar3r", task="position", path="circle", radius=0.5,
-                            turns=2.0, q0=[0.2, 0.3, 2.4], duration=8.0, dt=0.005, K=40.0,
-                            k_w=2.0),
-    "planar3r_line": dict(robot="planar3r", task="position", path="line", q0=[0.2, 2.2, 0.4],
-                          displacement=[0.8, 0.6, 0.0], duration=5.0, dt=0.01, k_w=2.0),
+    "planar3r_circle": {
+        "robot": "planar3r",
+        "task": "position",
+        "path": "circle",
+        "radius": 0.5,
+        "turns": 2.0,
+        "q0": [0.2, 0.3, 2.4],
+        "duration": 8.0,
+        "dt": 0.005,
+        "K": 40.0,
+        "k_w": 2.0,
+    },
+    "planar3r_line": {
+        "robot": "planar3r",
+        "task": "position",
+        "path": "line",
+        "q0": [0.2, 2.2, 0.4],
+        "displacement": [0.8, 0.6, 0.0],
+        "duration": 5.0,
+        "dt": 0.01,
+        "k_w": 2.0,
+    },
     # pinv keeps the poor start posture (w ≈ 0.085) all along
-    "panda_line": dict(robot="panda", task="position", path="line",
-                       q0=[0.764, -0.274, -1.48, -1.105, 0.103, 1.367, -0.057],
-                       displacement=[-0.023, 0.139, 0.265], duration=5.0, dt=0.005, k_w=10.0),
+    "panda_line": {
+        "robot": "panda",
+        "task": "position",
+        "path": "line",
+        "q0": [0.764, -0.274, -1.48, -1.105, 0.103, 1.367, -0.057],
+        "displacement": [-0.023, 0.139, 0.265],
+        "duration": 5.0,
+        "dt": 0.005,
+        "k_w": 10.0,
+    },
     # the same at a 10 ms period (the small panda case of the every-backend sweeps)
-    "panda_line_coarse": dict(robot="panda", task="position", path="line",
-                              q0=[0.764, -0.274, -1.48, -1.105, 0.103, 1.367, -0.057],
-                              displacement=[-0.023, 0.139, 0.265], duration=5.0, dt=0.01,
-                              k_w=10.0),
+    "panda_line_coarse": {
+        "robot": "panda",
+        "task": "position",
+        "path": "line",
+        "q0": [0.764, -0.274, -1.48, -1.105, 0.103, 1.367, -0.057],
+        "displacement": [-0.023, 0.139, 0.265],
+        "duration": 5.0,
+        "dt": 0.01,
+        "k_w": 10.0,
+    },
     # gradient projection pushes joint 6 past its limit; the QP's damper holds it
-    "panda_limits": dict(robot="panda", task="position", path="line",
-                         q0=[-0.387, -0.744, -1.66, -1.402, -0.817, 2.321, -1.219],
-                         displacement=[0.15, 0.072, -0.25], duration=5.0, dt=0.002, k_w=20.0),
-    "panda_pose_line": dict(robot="panda", task="pose", path="line",
-                            q0=[-1.304, -0.256, -2.004, -2.07, -0.32, 0.828, 0.54],
-                            displacement=[0.007, -0.292, 0.068], duration=6.0, dt=0.005,
-                            k_w=10.0),
-    "iiwa14_line": dict(robot="iiwa14", task="position", path="line",
-                        q0=[-0.99, -0.591, 1.305, -1.197, 0.416, 0.67, -1.335],
-                        displacement=[0.234, 0.085, -0.167], duration=5.0, dt=0.001, k_w=10.0),
-    "iiwa14_pose_line": dict(robot="iiwa14", task="pose", path="line",
-                             q0=[-1.328, 0.724, 1.048, 0.196, 1.749, -0.863, 1.5],
-                             displacement=[0.084, 0.136, -0.254], duration=5.0, dt=0.005,
-                             k_w=10.0),
+    "panda_limits": {
+        "robot": "panda",
+        "task": "position",
+        "path": "line",
+        "q0": [-0.387, -0.744, -1.66, -1.402, -0.817, 2.321, -1.219],
+        "displacement": [0.15, 0.072, -0.25],
+        "duration": 5.0,
+        "dt": 0.002,
+        "k_w": 20.0,
+    },
+    "panda_pose_line": {
+        "robot": "panda",
+        "task": "pose",
+        "path": "line",
+        "q0": [-1.304, -0.256, -2.004, -2.07, -0.32, 0.828, 0.54],
+        "displacement": [0.007, -0.292, 0.068],
+        "duration": 6.0,
+        "dt": 0.005,
+        "k_w": 10.0,
+    },
+    "iiwa14_line": {
+        "robot": "iiwa14",
+        "task": "position",
+        "path": "line",
+        "q0": [-0.99, -0.591, 1.305, -1.197, 0.416, 0.67, -1.335],
+        "displacement": [0.234, 0.085, -0.167],
+        "duration": 5.0,
+        "dt": 0.001,
+        "k_w": 10.0,
+    },
+    "iiwa14_pose_line": {
+        "robot": "iiwa14",
+        "task": "pose",
+        "path": "line",
+        "q0": [-1.328, 0.724, 1.048, 0.196, 1.749, -0.863, 1.5],
+        "displacement": [0.084, 0.136, -0.254],
+        "duration": 5.0,
+        "dt": 0.005,
+        "k_w": 10.0,
+    },
 }
 
 _QUICK_QP = ["direct:daqp", "qpsolvers:proxqp", "casadi:qpoases"]
 
 #: fast QP backends for the per-instance sweep; every backend runs on the two small instances
-_FAST_QP = ["direct:daqp", "qpsolvers:daqp", "direct:quadprog", "direct:piqp", "casadi:daqp",
-            "casadi:qpoases"]
+_FAST_QP = [
+    "direct:daqp",
+    "qpsolvers:daqp",
+    "direct:quadprog",
+    "direct:piqp",
+    "casadi:daqp",
+    "casadi:qpoases",
+]
 _SMALL = ["planar3r_line", "panda_line_coarse"]
 
 SUITES = {
     "quick": [
-        {"instances": ["planar3r_line", "panda_line_coarse"],
-         "methods": ["pinv", "gradient_projection"]},
-        {"instances": ["planar3r_line", "panda_line_coarse"], "methods": ["qp"],
-         "backends": _QUICK_QP},
-        {"instances": ["planar3r_line"], "methods": ["nlp_path(knots=30)"],
-         "backends": ["casadi:ipopt"]},
+        {
+            "instances": ["planar3r_line", "panda_line_coarse"],
+            "methods": ["pinv", "gradient_projection"],
+        },
+        {
+            "instances": ["planar3r_line", "panda_line_coarse"],
+            "methods": ["qp"],
+            "backends": _QUICK_QP,
+        },
+        {
+            "instances": ["planar3r_line"],
+            "methods": ["nlp_path(knots=30)"],
+            "backends": ["casadi:ipopt"],
+        },
         {"instances": ["panda_line_coarse"], "methods": ["pink"], "backends": ["qpsolvers:daqp"]},
     ],
     "nightly": [
         {"instances": list(INSTANCES), "methods": ["pinv", "gradient_projection"], "repeat": 5},
         {"instances": list(INSTANCES), "methods": ["qp"], "backends": _FAST_QP, "repeat": 5},
         {"instances": _SMALL, "methods": ["qp"], "repeat": 5},  # every available QP backend
-        {"instances": list(INSTANCES), "methods": ["pink", "pink(secondary=posture)"],
-         "backends": ["qpsolvers:daqp"], "repeat": 5},
+        {
+            "instances": list(INSTANCES),
+            "methods": ["pink", "pink(secondary=posture)"],
+            "backends": ["qpsolvers:daqp"],
+            "repeat": 5,
+        },
         {"instances": _SMALL, "methods": ["pink"], "repeat": 5},  # pink's four solvers
-        {"instances": ["planar3r_line", "planar3r_circle", "panda_line", "panda_limits"],
-         "methods": ["nlp_path"], "backends": ["casadi:ipopt"], "repeat": 5},
-        {"instances": ["planar3r_line", "planar3r_circle"], "methods": ["nlp_path"],
-         "backends": ["casadi:sqpmethod"], "repeat": 5},  # sqpmethod fails on the panda NLPs
+        {
+            "instances": ["planar3r_line", "planar3r_circle", "panda_line", "panda_limits"],
+            "methods": ["nlp_path"],
+            "backends": ["casadi:ipopt"],
+            "repeat": 5,
+        },
+        {
+            "instances": ["planar3r_line", "planar3r_circle"],
+            "methods": ["nlp_path"],
+            "backends": ["casadi:sqpmethod"],
+            "repeat": 5,
+        },  # sqpmethod fails on the panda NLPs
     ],
 }
 

@@ -67,10 +67,10 @@ class ManipGrad:
         self.Z = np.empty((3, 2 * n))
         one = np.ones((n, n))
         T = np.zeros((m * n, 2 * n))
-        T[n:2 * n, :n] = np.triu(one, 1)
+        T[n : 2 * n, :n] = np.triu(one, 1)
         T[:n, n:] = np.tril(one)
         if self.has_w:
-            T[2 * n:, n:] = np.tril(one, -1)
+            T[2 * n :, n:] = np.tril(one, -1)
         self.T = T
 
     def __call__(self, J: np.ndarray) -> tuple[float, np.ndarray]:
@@ -85,12 +85,12 @@ class ManipGrad:
         K[self._sl] = np.linalg.solve(A, Jr)
         a, b, X = self.a, self.b, self.X
         a[:, :n] = J[:3]
-        a[:, n:2 * n] = K[:3]
+        a[:, n : 2 * n] = K[:3]
         b[:, :n] = K[:3]
-        b[:, n:2 * n] = J[3:]
+        b[:, n : 2 * n] = J[3:]
         if self.has_w:
-            a[:, 2 * n:] = J[3:]
-            b[:, 2 * n:] = K[3:]
+            a[:, 2 * n :] = J[3:]
+            b[:, 2 * n :] = K[3:]
         np.multiply(a[1], b[2], out=X[0])
         X[0] -= a[2] * b[1]
         np.multiply(a[2], b[0], out=X[1])
@@ -110,7 +110,9 @@ def manipulability(J: np.ndarray, rows: tuple[int, ...]) -> float:
     return float(np.sqrt(det)) if det > 0.0 else 0.0
 
 
-def task_error(M: pin.SE3, p_des: np.ndarray, R_des: np.ndarray, rows: tuple[int, ...]) -> np.ndarray:
+def task_error(
+    M: pin.SE3, p_des: np.ndarray, R_des: np.ndarray, rows: tuple[int, ...]
+) -> np.ndarray:
     """Task-space error e (r,) on the selected rows: position, and orientation (angle-axis)."""
     if len(rows) <= 3 and max(rows) < 3:
         return (p_des - M.translation)[list(rows)]
@@ -136,8 +138,15 @@ def gradient_projection_velocity(Jr: np.ndarray, v: np.ndarray, g: np.ndarray) -
     return g + Jr.T @ np.linalg.solve(Jr @ Jr.T, v - Jr @ g)
 
 
-def damper_bounds(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, qd_max: np.ndarray,
-                  eta: float, rho_i: float, rho_s: float) -> tuple[np.ndarray, np.ndarray]:
+def damper_bounds(
+    q: np.ndarray,
+    q_min: np.ndarray,
+    q_max: np.ndarray,
+    qd_max: np.ndarray,
+    eta: float,
+    rho_i: float,
+    rho_s: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Joint velocity bounds with position limits as velocity dampers (Haviland & Corke 2020):
     q̇ ≤ η (ρ − ρs)/(ρi − ρs) where ρ = q_max − q < ρi (and the mirror image at q_min)."""
     s = eta / (rho_i - rho_s)

@@ -50,12 +50,10 @@ def prepare_nlp(ctx):
 
     X = ca.MX.sym("X", n, N)
     P = ca.MX.sym("P", 12, N)  # per knot: p_d (3) and R_d column-major (9)
-    Pk = P[:, 1:]
     f = -ca.sum2(wfun.map(N - 1)(X[:, 1:]))
     Rk = [ca.reshape(P[3:, k], 3, 3) for k in range(1, N)]
     g_task = [cfun(X[:, k], P[:3, k], Rk[k - 1]) for k in range(1, N)]
     g_vel = [X[:, k + 1] - X[:, k] for k in range(N - 1)]
-    del Pk
     g = ca.vertcat(*g_task, *g_vel)
     m_task = len(rows) * (N - 1)
     dt = np.diff(tk)
@@ -79,13 +77,25 @@ def prepare_nlp(ctx):
         res = nb.solve(h, x0, lbx, ubx, lbg, ubg, p=pv)
         note = f"NLP on {N} knots of the {sp.steps}-sample path"
         if res.x is None:
-            return RunOutput(tk[:1], inst.q0[None, :].copy(), failed_at=0,
-                             fail_msg=f"NLP failed: {res.status}", solver_status=res.status,
-                             note=note)
+            return RunOutput(
+                tk[:1],
+                inst.q0[None, :].copy(),
+                failed_at=0,
+                fail_msg=f"NLP failed: {res.status}",
+                solver_status=res.status,
+                note=note,
+            )
         Q = res.x.reshape(N, n)
-        return RunOutput(tk, Q, None, iterations=res.iterations, objective=-res.f,
-                         failed_at=None if res.found else 0,
-                         fail_msg="" if res.found else f"NLP not solved: {res.status}",
-                         solver_status=res.status, note=note)
+        return RunOutput(
+            tk,
+            Q,
+            None,
+            iterations=res.iterations,
+            objective=-res.f,
+            failed_at=None if res.found else 0,
+            fail_msg="" if res.found else f"NLP not solved: {res.status}",
+            solver_status=res.status,
+            note=note,
+        )
 
     return solve

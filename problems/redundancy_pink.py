@@ -17,8 +17,8 @@ from problems.redundancy import RunOutput
 
 
 def prepare_pink(ctx):
-    import pinocchio as pin
     import pink
+    import pinocchio as pin
     from pink.limits import ConfigurationLimit, VelocityLimit
     from pink.tasks import FrameTask, ManipulabilityTask, PostureTask
 
@@ -40,8 +40,9 @@ def prepare_pink(ctx):
             mask = "planar_xy" if len(rows) == 2 else np.array([1.0, 1, 0, 0, 0, 1])
         else:
             mask = "position" if len(rows) == 3 else None
-        second = ManipulabilityTask("tool", model, cost=mp["cost"],
-                                    manipulability_rate=mp["rate"], mask=mask)
+        second = ManipulabilityTask(
+            "tool", model, cost=mp["cost"], manipulability_rate=mp["rate"], mask=mask
+        )
     else:
         second = PostureTask(cost=mp["cost"])
         second.set_target(inst.q0.copy())
@@ -63,13 +64,19 @@ def prepare_pink(ctx):
             t0 = clock()
             frame.set_target(targets[k + 1])
             try:
-                v = pink.solve_ik(conf, tasks, dt, solver=solver, limits=limits,
-                                  safety_break=False, **opts)
-            except Exception as exc:  # NoSolutionFound and solver errors end the run
+                v = pink.solve_ik(
+                    conf, tasks, dt, solver=solver, limits=limits, safety_break=False, **opts
+                )
+            except Exception as exc:  # noqa: BLE001 -- NoSolutionFound or a solver error ends the run
                 ns[k] = clock() - t0
-                return RunOutput(sp.t[: k + 1], Q[: k + 1].copy(), ns[:k].copy(), failed_at=k,
-                                 fail_msg=f"pink failed at step {k}: {type(exc).__name__}",
-                                 solver_status="failed")
+                return RunOutput(
+                    sp.t[: k + 1],
+                    Q[: k + 1].copy(),
+                    ns[:k].copy(),
+                    failed_at=k,
+                    fail_msg=f"pink failed at step {k}: {type(exc).__name__}",
+                    solver_status="failed",
+                )
             conf.integrate_inplace(v, dt)
             ns[k] = clock() - t0
             Q[k + 1] = conf.q

@@ -46,14 +46,14 @@ def header(run: Run) -> Section:
     dirty = m.get("dirty")
     limit, given = run.timeout_s
     rows = [
-        ["run", f"`{m.get('run_id', run.dir.name)}` ({m.get('status', 'status unknown')}; "
-                f"{m.get('cases', '?')} cases, {m.get('jobs', '?')} case × repeat jobs)"],
+        ["run", (f"`{m.get('run_id', run.dir.name)}` ({m.get('status', 'status unknown')}; "
+                 f"{m.get('cases', '?')} cases, {m.get('jobs', '?')} case × repeat jobs)")],
         ["date", f"{m.get('date', '–')} → finished {m.get('finished', '–')}"],
         ["commit", f"`{commit[:12]}`" + (" with uncommitted changes (dirty)" if dirty else
                                         " (clean)" if dirty is False else "")],
-        ["machine", f"{mach.get('cpu', '–')}, {mach.get('cores', '–')} cores, "
-                    f"{_gib(mach.get('ram_bytes'))} RAM, {mach.get('os', '–')}, host "
-                    f"`{mach.get('hostname', '–')}`"],
+        ["machine", (f"{mach.get('cpu', '–')}, {mach.get('cores', '–')} cores, "
+                     f"{_gib(mach.get('ram_bytes'))} RAM, {mach.get('os', '–')}, host "
+                     f"`{mach.get('hostname', '–')}`")],
         ["Python", f"{mach.get('python', '–')} {mach.get('python_implementation', '')}".strip()],
         ["executor", f"{m.get('executor', '–')}, {m.get('workers', '–')} worker(s)"
                      + (f", scheduler {m.get('scheduler')}" if m.get("scheduler") else "")],
@@ -143,7 +143,8 @@ def profile_block(ctx: Ctx, df: pd.DataFrame, run: Run, pen) -> Figure | None:
                         f"the problem), ρ(τ) = share of problems with r ≤ τ, against log₂ τ; "
                         f"{how}. Higher and further left is better; the value at log₂ τ = 0 is "
                         f"the share of problems on which the solver was fastest; the right end "
-                        f"is its success share. Problems no solver solved are left out; a solver that did not run on a problem counts as failing it. Legend "
+                        f"is its success share. Problems no solver solved are left out; a solver "
+                        f"that did not run on a problem counts as failing it. Legend "
                         f"ordered by area under the curve.")
 
 
@@ -200,10 +201,12 @@ def build_report(run_dir, baseline=None, changes_md: str | None = None,
             p.unlink()
     doc = Doc(f"trajbench report — run `{run.meta.get('run_id', run.dir.name)}`")
     fam_secs, summaries = [], {}
-    for fam, df in run.frames.items():
+    order = {f: i for i, f in enumerate(FAMILY_SECTIONS)}
+    for fam, df in sorted(run.frames.items(), key=lambda kv: (order.get(kv[0], 99), kv[0])):
         sec, s = family_section(run, fam, df, outdir)
         fam_secs.append(sec)
         summaries[fam] = (df, s)
+    doc.sections.append(header(run))
     doc.sections.append(overview(run, summaries))
     if changes_md or base is not None:
         ch = Section("Changes since baseline", level=2)
@@ -225,7 +228,6 @@ def build_report(run_dir, baseline=None, changes_md: str | None = None,
                 dst.write_bytes(p.read_bytes())
             sec.add(Figure(p.name, p.stem.replace("_", " ")))
         doc.sections.append(sec)
-    doc.sections.append(header(run))
     md_path = outdir / "index.md"
     md_path.write_text(render_md(doc))
     (outdir / "index.html").write_text(render_html(doc))

@@ -38,7 +38,7 @@ class Ctx:
             try:
                 self._series = {tuple(k[c] for c in KEY[1:]): v
                                 for k, v in load_series(self.run_dir, self.family)}
-            except Exception:  # a torn or foreign file must not sink the report
+            except Exception:  # noqa: BLE001 - a torn or foreign file must not sink the report
                 self._series = {}
         return self._series
 

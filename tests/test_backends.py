@@ -243,6 +243,55 @@ def test_direct_warm_start_and_reuse():
         assert np.abs(be.solve(qp1).x - x1).max() <= 1e-7, name
 
 
+def _same_shape_sequence() -> list[QP]:
+    """QPs of one shape (5 variables, 2 equalities, 2 inequalities, box) with different data,
+    and between them a zero of P and of A turned nonzero and an upper bound turned infinite:
+    what per-shape caching in a backend has to notice."""
+    rng = np.random.default_rng(11)
+    out = []
+    for k in range(3):
+        M = rng.standard_normal((5, 5))
+        P = M @ M.T + np.eye(5)
+        A = rng.standard_normal((2, 5))
+        G = rng.standard_normal((2, 5))
+        if k == 0:
+            P[0, 3] = P[3, 0] = 0.0
+            A[1, 2] = 0.0
+        x_feas = rng.uniform(-0.4, 0.4, 5)
+        h = G @ x_feas + np.array([0.0, 0.3])
+        lb, ub = -0.5 * np.ones(5), 0.5 * np.ones(5)
+        if k == 2:
+            ub[1] = np.inf
+        q = 4.0 * rng.standard_normal(5)
+        out.append(QP(P, q, G=G, h=h, A=A, b=A @ x_feas, lb=lb, ub=ub))
+    return out
+
+
+@pytest.mark.parametrize("name", [n for n in QP_NAMES if n.startswith("direct:")])
+def test_direct_cached_shape_never_answers_a_previous_qp(name):
+    """Different QPs of one shape in sequence on one backend object (kept solver, buffers,
+    patterns): each answer is that QP's, to the preset's tolerance, and stays so."""
+    preset = "high_accuracy"
+    tol = SETTINGS_TOL[preset]
+    qps = _same_shape_sequence()
+    x_ref = [qp_backend("direct:quadprog", preset).solve(qp).x for qp in qps]  # fresh objects
+    order = [0, 1, 0, 2, 1, 2, 0]
+    be = qp_backend(name, preset)
+    results = []
+    for step, i in enumerate(order):
+        init = results[-1][1].x if step % 2 and results else None  # warm starts too
+        res = be.solve(qps[i], initvals=init)
+        assert res.found, f"{name} step {step} (qp {i}): {res.status}"
+        err = float(np.abs(res.x - x_ref[i]).max())
+        assert err <= X_FACTOR * tol, f"{name} step {step} (qp {i}): |x − x*|∞ = {err:.1e}"
+        assert res.primal_residual <= tol, f"{name} step {step}: primal {res.primal_residual}"
+        assert res.dual_residual <= tol, f"{name} step {step}: dual {res.dual_residual}"
+        assert res.duality_gap <= tol, f"{name} step {step}: gap {res.duality_gap}"
+        results.append((i, res, res.x.copy()))
+    for i, res, x_then in results:  # returned arrays are not the solver's reused memory
+        np.testing.assert_array_equal(res.x, x_then)
+
+
 def test_settings_table_covers_every_backend_and_preset():
     for name in QP_NAMES + nlp_backend_names():
         key = name.split(":", 1)[1] if name.startswith(("qpsolvers:", "direct:")) else name

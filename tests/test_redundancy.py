@@ -10,8 +10,15 @@ from bench.case import get_instance, run_inline
 from bench.registry import Ctx, InputError, get_family
 from problems.redundancy import RunOutput, evaluate, run_steps
 from problems.redundancy_kin import (
-    DamperBounds, Kin, ManipGrad, damper_bounds, gradient_projection_velocity, manipulability,
-    null_space_projection, pinv_velocity, task_error,
+    DamperBounds,
+    Kin,
+    ManipGrad,
+    damper_bounds,
+    gradient_projection_velocity,
+    manipulability,
+    null_space_projection,
+    pinv_velocity,
+    task_error,
 )
 from problems.robots import load_robot
 
@@ -27,8 +34,15 @@ def _inst(name: str, **over):
 # ----------------------------------------------------------------- kernels
 
 
-@pytest.mark.parametrize("robot,rows", [("panda", (0, 1, 2)), ("panda", (0, 1, 2, 3, 4, 5)),
-                                        ("iiwa14", (0, 1, 2, 3, 4, 5)), ("planar3r", (0, 1))])
+@pytest.mark.parametrize(
+    "robot,rows",
+    [
+        ("panda", (0, 1, 2)),
+        ("panda", (0, 1, 2, 3, 4, 5)),
+        ("iiwa14", (0, 1, 2, 3, 4, 5)),
+        ("planar3r", (0, 1)),
+    ],
+)
 def test_manipulability_gradient_matches_finite_differences_and_engine(robot, rows):
     r = load_robot(robot)
     kin, mg = Kin(r.model), ManipGrad(r.n, rows)
@@ -39,8 +53,13 @@ def test_manipulability_gradient_matches_finite_differences_and_engine(robot, ro
         w, g = mg(J)
         assert w == pytest.approx(r.manipulability(q, rows), rel=1e-12)
         h = 1e-6
-        fd = np.array([(manipulability(kin(q + h * e)[1], rows)
-                        - manipulability(kin(q - h * e)[1], rows)) / (2 * h) for e in np.eye(r.n)])
+        fd = np.array(
+            [
+                (manipulability(kin(q + h * e)[1], rows) - manipulability(kin(q - h * e)[1], rows))
+                / (2 * h)
+                for e in np.eye(r.n)
+            ]
+        )
         np.testing.assert_allclose(g, fd, atol=1e-7 * max(1.0, np.abs(fd).max()))
         np.testing.assert_allclose(g, r.manipulability_gradient(q, rows), atol=1e-12)
 
@@ -97,8 +116,9 @@ def _task_velocity_residual(inst, out: RunOutput, mp=None):
         e = task_error(M, inst.path.p[k], inst.path.R[k], rows)
         v = inst.v_des[k] + K * e
         if mp is not None:
-            lb, ub = damper_bounds(Q[k], inst.q_min, inst.q_max, inst.qd_max, mp["eta"],
-                                   mp["rho_i"], mp["rho_s"])
+            lb, ub = damper_bounds(
+                Q[k], inst.q_min, inst.q_max, inst.qd_max, mp["eta"], mp["rho_i"], mp["rho_s"]
+            )
             if (qd[k] - lb).min() < 1e-6 or (ub - qd[k]).min() < 1e-6:
                 continue
         worst = max(worst, float(np.abs(J[list(rows)] @ qd[k] - v).max()))
@@ -158,12 +178,9 @@ def _qp_backends():
 
 #: backends that cannot reach the 1e-9 preset on this QP (observed here; reason given)
 INACCURATE = {
-    "direct:proxqp": "bench/backends/direct.py: proxqp's warm start raises 'the dimension wrt "
-                     "inequality constrained variables for warm start is not valid' (box-only QP "
-                     "with equalities); reported to the backend owner",
     "casadi:ipqp": "casadi's ipqp stops at its iteration limit at tolerance 1e-9 on step 0",
     "casadi:superscs": "SuperSCS (first-order) reports success with answers ~5e-2 away at the "
-                       "1e-9 preset",
+    "1e-9 preset",
 }
 
 
@@ -171,12 +188,14 @@ INACCURATE = {
 def test_qp_trajectory_is_the_same_on_every_backend_at_high_accuracy(backend):
     # qd_scale 0.8: the velocity bounds are active on ~20 of the 100 steps (no slack step)
     over = {"duration": 0.5, "dt": 0.005, "qd_scale": 0.8}
-    ref = run_inline(FAM, "panda_limits", "qp", backend="direct:daqp", settings="high_accuracy",
-                     overrides=over)
+    ref = run_inline(
+        FAM, "panda_limits", "qp", backend="direct:daqp", settings="high_accuracy", overrides=over
+    )
     if backend in INACCURATE:
         pytest.xfail(INACCURATE[backend])
-    res = run_inline(FAM, "panda_limits", "qp", backend=backend, settings="high_accuracy",
-                     overrides=over)
+    res = run_inline(
+        FAM, "panda_limits", "qp", backend=backend, settings="high_accuracy", overrides=over
+    )
     assert res.row["status"] == "ok", res.row["message"]
     dq = np.abs(res.series["ts/q"] - ref.series["ts/q"]).max()
     assert dq < 1e-6, dq
@@ -204,10 +223,15 @@ def test_no_success_while_a_limit_is_violated():
     assert not out.success and out.metrics["vel_limit_violation"] > 0.0
 
 
-@pytest.mark.parametrize("name,method,backend", [
-    ("planar3r_circle", "gradient_projection", None), ("planar3r_circle", "qp", "direct:daqp"),
-    ("panda_limits", "gradient_projection", None), ("panda_limits", "pink", "qpsolvers:daqp"),
-])
+@pytest.mark.parametrize(
+    "name,method,backend",
+    [
+        ("planar3r_circle", "gradient_projection", None),
+        ("planar3r_circle", "qp", "direct:daqp"),
+        ("panda_limits", "gradient_projection", None),
+        ("panda_limits", "pink", "qpsolvers:daqp"),
+    ],
+)
 def test_success_implies_no_violation(name, method, backend):
     if method == "pink":
         pytest.importorskip("pink")
@@ -216,8 +240,12 @@ def test_success_implies_no_violation(name, method, backend):
         assert row["pos_limit_violation"] <= 1e-6 and row["vel_limit_violation"] <= 1e-6
         assert row["track_err_max"] <= 1e-3
     else:
-        assert (row["pos_limit_violation"] > 1e-6 or row["vel_limit_violation"] > 1e-6
-                or row["track_err_max"] > 1e-3 or row["status"] != "ok")
+        assert (
+            row["pos_limit_violation"] > 1e-6
+            or row["vel_limit_violation"] > 1e-6
+            or row["track_err_max"] > 1e-3
+            or row["status"] != "ok"
+        )
 
 
 def test_bad_instances_are_rejected_with_one_sentence():
@@ -228,3 +256,13 @@ def test_bad_instances_are_rejected_with_one_sentence():
         fam.resolve_params({"robot": "nope"}, "x")
     with pytest.raises(InputError, match="K·dt"):
         fam.resolve_params({"K": 200.0, "dt": 0.01}, "x")
+
+
+def test_slack_variant_takes_over_when_the_hard_qp_is_infeasible():
+    over = {"duration": 0.5, "dt": 0.005, "qd_scale": 0.3}  # the path needs more speed
+    hard = run_inline(FAM, "panda_limits", "qp(slack=never)", overrides=over).row
+    assert hard["status"] == "failed" and "QP failed at step" in hard["message"]
+    soft = run_inline(FAM, "panda_limits", "qp", overrides=over).row
+    assert soft["status"] == "ok" and "slack steps" in soft["message"]
+    assert soft["vel_limit_violation"] <= 1e-9  # the slack relaxes the task, never the limits
+    assert not soft["success"] and soft["track_err_max"] > 1e-3

@@ -81,7 +81,7 @@ def _bench(args: list[str], cwd: Path) -> None:
     env = {**os.environ, "TRAJBENCH_TEST_BACKENDS": "1", "MPLBACKEND": "Agg"}
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     p = subprocess.run([sys.executable, "-m", "bench", "run", *args, "--no-rerun"], cwd=cwd,
-                       env=env, capture_output=True, text=True, timeout=300)
+                       env=env, check=False, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
 
 
@@ -157,7 +157,7 @@ def images_referenced(report: Path) -> tuple[list[str], list[str]]:
 
 
 def test_every_family_has_its_section_and_figures(full):
-    run, md_path, _ = full
+    _, md_path, _ = full
     md = md_path.read_text()
     for fam in FAMILIES + ["testqp"]:
         sec = family_md(md, fam)
@@ -176,7 +176,7 @@ def test_every_family_has_its_section_and_figures(full):
 
 
 def test_every_caption(full):
-    run, md_path, _ = full
+    _, md_path, _ = full
     md = md_path.read_text()
     n_tables = len(md_tables(md))
     n_figs = len(re.findall(r"^!\[", md, re.MULTILINE))
@@ -217,7 +217,7 @@ def test_table_rows_match_csv_cases(full, fam):
 
 
 def test_failures_are_shown(full):
-    run, md_path, _ = full
+    _, md_path, _ = full
     sec = family_md(md_path.read_text(), "testqp")
     assert "injected failure" in sec and "| error |" in sec.replace("| 2 |", "")
     hdr = next(h for _, h, _ in md_tables(sec) if "total" in h)
@@ -274,7 +274,7 @@ def test_bad_input(tmp_path):
     with pytest.raises(InputError, match="not a run folder"):
         cmd_report(A)
     p = subprocess.run([sys.executable, "-m", "bench", "report", str(tmp_path / "missing")],
-                       cwd=ROOT, capture_output=True, text=True)
+                       cwd=ROOT, check=False, capture_output=True, text=True)
     assert p.returncode == 2 and "Traceback" not in p.stderr and p.stderr.count("\n") == 1
 
 
@@ -286,7 +286,7 @@ def test_aggregates():
     t = pd.DataFrame({"a": [1.0, 2.0, np.inf], "b": [2.0, 1.0, 3.0]})
     r = profile_ratios(t)
     assert list(r["a"]) == [1.0, 2.0, np.inf] and list(r["b"]) == [2.0, 1.0, 1.0]
-    taus, rho = profile_curve(r["a"])
+    _, rho = profile_curve(r["a"])
     assert rho[0] == pytest.approx(1 / 3) and rho[-1] == pytest.approx(2 / 3)
 
 
@@ -300,12 +300,12 @@ def test_html_in_headless_chromium(full):
             "--disable-component-update", "--disable-sync", "--no-first-run",
             f"--user-data-dir={report.parent / '.chromium'}", "--enable-logging=stderr", "--v=0",
             "--virtual-time-budget=5000"]
-    dom = subprocess.run(base + ["--dump-dom", url], capture_output=True, text=True, timeout=120)
+    dom = subprocess.run(base + ["--dump-dom", url], check=False, capture_output=True, text=True, timeout=120)
     assert dom.returncode == 0, dom.stderr[-2000:]
     assert "<title>images-ok</title>" in dom.stdout, re.findall(r"<title>.*?</title>", dom.stdout)
     shot = subprocess.run(base + [f"--screenshot={report / 'screenshot.png'}",
                                   "--window-size=1280,2000", url],
-                          capture_output=True, text=True, timeout=120)
+                          check=False, capture_output=True, text=True, timeout=120)
     assert shot.returncode == 0 and (report / "screenshot.png").stat().st_size > 10_000
     for err in (dom.stderr, shot.stderr):
         assert not re.findall(r":CONSOLE\(?\d*\)?[:\]].*", err), err[-2000:]

@@ -1,0 +1,368 @@
+"""Compiled backend ``casadi:codegen`` of the ``ik_targets`` method ``lm``: the SAME
+Levenberg–Marquardt algorithm as the numpy path (problems/ik_targets.py ``_prep_lm``), as C.
+
+* One LM step is a casadi SX function built from the robot's symbolic kinematics
+  (``robot.casadi_fk()``, ``robot.casadi_jacobian()``, common subexpressions eliminated):
+  ``step(q, P, c) -> (q_next, flags)`` with the target ``P = [p_d; R_d row-major]`` and
+  ``c = [a, b, tol_pos², tol_rot²]``.  Pose error ``e = [p_d − p; log3(R_d Rᵀ)]`` with
+  ``log3`` written branch for branch as pinocchio's (renormalisation, Taylor expansion near 0,
+  the θ ≈ π branch), planar arms on rows (x, y, ω_z); damping ``λ = a·E + b`` with
+  ``E = ½ eᵀe`` (Chan: a = k, b = 0; Wampler: a = 0, b = k; Sugihara: a = 1, b = k);
+  ``δ = Jᵀ (J Jᵀ + λ1)⁻¹ e`` by an unrolled Cholesky factorisation (as LAPACK ``dposv`` in
+  the numpy path).  ``flags = [converged(q), Cholesky succeeded and λ > 0]``.
+* ~40 lines of our own C around it: the attempt loop (tolerance checked before each step,
+  at most ``max_iter`` steps, a non-finite iterate gives up and returns the start, as in
+  ``_iterative_attempt``) and the target loop (initial guess, then the restarts; a converged
+  answer is wrapped by 2π into the limits, else rejected, as in ``_run_targets``).  When the
+  Cholesky factorisation fails the numpy path would take a least-squares step; the C code
+  then hands the whole target back to the numpy path (same iterates up to there), so the
+  algorithm is identical in every case.
+* The C file is compiled once per machine with ``$CC`` (default gcc, then cc)
+  ``-O2 -shared -fPIC`` into ``$XDG_CACHE_HOME/trajbench/codegen/<sha256 of source + compiler
+  + flags>.so`` (``TRAJBENCH_CODEGEN_DIR`` overrides the folder; written under a temporary
+  name, then renamed, so parallel workers never see a partial file), loaded with ctypes and
+  called once per target with preallocated arrays (no casadi call in the timed solve).
+
+``TRAJBENCH_NO_CODEGEN=1`` makes the backend unavailable (for tests of that path).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+BACKEND = "casadi:codegen"
+CFLAGS = ("-O2", "-shared", "-fPIC")
+#: bump when the generated source's meaning changes (it is also in the hash via the source)
+VERSION = 1
+_EPS = float(np.finfo(float).eps)
+_PREC2 = _EPS ** (1.0 / 3.0)  # pinocchio TaylorSeriesExpansion<double>::precision<2>()
+
+_PROBE: tuple[bool, str, str] | None = None
+_LIBS: dict[str, "CompiledLM"] = {}
+
+
+# ============================================================================ compiler
+
+def compiler() -> str | None:
+    """Path of the C compiler: ``$CC`` if set, else gcc, else cc (None when none is found)."""
+    cands = [os.environ["CC"]] if os.environ.get("CC") else ["gcc", "cc"]
+    for c in cands:
+        p = shutil.which(c)
+        if p:
+            return p
+    return None
+
+
+def probe() -> tuple[bool, str, str]:
+    """(available, version, reason): a C compiler that builds a shared library with libm."""
+    global _PROBE
+    if _PROBE is not None:
+        return _PROBE
+    if os.environ.get("TRAJBENCH_NO_CODEGEN", "") not in ("", "0"):
+        _PROBE = (False, "", "disabled by TRAJBENCH_NO_CODEGEN")
+        return _PROBE
+    cc = compiler()
+    if cc is None:
+        _PROBE = (False, "", "no C compiler found ($CC, gcc or cc on PATH)")
+        return _PROBE
+    try:
+        import casadi as ca
+
+        ver = subprocess.run([cc, "-dumpfullversion", "-dumpversion"], capture_output=True,
+                             text=True, timeout=20).stdout.strip().splitlines()
+        with tempfile.TemporaryDirectory() as d:
+            src = Path(d, "t.c")
+            src.write_text("#include <math.h>\ndouble tb_t(double x){return sqrt(x)+atan2(x,1.0);}\n")
+            r = subprocess.run([cc, *CFLAGS, "-o", str(Path(d, "t.so")), str(src), "-lm"],
+                               capture_output=True, text=True, timeout=60)
+            if r.returncode != 0:
+                _PROBE = (False, "", f"C compiler {cc} cannot build a shared library: "
+                          + (r.stderr.strip().splitlines() or ["?"])[-1])
+                return _PROBE
+            ctypes.CDLL(str(Path(d, "t.so")))
+        _PROBE = (True, f"casadi {ca.__version__}, {Path(cc).name} {ver[0] if ver else ''}".strip(),
+                  "")
+    except Exception as e:  # noqa: BLE001 — any failure makes the backend unavailable
+        _PROBE = (False, "", f"C compiler check failed ({type(e).__name__}: {e})")
+    return _PROBE
+
+
+def cache_dir() -> Path:
+    d = os.environ.get("TRAJBENCH_CODEGEN_DIR")
+    if d:
+        return Path(d)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "trajbench" / "codegen"
+
+
+# ============================================================================ symbolic step
+
+def sx_log3(R):
+    """pinocchio's ``log3`` (src/spatial/log.hxx) as casadi SX, branch for branch."""
+    import casadi as ca
+
+    ite, eps, prec = ca.if_else, _EPS, _PREC2
+    c0 = R[:, 0] / ca.norm_2(R[:, 0])
+    c1 = R[:, 1] / ca.norm_2(R[:, 1])
+    c2 = ca.cross(c0, c1)
+    c0 = ca.cross(c1, c2)
+    Rn = ca.horzcat(c0, c1, c2)
+    tr = Rn[0, 0] + Rn[1, 1] + Rn[2, 2]
+    cos_v = (tr - 1.0) / 2.0
+    # singular case θ ≈ π: axis from the largest diagonal entry
+    val = [2.0 * Rn[i, i] - tr + 1.0 for i in range(3)]
+    thetas, axes = [], []
+    for i0 in range(3):
+        i1, i2 = (i0 + 1) % 3, (i0 + 2) % 3
+        s = ca.sqrt(val[i0] + eps + eps * eps) * ite(Rn[i2, i1] >= Rn[i1, i2], 1.0, -1.0)
+        ax = [None, None, None]
+        ax[i0] = s / 2.0
+        ax[i1] = 1.0 / (2.0 * s) * (Rn[i1, i0] + Rn[i0, i1])
+        ax[i2] = 1.0 / (2.0 * s) * (Rn[i2, i0] + Rn[i0, i2])
+        w = 1.0 / (2.0 * s) * (Rn[i2, i1] - Rn[i1, i2])
+        nrm = ca.sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2])
+        thetas.append(2.0 * ca.atan2(nrm, w))
+        axes.append([a / nrm for a in ax])
+
+    def pick(x0, x1, x2):
+        return ite(val[0] >= val[1], ite(val[0] >= val[2], x0, x2),
+                   ite(val[1] >= val[2], x1, x2))
+
+    th_s = pick(*thetas)
+    ax_s = [pick(axes[0][k], axes[1][k], axes[2][k]) for k in range(3)]
+    acos_exp = ca.sqrt(2.0 * (1.0 - cos_v) + eps * eps)
+    th_n = ite(tr <= 3.0 - prec,
+               ite(tr >= -1.0 + prec, ca.acos(cos_v), np.pi - acos_exp), acos_exp)
+    asym = [0.5 * (Rn[2, 1] - Rn[1, 2]), 0.5 * (Rn[0, 2] - Rn[2, 0]),
+            0.5 * (Rn[1, 0] - Rn[0, 1])]
+    n2 = asym[0] * asym[0] + asym[1] * asym[1] + asym[2] * asym[2]
+    t = ite(th_n >= prec, th_n / ca.sin(th_n), 1.0 + n2 / 6.0 + n2 * n2 * 3.0 / 40.0)
+    nominal = cos_v >= -1.0 + prec
+    return ca.vertcat(*[ite(nominal, t * asym[k], th_s * ax_s[k]) for k in range(3)])
+
+
+def step_function(robot, planar: bool, name: str = "tb_lmstep"):
+    """casadi SX Function ``(q, P, c) -> (q_next, flags)`` of one LM step (module doc)."""
+    import casadi as ca
+
+    n = robot.n
+    q = ca.SX.sym("q", n)
+    P = ca.SX.sym("P", 12)
+    c = ca.SX.sym("c", 4)
+    T = robot.casadi_fk()(q)
+    J = robot.casadi_jacobian()(q)
+    Rd = ca.reshape(P[3:], 3, 3).T  # row-major
+    ep = P[:3] - T[:3, 3]
+    eo = sx_log3(Rd @ T[:3, :3].T)
+    e = ca.vertcat(ep, eo)
+    if planar:
+        rows = [0, 1, 5]
+        ee, JJ = e[rows], J[rows, :]
+        conv = ca.logic_and(ee[0] * ee[0] + ee[1] * ee[1] <= c[2], ee[2] * ee[2] <= c[3])
+    else:
+        ee, JJ = e, J
+        conv = ca.logic_and(ca.dot(ep, ep) <= c[2], ca.dot(eo, eo) <= c[3])
+    m = ee.shape[0]
+    E = 0.5 * ca.dot(ee, ee)
+    lam = c[0] * E + c[1]
+    M = JJ @ JJ.T + lam * ca.SX.eye(m)
+    # Cholesky M = L Lᵀ, then L y = e, Lᵀ x = y
+    L = [[None] * m for _ in range(m)]
+    ok = lam > 0.0
+    for j in range(m):
+        s = M[j, j]
+        for k in range(j):
+            s = s - L[j][k] * L[j][k]
+        ok = ca.logic_and(ok, s > 0.0)
+        L[j][j] = ca.sqrt(s)
+        for i in range(j + 1, m):
+            t = M[i, j]
+            for k in range(j):
+                t = t - L[i][k] * L[j][k]
+            L[i][j] = t / L[j][j]
+    y = [None] * m
+    for i in range(m):
+        t = ee[i]
+        for k in range(i):
+            t = t - L[i][k] * y[k]
+        y[i] = t / L[i][i]
+    x = [None] * m
+    for i in reversed(range(m)):
+        t = y[i]
+        for k in range(i + 1, m):
+            t = t - L[k][i] * x[k]
+        x[i] = t / L[i][i]
+    d = JJ.T @ ca.vertcat(*x)
+    flags = ca.vertcat(ca.if_else(conv, 1.0, 0.0), ca.if_else(ok, 1.0, 0.0))
+    return ca.Function(name, [q, P, c], [q + d, flags], ["q", "P", "c"], ["q_next", "flags"],
+                       {"cse": True})
+
+
+_WRAPPER = r"""
+/* ---- trajbench: attempt and target loops around the casadi LM step (ik_codegen.py) ---- */
+#include <math.h>
+#define TB_N {n}
+static int tb_step(const double* q, const double* P, const double* c, double* qn, double* fl) {{
+  const casadi_real* arg[{sz_arg}]; casadi_real* res[{sz_res}];
+  casadi_int iw[{sz_iw} + 1]; casadi_real w[{sz_w} + 1];
+  arg[0] = q; arg[1] = P; arg[2] = c; res[0] = qn; res[1] = fl;
+  return {name}(arg, res, iw, w, 0);
+}}
+static void tb_pose(const double* T, double* P) {{
+  int i, j;
+  for (i = 0; i < 3; ++i) P[i] = T[4 * i + 3];
+  for (i = 0; i < 3; ++i) for (j = 0; j < 3; ++j) P[3 + 3 * i + j] = T[4 * i + j];
+}}
+/* 1 converged, 0 not (q_out: last iterate, or the start after a non-finite step),
+   2 Cholesky failed: the numpy path would take a least-squares step here. */
+static int tb_attempt_p(const double* P, const double* qs, const double* c, int max_iter,
+                        double* q_out, int* its) {{
+  double q[TB_N], qn[TB_N], fl[2];
+  int it, i;
+  for (i = 0; i < TB_N; ++i) q[i] = qs[i];
+  for (it = 0; it <= max_iter; ++it) {{
+    tb_step(q, P, c, qn, fl);
+    if (fl[0] != 0.0) {{ for (i = 0; i < TB_N; ++i) q_out[i] = q[i]; *its = it; return 1; }}
+    if (it == max_iter) break;
+    if (fl[1] == 0.0) {{ for (i = 0; i < TB_N; ++i) q_out[i] = q[i]; *its = it; return 2; }}
+    for (i = 0; i < TB_N; ++i) if (!isfinite(qn[i])) break;
+    if (i < TB_N) {{ for (i = 0; i < TB_N; ++i) q_out[i] = qs[i]; *its = it + 1; return 0; }}
+    for (i = 0; i < TB_N; ++i) q[i] = qn[i];
+  }}
+  for (i = 0; i < TB_N; ++i) q_out[i] = q[i];
+  *its = max_iter;
+  return 0;
+}}
+CASADI_SYMBOL_EXPORT int tb_attempt(const double* T, const double* qs, const double* c,
+                                    int max_iter, double* q_out, int* its) {{
+  double P[12];
+  tb_pose(T, P);
+  return tb_attempt_p(P, qs, c, max_iter, q_out, its);
+}}
+/* info = [iterations summed, restarts used, converged inside the limits]; returns 2 when a
+   Cholesky factorisation failed (the caller solves this target with the numpy path). */
+CASADI_SYMBOL_EXPORT int tb_target(const double* T, const double* q0, const double* qr, int R,
+                                   const double* c, int max_iter, const double* qmin,
+                                   const double* qmax, const double* rev, double* q_out,
+                                   int* info) {{
+  const double two_pi = 6.283185307179586;
+  double P[12], q[TB_N];
+  int a = 0, ok = 0, its = 0, k, st, i;
+  tb_pose(T, P);
+  for (;;) {{
+    st = tb_attempt_p(P, a == 0 ? q0 : qr + (a - 1) * TB_N, c, max_iter, q, &k);
+    if (st == 2) return 2;
+    its += k;
+    if (st == 1) {{
+      int inside = 1;
+      for (i = 0; i < TB_N; ++i) {{
+        if (rev[i] != 0.0 && (q[i] < qmin[i] || q[i] > qmax[i])) {{
+          double m = ceil((qmin[i] - q[i]) / two_pi), cc = q[i] + m * two_pi;
+          if (cc <= qmax[i]) q[i] = cc;
+        }}
+        if (!(q[i] >= qmin[i] && q[i] <= qmax[i])) inside = 0;
+      }}
+      if (inside) {{ ok = 1; break; }}
+    }}
+    if (a >= R) break;
+    ++a;
+  }}
+  for (i = 0; i < TB_N; ++i) q_out[i] = q[i];
+  info[0] = its; info[1] = a; info[2] = ok;
+  return 0;
+}}
+"""
+
+
+def generate_source(robot, planar: bool) -> str:
+    """The whole C file: casadi's generated step function + our loops."""
+    import casadi as ca
+
+    f = step_function(robot, planar)
+    cg = ca.CodeGenerator("tb_lm", {"with_header": False, "main": False, "mex": False,
+                                    "casadi_real": "double", "casadi_int": "long long int"})
+    cg.add(f)
+    src = cg.dump()
+    src += _WRAPPER.format(n=robot.n, name=f.name(), sz_arg=f.sz_arg(), sz_res=f.sz_res(),
+                           sz_iw=f.sz_iw(), sz_w=f.sz_w())
+    return f"/* trajbench ik_codegen v{VERSION}, robot {robot.name} */\n" + src
+
+
+def compile_library(src: str) -> Path:
+    """Path of the compiled .so for this source (compiled now unless already cached)."""
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("casadi:codegen: no C compiler found ($CC, gcc or cc)")
+    ver = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
+    h = hashlib.sha256("\0".join([src, cc, ver, *CFLAGS]).encode()).hexdigest()[:24]
+    d = cache_dir()
+    so = d / f"{h}.so"
+    if so.exists():
+        return so
+    d.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=d, prefix=".build-") as tmp:
+        c_file = Path(tmp, f"{h}.c")
+        c_file.write_text(src)
+        tmp_so = Path(tmp, f"{h}.so")
+        r = subprocess.run([cc, *CFLAGS, "-o", str(tmp_so), str(c_file), "-lm"],
+                           capture_output=True, text=True)
+        if r.returncode != 0:
+            raise RuntimeError(f"casadi:codegen: {Path(cc).name} failed: {r.stderr[-2000:]}")
+        os.replace(tmp_so, so)  # atomic: other workers see the whole file or none
+    return so
+
+
+class CompiledLM:
+    """ctypes handle on one robot's compiled LM (attempt and target entries)."""
+
+    def __init__(self, robot, planar: bool):
+        self.robot, self.planar, self.n = robot, planar, robot.n
+        self.path = compile_library(generate_source(robot, planar))
+        lib = ctypes.CDLL(str(self.path))
+        vp, ci = ctypes.c_void_p, ctypes.c_int
+        self._attempt = lib.tb_attempt
+        self._attempt.argtypes = [vp, vp, vp, ci, vp, vp]
+        self._attempt.restype = ci
+        self._target = lib.tb_target
+        self._target.argtypes = [vp, vp, vp, ci, vp, ci, vp, vp, vp, vp, vp]
+        self._target.restype = ci
+        self.lib = lib
+
+    def attempt(self, Td, q_start, c, max_iter):
+        """(q, status, iterations): status 1 converged, 0 not, 2 Cholesky failed."""
+        T = np.ascontiguousarray(Td, float)
+        qs = np.ascontiguousarray(q_start, float)
+        cc = np.ascontiguousarray(c, float)
+        q = np.empty(self.n)
+        its = np.zeros(1, np.intc)
+        st = self._attempt(T.ctypes.data, qs.ctypes.data, cc.ctypes.data, int(max_iter),
+                           q.ctypes.data, its.ctypes.data)
+        return q, int(st), int(its[0])
+
+
+def load(robot, planar: bool) -> CompiledLM:
+    """The compiled LM of ``robot`` (generated, compiled or loaded from the cache once per
+    process)."""
+    key = f"{robot.name}:{planar}:{id(robot.model)}"
+    if key not in _LIBS:
+        _LIBS[key] = CompiledLM(robot, planar)
+    return _LIBS[key]
+
+
+def lm_coefficients(schedule: str, k: float) -> tuple[float, float]:
+    """(a, b) with λ = a·E + b for the schedules of ``ik_common.lm_damping``."""
+    if schedule == "chan":
+        return k, 0.0
+    if schedule == "wampler":
+        return 0.0, k
+    if schedule == "sugihara":
+        return 1.0, k
+    raise ValueError(f"unknown LM schedule '{schedule}'")
