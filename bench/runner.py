@@ -97,41 +97,80 @@ def _thread_pool(jobs: list[CaseSpec], run_id: str, n: int, sink) -> None:
 
 # ---------------------------------------------------------------- dask
 
-_DASK_WORKER: list = [None]
+_DASK_LOCAL = threading.local()  # one isolated worker subprocess per Dask worker thread
 
 
 def _dask_task(spec: CaseSpec, run_id: str) -> CaseResult:
-    return run_job(_DASK_WORKER, spec, run_id)
+    holder = getattr(_DASK_LOCAL, "holder", None)
+    if holder is None:
+        holder = _DASK_LOCAL.holder = [None]
+    return run_job(holder, spec, run_id)
+
+
+def _dask_client(n: int, scheduler: str | None):
+    """(client, cluster or None, worker count); bad addresses and empty clusters are InputError."""
+    from .registry import InputError
+
+    try:
+        import dask
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise InputError("--executor dask needs the 'dask' extra: pip install -e '.[dask]'") \
+            from None
+    if scheduler:
+        if "://" not in scheduler:
+            scheduler = "tcp://" + scheduler
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as e:
+            raise InputError(f"cannot connect to the Dask scheduler at '{scheduler}': "
+                             f"{type(e).__name__}: {' '.join(str(e).split())[:200]} "
+                             "(expected tcp://HOST:PORT of a running 'dask scheduler')") from None
+        try:
+            client.wait_for_workers(1, timeout=60)
+        except (TimeoutError, OSError):
+            client.close()
+            raise InputError(f"the Dask scheduler at '{scheduler}' has no workers (start one "
+                             f"with: dask worker {scheduler} --nthreads 1)") from None
+        workers = client.scheduler_info(n_workers=-1).get("workers", {})
+        return client, None, sum(int(w.get("nthreads", 1)) for w in workers.values()) or 1
+    # processes, one thread each; non-daemonic so the worker may own subprocesses
+    dask.config.set({"distributed.worker.daemon": False})
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=50)
+    client = Client(cluster)
+    return client, cluster, n
 
 
 def _dask_pool(jobs, run_id, n, scheduler, sink, info: ExecutorInfo) -> None:
-    try:
-        import dask
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError:
-        from .registry import InputError
+    from distributed import as_completed
 
-        raise InputError("--executor dask needs the 'dask' extra: pip install -e '.[dask]'")
-    cluster = None
-    if scheduler:
-        client = Client(scheduler, timeout="20s")
-    else:
-        dask.config.set({"distributed.worker.daemon": False})
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=50)
-        client = Client(cluster)
+    client, cluster, slots = _dask_client(n, scheduler)
     try:
-        info.scheduler = client.scheduler.address
-        info.workers = len(client.scheduler_info().get("workers", {})) or n
+        info.scheduler = scheduler or f"local cluster {client.scheduler.address}"
+        info.workers = slots
         # bounded in-flight submissions keep the scheduler small and results streaming
-        futs = [client.submit(_dask_task, j, run_id, pure=False, key=f"job-{i}")
-                for i, j in enumerate(jobs)]
-        for fut in as_completed(futs):
+        pending = list(enumerate(jobs))[::-1]
+        by_key: dict[str, CaseSpec] = {}
+
+        def submit():
+            i, j = pending.pop()
+            key = f"trajbench-{run_id}-{i}-{time.monotonic_ns()}"
+            by_key[key] = j
+            return client.submit(_dask_task, j, run_id, pure=False, key=key)
+
+        ac = as_completed([submit() for _ in range(min(len(pending), 2 * slots))])
+        for fut in ac:
+            spec = by_key.pop(fut.key)
             try:
-                sink(fut.result())
+                res = fut.result()
             except Exception as e:  # the Dask worker itself died: isolation at this level too
-                spec = jobs[int(fut.key.split("-")[1])]
-                sink(failure_result(spec, run_id, "crash", f"dask task lost: {e}"))
+                res = failure_result(spec, run_id, "crash",
+                                     f"dask task lost: {type(e).__name__}: {e}")
+            fut.release()
+            if pending:
+                ac.add(submit())
+            sink(res)
     finally:
         client.close()
         if cluster is not None:

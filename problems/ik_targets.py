@@ -282,8 +282,9 @@ def _prep_lm_codegen(ctx: Ctx, numpy_attempt: Callable):
     pout, pinfo = q_out.ctypes.data, info.ctypes.data
     sT, sq, sr, si = 16 * 8, n * 8, R * n * 8, 3 * info.itemsize
     fn, max_iter = lib._target, inst.max_iter
+    keep = (lib, T, q0, qr, c, qmin, qmax, rev, q_out, info)  # the raw addresses' owners
 
-    def solve():
+    def solve(_keep=keep):
         t_out = np.zeros(N)
         fallback = []
         clock = time.perf_counter_ns

@@ -125,3 +125,137 @@ def test_bad_robot_rejected():
 
     with pytest.raises(InputError):
         ikg.FAMILY.resolve_params({"robot": "stanford"}, "t")
+
+
+# ------------------------------------------------------------------ lm on casadi:codegen
+
+def _need_codegen():
+    from problems import ik_codegen
+
+    ok, _, reason = ik_codegen.probe()
+    if not ok:
+        pytest.skip(f"casadi:codegen unavailable: {reason}")
+    return ik_codegen
+
+
+def _numpy_lm_iterates(inst, Td, q_start, k, steps):
+    """Reference iterates of the numpy lm (Chan): the numpy path's own step function."""
+    from problems.ik_common import fast_fk_jacobian, lm_damping
+
+    fkj = fast_fk_jacobian(inst.robot)
+    step = ikg._damped_step(lambda E: lm_damping("chan", k, E))
+    qs = [q_start.copy()]
+    q = q_start.copy()
+    for _ in range(steps):
+        T, J = fkj(q)
+        e = pose_error(T, Td)
+        q = q + step(J, e, 0.5 * e.dot(e), q)
+        qs.append(q.copy())
+    return qs
+
+
+@pytest.mark.parametrize("name", ["panda_100", "puma560_100"])
+def test_codegen_attempt_has_the_numpy_iterates(name):
+    """The compiled attempt stopped after m steps (m = 1, 2, ...) is the numpy lm's m-th
+    iterate (to 1e-9), and the full attempt agrees with the numpy attempt (q, flag, count)."""
+    cg = _need_codegen()
+    inst, _ = _inst(name, targets=4)
+    lib = cg.load(inst.robot, inst.planar)
+    k = 0.1
+    c = [*cg.lm_coefficients("chan", k), inst.tol_pos**2, inst.tol_rot**2]
+    numpy_att = ikg._iterative_attempt(inst, ikg._damped_step(lambda E: k * E))
+    compared = 0
+    for i in range(inst.n_targets):
+        Td, qs = inst.targets[i], inst.q0[i]
+        q_ref, conv_ref, it_ref = numpy_att(Td, qs)
+        q_c, st, it_c = lib.attempt(Td, qs, c, inst.max_iter)
+        assert st == int(conv_ref) and it_c == it_ref
+        assert np.abs(q_c - q_ref).max() < 1e-9
+        ref = _numpy_lm_iterates(inst, Td, qs, k, min(it_ref, 8))
+        for m in range(1, len(ref)):
+            q_m, st_m, it_m = lib.attempt(Td, qs, c, m)
+            if st_m == 1:  # converged before m steps: m is past the end of the iterates
+                break
+            assert it_m == m
+            assert np.abs(q_m - ref[m]).max() < 1e-9, (i, m)
+            compared += 1
+    assert compared >= 8
+
+
+@pytest.mark.parametrize("name", ["panda_100", "puma560_100", "planar3r_100"])
+@pytest.mark.parametrize("spec", ["lm", "lm(schedule=sugihara)"])
+def test_codegen_lm_equals_numpy_lm(name, spec):
+    """Same targets, restarts, iterations and answers as lm/numpy; suite-judged success."""
+    _need_codegen()
+    ctx_n, solve_n = _prep(name, spec, "numpy", targets=30)
+    ctx_c, solve_c = _prep(name, spec, "casadi:codegen", targets=30)
+    a, b = solve_n(), solve_c()
+    assert np.array_equal(a.iterations, b.iterations)
+    assert np.array_equal(a.restarts, b.restarts)
+    assert np.array_equal(a.claimed, b.claimed)
+    assert np.abs(a.q - b.q).max() < 1e-9
+    oa, ob = ikg.evaluate(ctx_n, a), ikg.evaluate(ctx_c, b)
+    assert ob.metrics["success_rate"] == oa.metrics["success_rate"] >= 0.9
+    ok, _, _ = ikg.target_checks(ctx_c.instance, b.q)
+    assert ok.sum() == round(ob.metrics["success_rate"] * 30)
+
+
+def test_codegen_cholesky_failure_falls_back_to_numpy(monkeypatch):
+    """λ = 0 makes the compiled factorisation refuse (status 2): the target is then solved by
+    the numpy path, so the answers are still the numpy lm's."""
+    cg = _need_codegen()
+    inst, _ = _inst("puma560_100", targets=3)
+    lib = cg.load(inst.robot, inst.planar)
+    _, st, _ = lib.attempt(inst.targets[0], inst.q0[0], [0.0, 0.0, 1e-12, 1e-12], 30)
+    assert st == 2
+    monkeypatch.setattr(cg, "lm_coefficients", lambda s, k: (0.0, 0.0))
+    ctx_c, solve_c = _prep("puma560_100", "lm", "casadi:codegen", targets=3)
+    _, solve_n = _prep("puma560_100", "lm", "numpy", targets=3)
+    b, a = solve_c(), solve_n()
+    assert "3 targets fell back" in b.solver_status
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.iterations, b.iterations)
+
+
+def test_codegen_unavailable_without_compiler(monkeypatch):
+    from problems import ik_codegen
+
+    monkeypatch.setattr(ik_codegen, "_PROBE", None)
+    monkeypatch.setenv("PATH", "/nonexistent")
+    monkeypatch.delenv("CC", raising=False)
+    ok, _, reason = ik_codegen.probe()
+    assert not ok and "no C compiler" in reason
+    monkeypatch.setattr(ik_codegen, "_PROBE", None)
+    monkeypatch.setenv("TRAJBENCH_NO_CODEGEN", "1")
+    assert not ik_codegen.probe()[0]
+    monkeypatch.setattr(ik_codegen, "_PROBE", None)  # the next probe sees the real machine
+
+
+def test_codegen_backend_skipped_when_unavailable(monkeypatch):
+    import bench.backends as bk
+
+    table = [b if b.name != "casadi:codegen" else
+             type(b)(b.name, b.kind, False, "", "no C compiler found") for b in bk.backend_table()]
+    monkeypatch.setattr(bk, "_TABLE", table)
+    res = run_inline("ik_targets", "panda_100", "lm", backend="casadi:codegen",
+                     overrides={"targets": 2})
+    assert res.row["status"] == "skipped" and "no C compiler" in res.row["message"]
+
+
+def test_codegen_compiles_into_cache_once(tmp_path, monkeypatch):
+    cg = _need_codegen()
+    monkeypatch.setenv("TRAJBENCH_CODEGEN_DIR", str(tmp_path))
+    r = load_robot("planar3r")
+    src = cg.generate_source(r, True)
+    so = cg.compile_library(src)
+    assert so.parent == tmp_path and so.suffix == ".so"
+    mtime = so.stat().st_mtime_ns
+    assert cg.compile_library(src) == so and so.stat().st_mtime_ns == mtime
+    assert [p.name for p in tmp_path.iterdir()] == [so.name]  # no temporary left behind
+
+
+def test_suites_run_lm_on_codegen():
+    sel = [s for s in ikg.SUITES["quick"] if "casadi:codegen" in s.get("backends", [])]
+    assert sel and "lm" in sel[0]["methods"]
+    night = [s for s in ikg.SUITES["nightly"] if "lm" in s["methods"]]
+    assert night and all("backends" not in s for s in night)  # every available backend
+    assert {f"{r}_1000" for r in ("panda", "ur5", "iiwa14", "puma560")} <= set(night[0]["instances"])

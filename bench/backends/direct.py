@@ -178,8 +178,6 @@ class ProxqpDirect(QPBackend):
         self._qp, self._key = obj, key
         self._inf = np.full(max(n, m_in), np.inf)
         self._ninf = -self._inf
-        self._z0 = np.zeros(m_in + (n if box else 0))
-        self._y0 = np.zeros(m_eq)
         self._initialised = False
 
     def _solve(self, qp: QP, initvals) -> RawResult:
@@ -202,15 +200,30 @@ class ProxqpDirect(QPBackend):
             obj.update(*args)
         if initvals is not None:
             obj.settings.initial_guess = self._proxqp.InitialGuess.WARM_START
-            obj.solve(np.asarray(initvals, dtype=float), self._y0, self._z0)
+            # x only (as qpsolvers does): proxsuite 0.8 with box constraints mishandles a
+            # warm-start z (NaN result, heap corruption), and zero duals carry nothing
+            obj.solve(np.asarray(initvals, dtype=float), None, None)
             obj.settings.initial_guess = self._proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         else:
             obj.solve()
         res = obj.results
         info = res.info
         found = info.status == self._solved
+        t, iters = info.run_time, int(info.iter)
+        if not found:
+            # a warm start from a far-off previous QP (its duals and proximal parameters) can
+            # make proxqp report a feasible QP infeasible: settle it with proxqp's cold start;
+            # time and iterations count both solves
+            px = self._proxqp
+            obj.settings.initial_guess = px.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+            obj.solve()
+            obj.settings.initial_guess = px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            res = obj.results
+            info = res.info
+            found = info.status == self._solved
+            t, iters = t + info.run_time, iters + int(info.iter)
         z_all = res.z
-        return (res.x.copy(), found, info.status.name, int(info.iter), info.run_time * 1e-6,
+        return (res.x.copy(), found, info.status.name, iters, t * 1e-6,
                 res.y.copy() if m_eq else None, z_all[:m_in].copy() if m_in else None,
                 z_all[m_in:].copy() if box else None)
 
