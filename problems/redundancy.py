@@ -32,7 +32,6 @@ from problems.redundancy_kin import (
     task_rows,
 )
 
-ROBOTS = ("planar3r", "panda", "iiwa14")  # redundant for the tasks below; others via validate
 SLACK_BOUND = 1e6  # finite stand-in for an unbounded slack (some QP solvers want finite bounds)
 
 # ============================================================================ instance

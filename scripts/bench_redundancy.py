@@ -23,7 +23,14 @@ import numpy as np
 from bench.backends import is_available
 from bench.case import run_inline
 
-DIRECT = ("direct:daqp", "direct:quadprog", "direct:piqp", "direct:osqp", "direct:clarabel")
+DIRECT = (
+    "direct:daqp",
+    "direct:quadprog",
+    "direct:proxqp",
+    "direct:piqp",
+    "direct:osqp",
+    "direct:clarabel",
+)
 
 
 def main() -> None:

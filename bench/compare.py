@@ -1,0 +1,366 @@
+"""``trajbench compare BASE_DIR NEW_DIR``: what changed between two runs, and is it a regression.
+
+Cases are matched by (family, instance, method, backend, settings); every repeat of a case is one
+sample. Following asv (see reference/anchors.md, "Benchmark methodology"), deterministic results
+and timings are gated separately:
+
+- **status and success** (deterministic): any change is flagged. A case whose usual status moves
+  away from ``ok`` (or to another failure status), or whose success rate drops, is a
+  *regression*; the reverse is an *improvement*.
+- **quality metrics** (deterministic): the median over the repeats, compared with the per-metric
+  tolerance in :data:`TOLERANCES` (``|new - base| > abs + rel * |base|`` in the worse direction is a
+  regression, in the better direction an improvement). A metric that was finite and is now
+  missing is a regression.
+- **timing** (``solve_time_s`` of the ``ok`` repeats): flagged only when the ratio of medians
+  exceeds ``1 + max(10 %, noise)`` — noise being the larger IQR/median of the two runs — *and* a
+  one-sided Mann–Whitney U test over the repeats is significant (alpha 0.05). With too few
+  repeats the test cannot reach significance (two runs of 3 repeats each: p >= 0.05); such
+  changes are listed as *untested*, never as regressions.
+- **cases added or gone**: listed. A gone case is a regression only when it was successful in the
+  base run (a working case silently lost from the suite); otherwise it is an informational change.
+
+Improvements, added cases and untested timings never fail. Exit code: 0 no regression,
+1 regression, 2 bad input (missing folders, folders that are not run folders).
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import json
+import math
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .registry import COMMON_COLUMNS, InputError
+
+KEY = ("family", "instance", "method", "backend", "settings")
+ALPHA = 0.05
+MIN_FACTOR = 1.10  # asv's default factor
+
+
+@dataclass(frozen=True)
+class Tol:
+    better: str  # "lower" or "higher"
+    rel: float
+    abs: float
+    doc: str = ""
+
+
+# first matching pattern wins; metrics matching none are not compared (timings, counts, inputs)
+TOLERANCES: tuple[tuple[str, Tol], ...] = (
+    ("duration_s", Tol("lower", 0.01, 1e-4, "trajectory duration (min_time), s")),
+    ("track_err_*", Tol("lower", 0.10, 1e-6, "task-space tracking error, m or rad")),
+    ("err_median", Tol("lower", 0.10, 1e-7, "median IK error over the targets")),
+    ("structural_error_*", Tol("lower", 0.05, 1e-3, "synthesis structural error, deg")),
+    ("design_error", Tol("lower", 0.05, 1e-9, "synthesis design-equation residual")),
+    ("endpoint_error", Tol("lower", 0.10, 1e-6, "min_time endpoint error")),
+    ("path_deviation", Tol("lower", 0.10, 1e-6, "min_time path deviation")),
+    ("x_error", Tol("lower", 0.50, 1e-6, "testqp distance to the known solution")),
+    ("w_mean", Tol("higher", 0.02, 1e-6, "mean manipulability (redundancy)")),
+    ("w_min", Tol("higher", 0.05, 1e-6, "minimum manipulability (redundancy)")),
+    ("success_rate", Tol("higher", 0.0, 0.005, "share of IK targets solved (0..1)")),
+    ("gap_vs_best_pct", Tol("lower", 0.0, 1.0, "gap to the best duration, percentage points")),
+    ("*violation*", Tol("lower", 0.0, 1e-6, "limit violations (amount or count)")),
+)
+
+
+def tolerance(metric: str) -> Tol | None:
+    for pat, tol in TOLERANCES:
+        if fnmatch.fnmatchcase(metric, pat):
+            return tol
+    return None
+
+
+@dataclass
+class Change:
+    kind: str  # status, success, quality, timing, added, gone
+    severity: str  # regression, improvement, change, untested
+    key: tuple
+    what: str
+    base: str = ""
+    new: str = ""
+    detail: str = ""
+
+
+@dataclass
+class Run:
+    dir: Path
+    meta: dict
+    cases: dict  # key tuple -> CaseStats
+
+
+@dataclass
+class CaseStats:
+    n: int
+    status: str  # the most common status over the repeats
+    statuses: dict
+    success_rate: float
+    times: list  # solve_time_s of the ok repeats
+    metrics: dict = field(default_factory=dict)  # metric -> median over finite repeats
+
+
+# ---------------------------------------------------------------- loading
+
+def load_run(run_dir) -> Run:
+    """Read a run folder (run.json and its family CSVs); InputError if it is not one."""
+    import pandas as pd
+
+    d = Path(run_dir)
+    if not d.exists():
+        raise InputError(f"run folder '{d}' does not exist")
+    if not d.is_dir():
+        raise InputError(f"'{d}' is not a folder; give a run folder (it holds run.json and "
+                         "<family>.csv)")
+    mp = d / "run.json"
+    if not mp.is_file():
+        raise InputError(f"'{d}' is not a run folder: it has no run.json")
+    try:
+        meta = json.loads(mp.read_text())
+        if not isinstance(meta, dict):
+            raise ValueError("not a JSON object")
+    except (OSError, ValueError) as e:
+        raise InputError(f"'{mp}' is not readable JSON ({' '.join(str(e).split())})") from None
+    cases: dict = {}
+    found = False
+    for p in sorted(d.glob("*.csv")):
+        try:
+            with p.open() as fh:
+                header = fh.readline().strip().split(",")
+        except OSError:
+            continue
+        if tuple(header[: len(COMMON_COLUMNS)]) != tuple(COMMON_COLUMNS):
+            continue  # an extra table (e.g. ik_targets_detail) or a foreign file
+        found = True
+        try:
+            df = pd.read_csv(p, dtype={c: str for c in (*KEY, "status", "success")},
+                             keep_default_na=False, na_values=[""])
+        except (ValueError, pd.errors.ParserError) as e:
+            raise InputError(f"'{p}' is not a readable CSV ({' '.join(str(e).split())[:200]})") \
+                from None
+        for c in (*KEY, "status", "success"):
+            df[c] = df[c].fillna("").astype(str)
+        metric_cols = [c for c in df.columns[len(COMMON_COLUMNS):] if tolerance(c) is not None]
+        for key, g in df.groupby(list(KEY), sort=False):
+            st = g["status"].value_counts()
+            ok = g[g["status"] == "ok"]
+            t = pd.to_numeric(ok["solve_time_s"], errors="coerce").dropna()
+            mets = {}
+            for c in metric_cols:
+                v = pd.to_numeric(g[c], errors="coerce").dropna()
+                mets[c] = float(v.median()) if len(v) else math.nan
+            cases[tuple(key)] = CaseStats(
+                n=len(g), status=str(st.index[0]), statuses={k: int(v) for k, v in st.items()},
+                success_rate=float(g["success"].eq("True").mean()), times=t.tolist(),
+                metrics=mets)
+    if not found:
+        raise InputError(f"'{d}' is not a run folder: no <family>.csv with the trajbench columns")
+    return Run(d, meta, cases)
+
+
+# ---------------------------------------------------------------- comparing
+
+def _iqr_rel(x: list) -> float:
+    if len(x) < 2:
+        return 0.0
+    q1, med, q3 = np.percentile(x, [25, 50, 75])
+    return float((q3 - q1) / med) if med > 0 else 0.0
+
+
+def min_pvalue(n: int, m: int) -> float:
+    """The smallest one-sided exact Mann–Whitney p-value two samples of sizes n, m can reach."""
+    return 1.0 / math.comb(n + m, n) if n and m else 1.0
+
+
+def timing_change(base: list, new: list) -> tuple[str, float, float, float | None, str] | None:
+    """(severity, ratio, threshold, p, note) when the medians differ past the threshold, else None."""
+    if not base or not new:
+        return None
+    mb, mn = float(np.median(base)), float(np.median(new))
+    if mb <= 0 or mn <= 0:
+        return None
+    ratio = mn / mb
+    thr = 1.0 + max(MIN_FACTOR - 1.0, _iqr_rel(base), _iqr_rel(new))
+    slower = ratio > thr
+    if not slower and ratio >= 1.0 / thr:
+        return None
+    if min_pvalue(len(base), len(new)) >= ALPHA:
+        return ("untested", ratio, thr, None,
+                f"{len(base)} vs {len(new)} repeats: a Mann–Whitney U test cannot be "
+                f"significant at {ALPHA:g} (needs e.g. 4 + 4 repeats)")
+    from scipy.stats import mannwhitneyu
+
+    p = float(mannwhitneyu(new, base, alternative="greater" if slower else "less").pvalue)
+    if p >= ALPHA:
+        return None
+    return ("regression" if slower else "improvement", ratio, thr, p, "")
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else f"{v:.4g}"
+    return str(v)
+
+
+def _status_text(c: CaseStats) -> str:
+    if len(c.statuses) == 1:
+        return c.status
+    return ", ".join(f"{k}×{v}" for k, v in c.statuses.items())
+
+
+def compare_cases(k: tuple, b: CaseStats, n: CaseStats) -> list[Change]:
+    out: list[Change] = []
+    if b.statuses != n.statuses:
+        # more ok repeats: improvement; fewer, or one failure status turned into another: regression
+        sev = "improvement" if n.statuses.get("ok", 0) > b.statuses.get("ok", 0) else "regression"
+        out.append(Change("status", sev, k, "status", _status_text(b), _status_text(n)))
+    if abs(n.success_rate - b.success_rate) > 1e-12:
+        sev = "regression" if n.success_rate < b.success_rate else "improvement"
+        out.append(Change("success", sev, k, "success", f"{b.success_rate:.0%}",
+                          f"{n.success_rate:.0%}", f"over {b.n} / {n.n} repeats"))
+    for m in sorted(set(b.metrics) & set(n.metrics)):
+        tol = tolerance(m)
+        vb, vn = b.metrics[m], n.metrics[m]
+        if math.isnan(vb) and math.isnan(vn):
+            continue
+        if math.isnan(vn) or math.isnan(vb):
+            sev = "regression" if math.isnan(vn) else "improvement"
+            out.append(Change("quality", sev, k, m, _fmt(vb), _fmt(vn), "value missing"
+                              if math.isnan(vn) else "value now present"))
+            continue
+        d = vn - vb
+        allowed = tol.abs + tol.rel * abs(vb)
+        if abs(d) <= allowed:
+            continue
+        worse = d > 0 if tol.better == "lower" else d < 0
+        out.append(Change("quality", "regression" if worse else "improvement", k, m, _fmt(vb),
+                          _fmt(vn), f"Δ {d:+.3g}, tolerance ±{allowed:.3g} "
+                          f"({tol.better} is better)"))
+    tc = timing_change(b.times, n.times)
+    if tc is not None:
+        sev, ratio, thr, p, note = tc
+        out.append(Change("timing", sev, k, "solve_time_s median", _fmt(float(np.median(b.times))),
+                          _fmt(float(np.median(n.times))),
+                          f"× {ratio:.2f} (threshold × {thr:.2f}"
+                          + (f", Mann–Whitney p = {p:.3g})" if p is not None else f"; {note})")))
+    return out
+
+
+@dataclass
+class Comparison:
+    base: Run
+    new: Run
+    changes: list[Change]
+    notes: list[str]
+    matched: int
+
+    @property
+    def regressions(self) -> list[Change]:
+        return [c for c in self.changes if c.severity == "regression"]
+
+    @property
+    def regression(self) -> bool:
+        return bool(self.regressions)
+
+    def counts(self) -> dict:
+        out = {s: 0 for s in ("regression", "improvement", "change", "untested")}
+        for c in self.changes:
+            out[c.severity] += 1
+        return out
+
+    def to_dict(self) -> dict:
+        return {
+            "base": {"dir": str(self.base.dir), "run_id": self.base.meta.get("run_id", ""),
+                     "commit": self.base.meta.get("commit", ""),
+                     "date": self.base.meta.get("date", "")},
+            "new": {"dir": str(self.new.dir), "run_id": self.new.meta.get("run_id", ""),
+                    "commit": self.new.meta.get("commit", ""),
+                    "date": self.new.meta.get("date", "")},
+            "matched_cases": self.matched, "regression": self.regression,
+            "counts": self.counts(), "notes": self.notes,
+            "changes": [asdict(c) | {"key": dict(zip(KEY, c.key))} for c in self.changes],
+        }
+
+    def to_markdown(self, heading: str = "#") -> str:
+        b, n = self.base.meta, self.new.meta
+        cnt = self.counts()
+        lines = [f"{heading} Comparison `{b.get('run_id', self.base.dir.name)}` → "
+                 f"`{n.get('run_id', self.new.dir.name)}`", "",
+                 f"Base: `{self.base.dir}` (commit `{str(b.get('commit', ''))[:12]}`, "
+                 f"{b.get('date', '?')}); new: `{self.new.dir}` (commit "
+                 f"`{str(n.get('commit', ''))[:12]}`, {n.get('date', '?')}).", "",
+                 f"**{'REGRESSION' if self.regression else 'No regression'}**: "
+                 f"{self.matched} cases matched; {cnt['regression']} regressions, "
+                 f"{cnt['improvement']} improvements, {cnt['change']} other changes, "
+                 f"{cnt['untested']} timing changes too small a sample to test.", ""]
+        for note in self.notes:
+            lines.append(f"- {note}")
+        if self.notes:
+            lines.append("")
+        titles = (("regression", "Regressions"), ("improvement", "Improvements"),
+                  ("change", "Other changes"), ("untested", "Timing changes not tested"))
+        for sev, title in titles:
+            rows = [c for c in self.changes if c.severity == sev]
+            if not rows:
+                continue
+            lines += [f"{heading}# {title}", "",
+                      "| family | instance | method | backend | settings | what | base | new "
+                      "| detail |", "|---|---|---|---|---|---|---|---|---|"]
+            for c in rows:
+                cells = [*c.key, c.what, c.base, c.new, c.detail]
+                lines.append("| " + " | ".join(str(x).replace("|", "\\|") for x in cells) + " |")
+            lines.append("")
+        if not self.changes:
+            lines += ["Nothing changed beyond the tolerances.", ""]
+        return "\n".join(lines)
+
+
+def compare_runs(base_dir, new_dir) -> Comparison:
+    base, new = load_run(base_dir), load_run(new_dir)
+    changes: list[Change] = []
+    notes: list[str] = []
+    for k in sorted(set(base.cases) & set(new.cases)):
+        changes += compare_cases(k, base.cases[k], new.cases[k])
+    for k in sorted(set(new.cases) - set(base.cases)):
+        c = new.cases[k]
+        changes.append(Change("added", "change", k, "case added", "", _status_text(c),
+                              f"success {c.success_rate:.0%}"))
+    for k in sorted(set(base.cases) - set(new.cases)):
+        c = base.cases[k]
+        sev = "regression" if c.success_rate > 0 else "change"
+        changes.append(Change("gone", sev, k, "case gone", _status_text(c), "",
+                              f"was successful in {c.success_rate:.0%} of repeats"
+                              if sev == "regression" else "was not successful"))
+    mb, mn = base.meta.get("machine", {}), new.meta.get("machine", {})
+    if mb and mn and (mb.get("hostname"), mb.get("cpu")) != (mn.get("hostname"), mn.get("cpu")):
+        notes.append(f"different machines ({mb.get('hostname')}, {mb.get('cpu')} vs "
+                     f"{mn.get('hostname')}, {mn.get('cpu')}): timing changes are unreliable")
+    eb, en = (base.meta.get("executor"), base.meta.get("workers")), \
+        (new.meta.get("executor"), new.meta.get("workers"))
+    if all(eb) and all(en) and eb != en:
+        notes.append(f"different executors ({eb[0]} × {eb[1]} vs {en[0]} × {en[1]})")
+    vb, vn = base.meta.get("versions", {}) or {}, new.meta.get("versions", {}) or {}
+    moved = [f"{p} {vb.get(p) or '—'} → {vn.get(p) or '—'}" for p in sorted(set(vb) | set(vn))
+             if (vb.get(p) or "") != (vn.get(p) or "")]
+    if moved:
+        notes.append("versions changed: " + ", ".join(moved))
+    reps = [len(c.times) for c in list(base.cases.values()) + list(new.cases.values()) if c.times]
+    if reps and min(reps) < 4:
+        notes.append(f"some cases have only {min(reps)} timed repeat(s): a Mann–Whitney U test "
+                     f"needs at least 4 + 4 (one-sided, alpha {ALPHA:g}) to flag a timing change")
+    notes.append(f"timing: flagged when the median solve_time_s ratio exceeds 1 + max(10 %, "
+                 f"IQR/median of either run) and a one-sided Mann–Whitney U test gives "
+                 f"p < {ALPHA:g}; quality metrics against the tolerance table in bench/compare.py")
+    return Comparison(base, new, changes, notes, len(set(base.cases) & set(new.cases)))
+
+
+def cmd_compare(a) -> int:
+    cmp = compare_runs(a.base_dir, a.new_dir)
+    if getattr(a, "json", False):
+        print(json.dumps(cmp.to_dict(), indent=2, default=str))
+    else:
+        print(cmp.to_markdown())
+    sys.stdout.flush()
+    return 1 if cmp.regression else 0
