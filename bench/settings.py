@@ -131,7 +131,6 @@ _TIME_LIMIT: dict[str, tuple[tuple[str, ...], float]] = {
     "qpalm": (("time_limit",), 1.0),
     "scs": (("time_limit_secs",), 1.0),
     "casadi:qpoases": (("CPUtime",), 1.0),
-    "casadi:osqp": (("osqp", "time_limit"), 1.0),
     "casadi:highs": (("highs", "time_limit"), 1.0),
     "casadi:ipopt": (("ipopt", "max_wall_time"), 1.0),
     "casadi:bonmin": (("bonmin", "time_limit"), 1.0),
