@@ -121,8 +121,12 @@ class RunWriter:
             try:
                 fh = p.open("a", newline="")
                 if new:
-                    fh.write(_line(cols))
-                    fh.flush()
+                    try:
+                        fh.write(_line(cols))
+                        fh.flush()
+                    except OSError:
+                        os.ftruncate(fh.fileno(), 0)  # no torn header either
+                        raise
                 else:
                     with p.open(newline="") as r:
                         cols = next(csv.reader(r))
@@ -151,10 +155,19 @@ class RunWriter:
         self.done.add((key, int(row["repeat"])))
 
     def _emit(self, fh, text: str) -> None:
+        """Append complete lines with unbuffered writes; on failure (disk full, EFBIG) cut the
+        file back to where it was, so no partial row is ever left behind."""
+        fd = fh.fileno()
+        view = memoryview(text.encode(fh.encoding or "utf-8"))
+        before = os.lseek(fd, 0, os.SEEK_END)
         try:
-            fh.write(text)
-            fh.flush()
+            while view:
+                view = view[os.write(fd, view):]
         except OSError as e:
+            try:
+                os.ftruncate(fd, before)
+            except OSError:
+                pass
             raise OutputError(f"cannot write to '{self.dir}': {e.strerror or e}") from None
 
     def save_series(self, key: tuple, series: dict) -> None:
@@ -168,7 +181,10 @@ class RunWriter:
 
     def close(self) -> None:
         for fh in self._files.values():
-            fh.close()
+            try:
+                fh.close()
+            except OSError:  # a header whose write already failed (reported as OutputError)
+                pass
         self._files.clear()
 
 

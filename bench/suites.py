@@ -13,7 +13,7 @@ from pathlib import Path
 
 from . import backends as bk
 from .case import CaseSpec, params_key
-from .registry import InputError, families, get_family, resolve_method
+from .registry import InputError, families, get_family, parse_method_spec, resolve_method
 from .settings import PRESETS
 
 BUILTIN = ("quick", "nightly")
@@ -158,6 +158,11 @@ def expand(suite: Suite, flt: Filters) -> list[CaseSpec]:
     if flt.method:
         known = sorted({m for f in fams.values() for m in f.methods})
         _check_known([m.split("(")[0] for m in flt.method], known, "method")
+        for m in flt.method:  # a spec's parameters are checked too (unknown, ill-typed, malformed)
+            name = parse_method_spec(m)[0]
+            for f in fams.values():
+                if name in f.methods:
+                    resolve_method(f, m)
     if flt.timeout is not None and not (math.isfinite(flt.timeout) and flt.timeout > 0):
         raise InputError(f"--timeout must be a positive number of seconds, got {flt.timeout}")
     jobs: list[CaseSpec] = []

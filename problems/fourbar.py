@@ -13,7 +13,7 @@ a4(cφ, sφ) with a2 = 1/k2, a4 = 1/k3 draw it correctly.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -154,17 +154,19 @@ def output_angles_seed(k, psi) -> tuple[np.ndarray, np.ndarray]:
     return sigma + theta, sigma - theta
 
 
-def output_angle(k, psi, branch: int) -> np.ndarray:
+def output_angle(k, psi, branch: int, clip: bool = False) -> np.ndarray:
     """φ(ψ) on one assembly branch: φ = atan2(B, A) + branch·acos(−C/√S) (branch = ±1).
 
     The same two roots as :func:`output_angles_seed`, labelled so that a branch is continuous
-    along ψ while the linkage assembles (the acos stays inside (0, π)); nan where it does not.
+    along ψ while the linkage assembles (the acos stays inside (0, π)); nan where it does not,
+    or with ``clip`` the foot-point direction of L (the φ closest to satisfying 4.74).
     """
     A, B, C = _abc(k, psi)
     S = A * A + B * B
     c = -C / np.sqrt(S)
+    c = np.clip(c, -1.0, 1.0) if clip else np.where(np.abs(c) <= 1.0, c, np.nan)
     with np.errstate(invalid="ignore"):
-        return np.arctan2(B, A) + branch * np.arccos(np.where(np.abs(c) <= 1.0, c, np.nan))
+        return np.arctan2(B, A) + branch * np.arccos(c)
 
 
 def wrap(angle: np.ndarray) -> np.ndarray:
@@ -172,9 +174,10 @@ def wrap(angle: np.ndarray) -> np.ndarray:
     return np.angle(np.exp(1j * np.asarray(angle, float)))
 
 
-def structural_error(k, psi, phi_bar, branch: int) -> np.ndarray:
-    """s_k = φ(ψ_k) − φ̄_k (rad, wrapped) on ``branch``; nan where the linkage does not assemble."""
-    return wrap(output_angle(k, psi, branch) - np.asarray(phi_bar, float))
+def structural_error(k, psi, phi_bar, branch: int, clip: bool = False) -> np.ndarray:
+    """s_k = φ(ψ_k) − φ̄_k (rad, wrapped) on ``branch``; nan where the linkage does not assemble
+    (with ``clip``: measured to the foot-point direction there, see :func:`output_angle`)."""
+    return wrap(output_angle(k, psi, branch, clip) - np.asarray(phi_bar, float))
 
 
 def best_branch(k, psi, phi_bar) -> int:

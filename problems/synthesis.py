@@ -258,10 +258,13 @@ def _prepare_qp_ls(ctx):
                    qp_solver_time_s=r.solve_time_s, qp_call_time_s=r.call_time_s)
         if r.found:
             names = ("k1", "k2", "k3")
-            tol = 1e-7 * (1 + np.abs(lb))
+            tol = 1e-6 * (1 + np.abs(lb))
             act = [f"{names[i]}={lb[i]:g}" for i in range(3) if r.x[i] - lb[i] <= tol[i]]
             act += [f"{names[i]}={ub[i]:g}" for i in range(3) if ub[i] - r.x[i] <= tol[i]]
             d.notes.append("active bounds: " + (", ".join(act) if act else "none"))
+            if task.k_lstsq is not None:
+                gap = float(np.abs(r.x - task.k_lstsq).max())
+                d.notes.append(f"max|k − k_lstsq| = {gap:.2e}")
         return d
 
     return solve
@@ -300,6 +303,11 @@ def _nlp_method(kind: str):
         mp = ctx.method_params
         margin, mu_min = mp["margin"], mp["mu_min_deg"]
         nb = nlp_backend(ctx.backend, ctx.settings, ctx.time_limit)
+        if nb.plugin in ("sqpmethod", "qrsqp") and mp["sqp_qpsol"] == "qpoases":
+            # the harness's sqpmethod default QP solver (qrqp) stalls on these small dense
+            # problems (seconds per iteration); qpOASES solves the same QPs in microseconds
+            nb.options["qpsol"] = "qpoases"
+            nb.options["qpsol_options"] = {"printLevel": "none", "error_on_fail": False}
         if task.singular:
             return lambda: Design(None, _singular_msg(task) + "; no least-squares start")
         k0 = np.array(task.k_lstsq, float)
@@ -367,15 +375,20 @@ def _nlp_method(kind: str):
                     if val < best_val or (best is None and val == best_val and name == "NLP"):
                         best, best_val = (name, np.array(kk, float)), val
             unit = "RMS" if kind == "rms" else "max"
-            sv = "inf (does not assemble)" if not math.isfinite(start_val) else \
-                f"{math.degrees(start_val):.4g}°"
+            if math.isfinite(start_val):
+                sv = f"{math.degrees(start_val):.4g}°"
+            elif _feasible(task, k0, 0.0):
+                sv = f"inf (transmission angle below {mu_min:g}°)"
+            else:
+                sv = "inf (does not assemble)"
             notes.insert(0, f"LS start {unit} {sv}, branch {branch:+d}")
             if best is None:
                 if start_ok:
                     notes.append(f"NLP ({r2.status}) did not improve: kept the LS start")
                     return Design(k0, solver_status=r2.status, iterations=iters, notes=notes)
-                return Design(None, "the LS start does not assemble over the input range and "
-                              f"the NLP found no assembling design ({r2.status})",
+                return Design(None, "the LS start is infeasible (assembly over the input range"
+                              + (f", transmission ≥ {mu_min:g}°" if mu_min > 0 else "")
+                              + f") and the NLP found no feasible design ({r2.status})",
                               solver_status=r2.status, iterations=iters, notes=notes)
             notes.append(f"kept {best[0]} ({r2.status}): {unit} {math.degrees(best_val):.4g}°")
             return Design(best[1], solver_status=r2.status, iterations=iters, notes=notes)
@@ -417,9 +430,10 @@ def _evaluate(ctx, d: Design) -> Outcome:
     task: Task = ctx.instance
     notes = list(d.notes)
     metrics = _metrics(task, d.k if d.k is not None and np.isfinite(d.k).all() else None, d)
-    base = dict(solver_status=d.solver_status, iterations=d.iterations)
+    base = {"solver_status": d.solver_status, "iterations": d.iterations}
     if d.k is None or d.failed:
-        return Outcome("failed", False, message=d.failed or "no design", metrics=metrics, **base)
+        msg = "; ".join([d.failed or "no design"] + [n for n in notes if n])
+        return Outcome("failed", False, message=msg, metrics=metrics, **base)
     k = np.asarray(d.k, float)
     if not np.isfinite(k).all():
         return Outcome("failed", False, message="non-finite Freudenstein parameters",
@@ -451,6 +465,12 @@ def _evaluate(ctx, d: Design) -> Outcome:
     if not reached.all():
         notes.append(f"{(~reached).sum()} of {task.m} task points unreachable (errors over the "
                      "reached ones)")
+    e_other = np.degrees(fb.structural_error(k, task.psi, task.phi, -branch))
+    with np.errstate(invalid="ignore"):
+        defect = int(np.sum(np.abs(e_other) + 1e-9 < np.abs(e)))
+    if defect:
+        notes.append(f"branch defect: {defect} of {task.m} task points lie closer to the other "
+                     "assembly branch")
     series = _series(task, k, branch)
     msg_tail = "; ".join(n for n in notes if n)
     if not assembles:
@@ -499,6 +519,8 @@ _NLP_PARAMS = (
           min=0.0, max=89.0),
     Param("grid", "int", 181, "ψ samples of the assembly/transmission constraints", min=2,
           max=5000),
+    Param("sqp_qpsol", "str", "qpoases", "QP solver inside casadi:sqpmethod (qrqp is the "
+          "harness default)", choices=("qpoases", "qrqp")),
 )
 _NLP_BACKENDS = ("casadi:ipopt", "casadi:sqpmethod")
 
@@ -529,8 +551,8 @@ METHODS = {
 }
 
 _QUICK_QP = ["direct:daqp", "qpsolvers:proxqp", "casadi:qpoases"]
-_APPROX = [n for n in INSTANCES if not n.endswith("_m3")]
 _EXACT = [n for n in INSTANCES if n.endswith("_m3")]
+_M50 = [n for n in INSTANCES if n.endswith("_m50")] + ["crank_rocker_pairs"]
 
 SUITES = {
     "quick": [
@@ -544,9 +566,9 @@ SUITES = {
     "nightly": [
         {"instances": _EXACT, "methods": ["exact"], "repeat": 5},
         {"instances": list(INSTANCES), "methods": ["normal_equations", "qr", "svd", "qp_ls",
-                                                   "qp_ls(orientation=auto)"], "repeat": 5},
-        {"instances": list(INSTANCES), "methods": ["nlp_structural", "nlp_minimax",
-                                                   "nlp_minimax(mu_min_deg=30)"], "repeat": 5},
+                                                   "nlp_structural", "nlp_minimax"], "repeat": 5},
+        {"instances": _M50, "methods": ["qp_ls(orientation=auto)", "nlp_minimax(mu_min_deg=30)"],
+         "repeat": 5},
     ],
 }
 

@@ -63,11 +63,11 @@ def backend_table() -> list[BackendInfo]:
             except Exception as e:  # a broken probe is an unavailable backend, not an error
                 ok, version, reason = False, "", f"{type(e).__name__}: {e}"
             rows.append(BackendInfo(name, kind, ok, version, reason))
-        if test_backends_enabled():
-            from .faults import FAULTS
-
-            rows += [BackendInfo(f"test:{f}", "qp", True, "test", "") for f in FAULTS]
         _TABLE = rows
+    if test_backends_enabled():  # decided per call, never cached: tests toggle it
+        from .faults import FAULTS
+
+        return _TABLE + [BackendInfo(f"test:{f}", "qp", True, "test", "") for f in FAULTS]
     return _TABLE
 
 
