@@ -360,7 +360,7 @@ def _nlp_method(kind: str):
                 iters += r1.iterations or 0
                 if r1.x is not None and np.isfinite(r1.x).all():
                     kc = r1.x
-                notes.append(f"LS start infeasible: phase 1 ({r1.status})")
+                notes.append(f"LS start violates the NLP constraints: phase 1 ({r1.status})")
             x0 = kc if kind == "rms" else np.r_[kc, _start_t(task, kc, branch)]
             r2 = nb.solve(h2, x0, lbx, ubx, lbg2, ubg2)
             iters += r2.iterations or 0

@@ -1,0 +1,118 @@
+"""``trajbench compare``: planted regressions are flagged, a run compared with itself is clean."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from bench.compare import min_pvalue, timing_change, tolerance
+
+ROOT = Path(__file__).resolve().parent.parent
+ENV = {**os.environ, "TRAJBENCH_TEST_BACKENDS": "1"}
+
+
+def bench(*args):
+    return subprocess.run([sys.executable, "-m", "bench", *args], cwd=ROOT, env=ENV,
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cmp")
+    p = bench("run", "--family", "testqp", "--backend", "direct:daqp,qpsolvers:quadprog",
+              "--repeat", "8", "--executor", "serial", "--no-rerun", "--out", str(out),
+              "--run-id", "base")
+    assert p.returncode == 0, p.stderr
+    return out / "base"
+
+
+def edited(base: Path, tmp: Path, edit) -> Path:
+    new = tmp / "new"
+    shutil.copytree(base, new)
+    df = pd.read_csv(new / "testqp.csv", dtype={"success": str}, keep_default_na=False)
+    df = edit(df)
+    df.to_csv(new / "testqp.csv", index=False)
+    return new
+
+
+def changes(base, new):
+    p = bench("compare", str(base), str(new), "--json")
+    assert p.returncode in (0, 1), p.stderr
+    return p.returncode, json.loads(p.stdout)
+
+
+def test_self_comparison_is_clean(base):
+    p = bench("compare", str(base), str(base))
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "No regression" in p.stdout and "Nothing changed" in p.stdout
+    code, js = changes(base, base)
+    assert code == 0 and js["changes"] == [] and js["matched_cases"] == 6
+
+
+def test_planted_failure_and_slowdown(base, tmp_path):
+    def plant(df):
+        failing = (df["instance"] == "box") & (df["backend"] == "direct:daqp")
+        df.loc[failing, ["status", "success", "message"]] = ["failed", "False", "planted"]
+        slow = (df["instance"] == "equality") & (df["backend"] == "qpsolvers:quadprog")
+        df.loc[slow, "solve_time_s"] = df.loc[slow, "solve_time_s"].astype(float) * 2.0
+        return df
+
+    new = edited(base, tmp_path, plant)
+    md = bench("compare", str(base), str(new))
+    assert md.returncode == 1 and "REGRESSION" in md.stdout and "## Regressions" in md.stdout
+    code, js = changes(base, new)
+    assert code == 1 and js["regression"]
+    got = {(c["kind"], c["key"]["instance"], c["key"]["backend"]) for c in js["changes"]
+           if c["severity"] == "regression"}
+    assert ("status", "box", "direct:daqp") in got
+    assert ("success", "box", "direct:daqp") in got
+    assert ("timing", "equality", "qpsolvers:quadprog") in got
+    assert len(got) == 3, got  # nothing else flagged
+    t = next(c for c in js["changes"] if c["kind"] == "timing")
+    assert "Mann–Whitney p = " in t["detail"] and "threshold" in t["detail"]
+
+
+def test_quality_gone_and_added(base, tmp_path):
+    def plant(df):
+        worse = (df["instance"] == "inequality") & (df["backend"] == "direct:daqp")
+        df.loc[worse, "x_error"] = 1e-3  # far above x_error's tolerance
+        df = df[~((df["instance"] == "box") & (df["backend"] == "qpsolvers:quadprog"))]
+        extra = df[df["instance"] == "equality"].copy()
+        extra["instance"] = "equality2"
+        return pd.concat([df, extra])
+
+    code, js = changes(base, edited(base, tmp_path, plant))
+    assert code == 1
+    by = {(c["kind"], c["key"]["instance"]): c["severity"] for c in js["changes"]}
+    assert by[("quality", "inequality")] == "regression"
+    assert by[("gone", "box")] == "regression"  # it was successful: a regression
+    assert by[("added", "equality2")] == "change"
+
+
+def test_timing_rule():
+    fast = [1.0, 1.01, 0.99, 1.02, 0.98]
+    assert timing_change(fast, fast) is None
+    assert timing_change(fast, [x * 1.05 for x in fast]) is None  # below the 10 % factor
+    sev, ratio, thr, p, _ = timing_change(fast, [x * 2 for x in fast])
+    assert sev == "regression" and ratio == pytest.approx(2.0) and p < 0.05
+    assert timing_change(fast, [x / 2 for x in fast])[0] == "improvement"
+    noisy = [1.0, 2.0, 0.5, 1.5, 0.7]  # IQR/median 0.8: a 1.5× shift is within the noise
+    assert timing_change(noisy, [x * 1.5 for x in noisy]) is None
+    sev, *_, note = timing_change([1.0, 1.0, 1.0], [2.0, 2.0, 2.0])
+    assert sev == "untested" and "cannot be significant" in note
+    assert min_pvalue(3, 3) == pytest.approx(0.05) and min_pvalue(5, 5) == pytest.approx(1 / 252)
+
+
+def test_tolerance_table():
+    assert tolerance("duration_s").better == "lower"
+    assert tolerance("track_err_max") and tolerance("structural_error_rms_deg")
+    assert tolerance("w_mean").better == "higher" and tolerance("success_rate").better == "higher"
+    assert tolerance("torque_violation") and tolerance("limit_violations")
+    assert tolerance("solve_time_s") is None and tolerance("qp_call_time_s") is None

@@ -1,0 +1,107 @@
+"""The Dask executor: a local cluster and an external scheduler give serial's deterministic columns;
+fault backends still become statuses; run.json records the scheduler and the worker count."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+pytest.importorskip("distributed")
+
+ROOT = Path(__file__).resolve().parent.parent
+ENV = {**os.environ, "TRAJBENCH_TEST_BACKENDS": "1", "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
+DET = ["family", "instance", "method", "backend", "settings", "repeat", "status", "success",
+       "solver_status", "objective", "x_error"]
+KEYR = ["family", "instance", "method", "backend", "settings", "repeat"]
+SEL = ["--family", "testqp", "--instance", "box,equality", "--backend",
+       "direct:daqp,qpsolvers:quadprog,test:raise,test:abort,test:hang,test:nan",
+       "--timeout", "1", "--no-rerun"]
+EXPECTED = {"direct:daqp": "ok", "qpsolvers:quadprog": "ok", "test:raise": "error",
+            "test:abort": "crash", "test:hang": "timeout", "test:nan": "failed"}
+
+
+def bench(*args):
+    return subprocess.Popen([sys.executable, "-m", "bench", *args], cwd=ROOT, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def read(d: Path) -> pd.DataFrame:
+    df = pd.read_csv(d / "testqp.csv", dtype=str, keep_default_na=False)
+    return df[DET].sort_values(KEYR).reset_index(drop=True)
+
+
+def _start_cluster(tmp: Path):
+    """A scheduler on loopback and one single-threaded worker; (address, [procs]) or skip."""
+    exe = Path(sys.executable).with_name("dask")
+    if not exe.exists():
+        pytest.skip("the 'dask' command line is not installed")
+    log = (tmp / "scheduler.log").open("w+")
+    sched = subprocess.Popen([str(exe), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                              "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT, env=ENV,
+                             cwd=tmp)
+    addr = None
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 30 and sched.poll() is None:
+        m = re.search(r"tcp://127\.0\.0\.1:\d+", (tmp / "scheduler.log").read_text())
+        if m:
+            addr = m.group(0)
+            break
+        time.sleep(0.2)
+    if addr is None:
+        sched.kill()
+        pytest.skip("could not start a Dask scheduler on loopback: "
+                    + (tmp / "scheduler.log").read_text()[-300:])
+    wlog = (tmp / "worker.log").open("w")
+    worker = subprocess.Popen([str(exe), "worker", addr, "--nthreads", "1", "--nworkers", "2",
+                               "--no-dashboard"], stdout=wlog, stderr=subprocess.STDOUT,
+                              env=ENV, cwd=tmp)
+    return addr, [worker, sched]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dask")
+    addr, procs = _start_cluster(out)
+    try:
+        p = {"serial": bench("run", *SEL, "--executor", "serial", "--out", str(out),
+                             "--run-id", "serial"),
+             "local": bench("run", *SEL, "--executor", "dask", "--workers", "2", "--out",
+                            str(out), "--run-id", "local"),
+             "remote": bench("run", *SEL, "--executor", "dask", "--scheduler", addr, "--out",
+                             str(out), "--run-id", "remote")}
+        res = {k: (v.communicate(timeout=120), v.returncode) for k, v in p.items()}
+    finally:
+        for pr in procs:
+            pr.terminate()
+        for pr in procs:
+            try:
+                pr.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pr.kill()
+    return out, res, addr
+
+
+@pytest.mark.parametrize("which", ["local", "remote"])
+def test_dask_equals_serial(runs, which):
+    out, res, addr = runs
+    for k in ("serial", which):
+        (o, e), code = res[k]
+        assert code == 0, e[-2000:]
+    a, b = read(out / "serial"), read(out / which)
+    assert len(a) == 12 and not b.duplicated(KEYR).any()
+    pd.testing.assert_frame_equal(a, b)
+    assert dict(zip(b["backend"], b["status"])) == EXPECTED
+    meta = json.loads((out / which / "run.json").read_text())
+    assert meta["executor"] == "dask" and meta["workers"] == 2 and meta["status"] == "complete"
+    if which == "remote":
+        assert meta["scheduler"] == addr
+    else:
+        assert meta["scheduler"].startswith("local cluster tcp://127.0.0.1:")
