@@ -47,7 +47,6 @@ def cmd_nightly(a, argv: list[str]) -> int:
     from .history import RunInfo, latest_before, nightly_runs, trend_frame, trend_plots
     from .metadata import machine
     from .results import OutputError, write_json
-
     from .suites import load_suite
 
     here = machine()

@@ -100,7 +100,7 @@ def test_timing_rule():
     fast = [1.0, 1.01, 0.99, 1.02, 0.98]
     assert timing_change(fast, fast) is None
     assert timing_change(fast, [x * 1.05 for x in fast]) is None  # below the 10 % factor
-    sev, ratio, thr, p, _ = timing_change(fast, [x * 2 for x in fast])
+    sev, ratio, _thr, p, _ = timing_change(fast, [x * 2 for x in fast])
     assert sev == "regression" and ratio == pytest.approx(2.0) and p < 0.05
     assert timing_change(fast, [x / 2 for x in fast])[0] == "improvement"
     noisy = [1.0, 2.0, 0.5, 1.5, 0.7]  # IQR/median 0.8: a 1.5× shift is within the noise

@@ -93,7 +93,7 @@ def runs(tmp_path_factory):
 def test_dask_equals_serial(runs, which):
     out, res, addr = runs
     for k in ("serial", which):
-        (o, e), code = res[k]
+        (_, e), code = res[k]
         assert code == 0, e[-2000:]
     a, b = read(out / "serial"), read(out / which)
     assert len(a) == 12 and not b.duplicated(KEYR).any()

@@ -121,7 +121,6 @@ def test_killed_then_resumed(runs):
 def test_csv_columns_runjson_and_rrd(runs):
     from bench.registry import COMMON_COLUMNS
 
-    code, _, err = runs["res"]["serial"]
     d = runs["out"] / "ref"
     header = (d / "testqp.csv").read_text().splitlines()[0].split(",")
     assert header == list(COMMON_COLUMNS) + ["x_error", "primal_residual", "dual_residual",
