@@ -146,6 +146,10 @@ def cmd_run(a, argv: list[str]) -> int:
         raise InputError("--scheduler needs --executor dask")
     run_dir = Path(a.out) / run_id
     jobs_file = run_dir / "jobs.pkl"
+    if a.executor in ("serial", "process"):  # workers import while the suite is expanded
+        from .runner import prestart_workers
+
+        prestart_workers(1 if a.executor == "serial" else (a.workers or _cores()))
     if a.resume:
         if not jobs_file.exists():
             raise InputError(f"--resume: no interrupted run at '{run_dir}' (give the --out and "
@@ -263,6 +267,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"trajbench: error: {e}", file=sys.stderr)
             return 2
         raise
+    finally:
+        if "bench.runner" in sys.modules:
+            sys.modules["bench.runner"].discard_prestarted()
     return 0
 
 

@@ -63,19 +63,63 @@ def run_job(wp_holder: list, spec: CaseSpec, run_id: str) -> CaseResult:
     return res
 
 
+class _Bundles:
+    """Jobs grouped by instance, so a worker builds each instance once (its cache is per process).
+
+    A thread keeps drawing from its own bundle; an idle thread takes the largest unstarted
+    bundle, and when none is left it steals from the end of the fullest running one.
+    """
+
+    def __init__(self, jobs: list[CaseSpec]):
+        groups: dict[tuple, list[CaseSpec]] = {}
+        for j in jobs:
+            groups.setdefault((j.family, j.instance, j.params), []).append(j)
+        self.unstarted = sorted(groups.values(), key=len, reverse=True)
+        self.running: list[list[CaseSpec]] = []
+        self.lock = threading.Lock()
+
+    def next(self, mine: list | None) -> tuple[CaseSpec | None, list | None]:
+        with self.lock:
+            if mine:
+                return mine.pop(0), mine
+            if self.unstarted:
+                b = self.unstarted.pop(0)
+                self.running.append(b)
+                return b.pop(0), b
+            self.running = [b for b in self.running if b]
+            if self.running:
+                victim = max(self.running, key=len)
+                return victim.pop(), None
+            return None, None
+
+
+_PRESTARTED: list[WorkerProc] = []
+
+
+def prestart_workers(n: int) -> None:
+    """Start ``n`` workers now, so their imports overlap the parent's suite expansion."""
+    while len(_PRESTARTED) < n:
+        _PRESTARTED.append(WorkerProc())
+
+
+def discard_prestarted() -> None:
+    while _PRESTARTED:
+        _PRESTARTED.pop().kill()
+
+
 def _thread_pool(jobs: list[CaseSpec], run_id: str, n: int, sink) -> None:
-    todo: queue.Queue = queue.Queue()
-    for j in jobs:
-        todo.put(j)
+    bundles = _Bundles(jobs)
     done: queue.Queue = queue.Queue()
+    spare = [_PRESTARTED.pop() for _ in range(min(n, len(_PRESTARTED)))]
+    discard_prestarted()
 
     def loop():
-        holder = [None]
+        holder = [spare.pop() if spare else None]
+        mine = None
         try:
             while True:
-                try:
-                    spec = todo.get_nowait()
-                except queue.Empty:
+                spec, mine = bundles.next(mine)
+                if spec is None:
                     return
                 done.put(run_job(holder, spec, run_id))
         finally:

@@ -38,12 +38,18 @@ RTB_BACKEND = "rtb:ik_LM"
 
 
 def _rtb_probe() -> tuple[bool, str, str]:
-    try:
-        import roboticstoolbox as rtb  # noqa: F401
-        from roboticstoolbox.ets.fknm import IK_LM_c  # noqa: F401  (the compiled C++ solver)
-    except Exception as e:  # missing extra or no C++ extension
-        return False, "", f"roboticstoolbox with its C++ extension is not importable ({e})"
-    return True, getattr(rtb, "__version__", ""), ""
+    """Without importing roboticstoolbox (1 s of imports): its package and C++ extension exist."""
+    import importlib.metadata
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.find_spec("roboticstoolbox")
+    if spec is None or not spec.submodule_search_locations:
+        return False, "", "roboticstoolbox-python is not installed (the 'peers' extra)"
+    pkg = Path(list(spec.submodule_search_locations)[0])
+    if not any(pkg.glob("_fknm_c*")):
+        return False, "", "roboticstoolbox-python has no compiled C++ extension (_fknm_c)"
+    return True, importlib.metadata.version("roboticstoolbox-python"), ""
 
 
 register_backend(RTB_BACKEND, "peer", _rtb_probe)
