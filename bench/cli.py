@@ -124,7 +124,11 @@ def cmd_list(a) -> int:
         from problems.robots import list_robots, load_robot
 
         for name in list_robots():
-            print(load_robot(name).catalog_row())
+            row = load_robot(name).catalog_row()
+            print(f"{row['name']} (n = {row['n']}, joints {row['joints']}, reach "
+                  f"{row['reach_m']:.3g} m, dynamics {row['dynamics']})")
+            for k in ("q_limits", "qd_max", "tau_max", "source"):
+                print(f"    {k:9s} {row[k]}")
     return 0
 
 

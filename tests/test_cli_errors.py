@@ -23,8 +23,7 @@ GOOD_CASE = '[[case]]\nfamily = "testqp"\ninstances = ["box"]\nmethods = ["qp"]\
 
 def _float_param():
     """(family, parameter) of some registered family's float parameter, for non-finite tests."""
-    os.environ["TRAJBENCH_TEST_BACKENDS"] = "1"
-    from bench.registry import families
+    from bench.registry import families  # the real families: no test backends needed
 
     for fam in families().values():
         for p in fam.params:

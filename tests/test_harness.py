@@ -136,7 +136,6 @@ def test_csv_columns_runjson_and_rrd(runs):
     assert meta["versions"]["numpy"] and meta["threads"]["OMP_NUM_THREADS"] == "1"
     assert meta["command"].startswith("trajbench run --family testqp")
     assert meta["recordings"] == ["testqp.rrd"]
-    os.environ["TRAJBENCH_TEST_BACKENDS"] = "1"
     from bench.rerun_log import entity_root, recording_entities
 
     ents = recording_entities(d / "testqp.rrd")
