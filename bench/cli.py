@@ -27,7 +27,7 @@ def _add_filters(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", action="append", help="backend name(s), e.g. direct:daqp")
     p.add_argument("--settings", action="append", help="default, low_accuracy, high_accuracy")
     p.add_argument("--repeat", type=int, help="repeats per case (overrides the suite)")
-    p.add_argument("--timeout", type=float, help="seconds per case × repeat (default 600)")
+    p.add_argument("--timeout", type=float, help="seconds per case × repeat (default: the suite's, 600; nightly 60)")
 
 
 def _flat(v):
@@ -169,7 +169,7 @@ def cmd_run(a, argv: list[str]) -> int:
                              "it or choose another --run-id")
         suite = load_suite(a.suite)
         flt = Filters(_flat(a.family), _flat(a.instance), _flat(a.method), _flat(a.backend),
-                      _flat(a.settings), a.repeat, a.timeout if a.timeout is not None else 600.0)
+                      _flat(a.settings), a.repeat, a.timeout)
         jobs = expand(suite, flt)
         suite_name = suite.name
     writer = RunWriter(run_dir, a.resume)

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .registry import COMMON_COLUMNS, InputError
+from .results import open_run_folder
 
 KEY = ("family", "instance", "method", "backend", "settings")
 ALPHA = 0.05
@@ -108,32 +109,9 @@ def load_run(run_dir) -> Run:
     """Read a run folder (run.json and its family CSVs); InputError if it is not one."""
     import pandas as pd
 
-    d = Path(run_dir)
-    if not d.exists():
-        raise InputError(f"run folder '{d}' does not exist")
-    if not d.is_dir():
-        raise InputError(f"'{d}' is not a folder; give a run folder (it holds run.json and "
-                         "<family>.csv)")
-    mp = d / "run.json"
-    if not mp.is_file():
-        raise InputError(f"'{d}' is not a run folder: it has no run.json")
-    try:
-        meta = json.loads(mp.read_text())
-        if not isinstance(meta, dict):
-            raise ValueError("not a JSON object")
-    except (OSError, ValueError) as e:
-        raise InputError(f"'{mp}' is not readable JSON ({' '.join(str(e).split())})") from None
+    d, meta, csvs, _ = open_run_folder(run_dir)
     cases: dict = {}
-    found = False
-    for p in sorted(d.glob("*.csv")):
-        try:
-            with p.open() as fh:
-                header = fh.readline().strip().split(",")
-        except OSError:
-            continue
-        if tuple(header[: len(COMMON_COLUMNS)]) != tuple(COMMON_COLUMNS):
-            continue  # an extra table (e.g. ik_targets_detail) or a foreign file
-        found = True
+    for p in csvs:
         try:
             df = pd.read_csv(p, dtype={c: str for c in (*KEY, "status", "success")},
                              keep_default_na=False, na_values=[""])
@@ -155,8 +133,6 @@ def load_run(run_dir) -> Run:
                 n=len(g), status=str(st.index[0]), statuses={k: int(v) for k, v in st.items()},
                 success_rate=float(g["success"].eq("True").mean()), times=t.tolist(),
                 metrics=mets)
-    if not found:
-        raise InputError(f"'{d}' is not a run folder: no <family>.csv with the trajbench columns")
     return Run(d, meta, cases)
 
 

@@ -77,6 +77,7 @@ class RunWriter:
         self._files: dict[str, io.TextIOBase] = {}
         self._cols: dict[str, list[str]] = {}
         self.done: set[tuple] = set()
+        self.timed_out: dict[tuple, int] = {}  # case key -> first repeat that timed out
         if resume:
             for f in self.dir.glob("*.csv"):
                 _cut_torn_tail(f)
@@ -92,7 +93,10 @@ class RunWriter:
                 continue
             with p.open(newline="") as fh:
                 for row in csv.DictReader(fh):
-                    done.add((tuple(row[c] for c in KEY_COLUMNS), int(row["repeat"])))
+                    key = tuple(row[c] for c in KEY_COLUMNS)
+                    done.add((key, int(row["repeat"])))
+                    if row["status"] == "timeout":
+                        self.timed_out.setdefault(key, int(row["repeat"]))
         return done
 
     def _drop_orphan_table_rows(self) -> None:
@@ -208,3 +212,45 @@ def write_json(path: Path, data: dict) -> None:
         os.replace(tmp, path)
     except OSError as e:
         raise OutputError(f"cannot write '{path}': {e.strerror or e}") from None
+
+
+def open_run_folder(run_dir, require_meta: bool = True) -> tuple[Path, dict, list[Path], list[Path]]:
+    """Check a run folder (InputError with one sentence if it is not one).
+
+    Returns (folder, run.json as a dict ({} when absent and not required), the family CSVs (those
+    with the common columns), the extra tables (those with the case key columns)).
+    """
+    from .registry import InputError
+
+    d = Path(run_dir)
+    if not d.exists():
+        raise InputError(f"run folder '{d}' does not exist")
+    if not d.is_dir():
+        raise InputError(f"'{d}' is not a folder; give a run folder (it holds run.json and "
+                         "<family>.csv)")
+    mp = d / "run.json"
+    meta: dict = {}
+    if mp.is_file():
+        try:
+            meta = json.loads(mp.read_text())
+            if not isinstance(meta, dict):
+                raise ValueError("not a JSON object")
+        except (OSError, ValueError) as e:
+            raise InputError(f"'{mp}' is not readable JSON ({' '.join(str(e).split())})") \
+                from None
+    elif require_meta:
+        raise InputError(f"'{d}' is not a run folder: it has no run.json")
+    main, extra = [], []
+    for p in sorted(d.glob("*.csv")):
+        try:
+            with p.open() as fh:
+                header = fh.readline().strip().split(",")
+        except OSError:
+            continue
+        if tuple(header[: len(COMMON_COLUMNS)]) == tuple(COMMON_COLUMNS):
+            main.append(p)
+        elif all(c in header for c in KEY_COLUMNS):
+            extra.append(p)
+    if not main and (require_meta or not meta):
+        raise InputError(f"'{d}' is not a run folder: no <family>.csv with the trajbench columns")
+    return d, meta, main, extra

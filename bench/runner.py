@@ -41,8 +41,37 @@ def failure_result(spec: CaseSpec, run_id: str, status: str, message: str) -> Ca
     return CaseResult(row)
 
 
-def run_job(wp_holder: list, spec: CaseSpec, run_id: str) -> CaseResult:
+class TimedOut:
+    """Cases that timed out once: their later repeats are recorded as skipped, not run again."""
+
+    def __init__(self, known: dict[tuple, int] | None = None):
+        self._keys: dict[tuple, int] = dict(known or {})  # resume: what the run already saw
+        self._lock = threading.Lock()
+
+    def note(self, spec: CaseSpec, res: CaseResult) -> None:
+        if res.row.get("status") == "timeout":
+            with self._lock:
+                self._keys.setdefault(spec.key, spec.repeat)
+
+    def skip(self, spec: CaseSpec, run_id: str) -> CaseResult | None:
+        with self._lock:
+            first = self._keys.get(spec.key)
+        if first is None:
+            return None
+        return failure_result(spec, run_id, "skipped", f"not repeated: repeat {first} timed out "
+                              f"after {spec.time_limit:g} s")
+
+
+def run_job(wp_holder: list, spec: CaseSpec, run_id: str,
+            timed_out: TimedOut | None = None) -> CaseResult:
     """Run one job on the worker in ``wp_holder[0]`` (replaced when it dies or hangs)."""
+    if timed_out is not None:
+        skipped = timed_out.skip(spec, run_id)
+        if skipped is not None:
+            return skipped
+        res = run_job(wp_holder, spec, run_id)
+        timed_out.note(spec, res)
+        return res
     if wp_holder[0] is None or not wp_holder[0].alive():
         wp_holder[0] = WorkerProc()
     wp = wp_holder[0]
@@ -107,8 +136,10 @@ def discard_prestarted() -> None:
         _PRESTARTED.pop().kill()
 
 
-def _thread_pool(jobs: list[CaseSpec], run_id: str, n: int, sink) -> None:
+def _thread_pool(jobs: list[CaseSpec], run_id: str, n: int, sink,
+                 known_timeouts: dict | None = None) -> None:
     bundles = _Bundles(jobs)
+    timed_out = TimedOut(known_timeouts)
     done: queue.Queue = queue.Queue()
     spare = [_PRESTARTED.pop() for _ in range(min(n, len(_PRESTARTED)))]
     discard_prestarted()
@@ -121,7 +152,7 @@ def _thread_pool(jobs: list[CaseSpec], run_id: str, n: int, sink) -> None:
                 spec, mine = bundles.next(mine)
                 if spec is None:
                     return
-                done.put(run_job(holder, spec, run_id))
+                done.put(run_job(holder, spec, run_id, timed_out))
         finally:
             if holder[0] is not None:
                 holder[0].close()
@@ -144,11 +175,23 @@ def _thread_pool(jobs: list[CaseSpec], run_id: str, n: int, sink) -> None:
 _DASK_LOCAL = threading.local()  # one isolated worker subprocess per Dask worker thread
 
 
-def _dask_task(spec: CaseSpec, run_id: str) -> CaseResult:
+def _dask_task(specs: list[CaseSpec], run_id: str) -> list[CaseResult]:
+    """A chunk of one instance's jobs, in order, on this Dask thread's isolated worker."""
     holder = getattr(_DASK_LOCAL, "holder", None)
     if holder is None:
         holder = _DASK_LOCAL.holder = [None]
-    return run_job(holder, spec, run_id)
+    timed_out = TimedOut()  # within a chunk: a case's repeats travel together
+    return [run_job(holder, spec, run_id, timed_out) for spec in specs]
+
+
+def _chunks(jobs: list[CaseSpec], slots: int) -> list[list[CaseSpec]]:
+    """Jobs grouped by instance (one build per worker), cut so there are enough to balance."""
+    groups: dict[tuple, list[CaseSpec]] = {}
+    for j in jobs:
+        groups.setdefault((j.family, j.instance, j.params), []).append(j)
+    size = max(1, min(16, len(jobs) // (6 * max(1, slots))))
+    out = [g[i:i + size] for g in groups.values() for i in range(0, len(g), size)]
+    return sorted(out, key=len, reverse=True)
 
 
 def _dask_client(n: int, scheduler: str | None):
@@ -186,7 +229,8 @@ def _dask_client(n: int, scheduler: str | None):
     return client, cluster, n
 
 
-def _dask_pool(jobs, run_id, n, scheduler, sink, info: ExecutorInfo) -> None:
+def _dask_pool(jobs, run_id, n, scheduler, sink, info: ExecutorInfo,
+               known_timeouts: dict | None = None) -> None:
     from distributed import as_completed
 
     client, cluster, slots = _dask_client(n, scheduler)
@@ -194,27 +238,35 @@ def _dask_pool(jobs, run_id, n, scheduler, sink, info: ExecutorInfo) -> None:
         info.scheduler = scheduler or f"local cluster {client.scheduler.address}"
         info.workers = slots
         # bounded in-flight submissions keep the scheduler small and results streaming
-        pending = list(enumerate(jobs))[::-1]
-        by_key: dict[str, CaseSpec] = {}
+        pending = _chunks(jobs, slots)[::-1]
+        by_key: dict[str, list[CaseSpec]] = {}
+
+        timed_out = TimedOut(known_timeouts)
 
         def submit():
-            i, j = pending.pop()
-            key = f"trajbench-{run_id}-{i}-{time.monotonic_ns()}"
-            by_key[key] = j
-            return client.submit(_dask_task, j, run_id, pure=False, key=key)
+            chunk = pending.pop()
+            for spec in [j for j in chunk if timed_out.skip(j, run_id) is not None]:
+                chunk.remove(spec)
+                sink(timed_out.skip(spec, run_id))
+            key = f"trajbench-{run_id}-{len(pending)}-{time.monotonic_ns()}"
+            by_key[key] = chunk
+            return client.submit(_dask_task, chunk, run_id, pure=False, key=key)
 
         ac = as_completed([submit() for _ in range(min(len(pending), 2 * slots))])
         for fut in ac:
-            spec = by_key.pop(fut.key)
+            chunk = by_key.pop(fut.key)
             try:
-                res = fut.result()
+                results = fut.result()
             except Exception as e:  # the Dask worker itself died: isolation at this level too
-                res = failure_result(spec, run_id, "crash",
-                                     f"dask task lost: {type(e).__name__}: {e}")
+                results = [failure_result(spec, run_id, "crash",
+                                          f"dask task lost: {type(e).__name__}: {e}")
+                           for spec in chunk]
             fut.release()
             if pending:
                 ac.add(submit())
-            sink(res)
+            for spec, res in zip(chunk, results):
+                timed_out.note(spec, res)
+                sink(res)
     finally:
         client.close()
         if cluster is not None:
@@ -239,9 +291,9 @@ def execute_jobs(jobs: list[CaseSpec], run_id: str, writer: RunWriter, executor:
             on_result(res)
 
     if executor in ("serial", "process"):
-        _thread_pool(todo, run_id, n, sink)
+        _thread_pool(todo, run_id, n, sink, writer.timed_out)
     elif executor == "dask":
-        _dask_pool(todo, run_id, n, scheduler, sink, info)
+        _dask_pool(todo, run_id, n, scheduler, sink, info, writer.timed_out)
     else:
         from .registry import InputError
 

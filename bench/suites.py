@@ -35,6 +35,7 @@ class Suite:
     selections: list[Selection]
     repeat: int = 1
     user_instances: dict[tuple[str, str], dict] = field(default_factory=dict)  # (family, name)
+    timeout: float = 600.0  # seconds per case × repeat unless --timeout says otherwise
 
 
 def builtin_suite(name: str) -> Suite:
@@ -44,7 +45,10 @@ def builtin_suite(name: str) -> Suite:
             sels.append(Selection(fam.name, list(s["instances"]), list(s["methods"]),
                                   s.get("backends"), list(s.get("settings", ["default"])),
                                   s.get("repeat")))
-    return Suite(name, sels, repeat=5 if name == "nightly" else 1)
+    # the nightly's limit keeps one pathological solver from eating the night; a timed-out case
+    # is not repeated (bench/runner.py)
+    return Suite(name, sels, repeat=5 if name == "nightly" else 1,
+                 timeout=60.0 if name == "nightly" else 600.0)
 
 
 def load_suite(name_or_file: str) -> Suite:
@@ -124,7 +128,12 @@ def parse_toml_suite(data: dict, where: str) -> Suite:
             _req(t, "backends", list, w) if "backends" in t else None,
             _req(t, "settings", list, w, default=settings),
             _req(t, "repeat", int, w) if "repeat" in t else None))
-    return Suite(name, sels, repeat=repeat, user_instances=user)
+    timeout = data.get("timeout", 600.0)
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not (
+            math.isfinite(timeout) and timeout > 0):
+        raise InputError(f"{where}: 'timeout' must be a positive number of seconds, "
+                         f"got {timeout!r}")
+    return Suite(name, sels, repeat=repeat, user_instances=user, timeout=float(timeout))
 
 
 @dataclass
@@ -199,7 +208,7 @@ def expand(suite: Suite, flt: Filters) -> list[CaseSpec]:
                         n = flt.repeat or sel.repeat or suite.repeat
                         for r in range(n):
                             spec = CaseSpec(fam.name, inst, params_key(params), mspec, b, s, r,
-                                            flt.timeout, series=(r == 0))
+                                            flt.timeout or suite.timeout, series=(r == 0))
                             k = (spec.key, r)
                             if k not in seen:
                                 seen.add(k)

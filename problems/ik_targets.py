@@ -502,6 +502,8 @@ PARAMS = (
 )
 
 INSTANCES = {f"{r}_{n}": {"robot": r, "targets": n} for r in ROBOTS for n in (100, 1000)}
+# small instances for sweeps over every QP backend: 20 targets, a budget of 10 restarts
+INSTANCES.update({f"{r}_20": {"robot": r, "targets": 20, "restarts": 10} for r in ROBOTS})
 
 _K = Param("k", "float", 0.0, "damping gain of the schedule (0 = the schedule's default: "
            "wampler 1e-3, chan 0.1, sugihara 1e-3)", min=0.0)
@@ -544,7 +546,11 @@ SUITES = {
         {"instances": _BIG + ["planar3r_1000"],
          "methods": ["newton_pinv", "dls", "lm", "lm(schedule=wampler)",
                      "lm(schedule=sugihara)", "rtb_ik_lm"], "repeat": 5},
-        {"instances": ["panda_100", "puma560_100"], "methods": ["qp"], "repeat": 5},
+        # every QP backend on 20 targets (slow or inexact QP solvers exhaust the restart
+        # budget on failing targets: tens of seconds per case); the fast ones on 100
+        {"instances": ["panda_20", "puma560_20"], "methods": ["qp"], "repeat": 5},
+        {"instances": ["panda_100", "puma560_100"], "methods": ["qp"],
+         "backends": ["direct:daqp", "direct:proxqp", "qpsolvers:daqp"], "repeat": 5},
         {"instances": [f"{r}_100" for r in ROBOTS], "methods": ["nlp"], "repeat": 5},
     ],
 }

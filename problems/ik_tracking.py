@@ -349,6 +349,11 @@ INSTANCES = {
     "planar3r_shoulder_e0.001": {"eps": 0.001},
     "puma560_wrist": {"robot": "puma560", "path": "wrist", "eps": 0.0, "duration": 2.0},
     "ur5_boundary": {"robot": "ur5", "path": "boundary", "eps": 0.0, "duration": 1.6},
+    # the same paths at a 5 ms step: the nightly's every-QP-backend sweep (slow backends take
+    # tens of seconds on the 1 ms paths)
+    "planar3r_shoulder_e0.01_dt5ms": {"eps": 0.01, "dt": 0.005},
+    "puma560_wrist_dt5ms": {"robot": "puma560", "path": "wrist", "eps": 0.0, "duration": 2.0,
+                            "dt": 0.005},
 }
 
 METHODS = {
@@ -383,8 +388,10 @@ SUITES = {
         {"instances": _PLANAR + ["puma560_wrist", "ur5_boundary"],
          "methods": ["jacobian_inverse", "dls(k=0.01)", "dls", "dls(k=0.1)", "dls_adaptive",
                      "dls_adaptive(schedule=nakamura)"], "repeat": 5},
+        {"instances": ["planar3r_shoulder_e0.01_dt5ms", "puma560_wrist_dt5ms"],
+         "methods": ["qp"], "repeat": 5},
         {"instances": ["planar3r_shoulder_e0.01", "puma560_wrist"], "methods": ["qp"],
-         "repeat": 5},
+         "backends": ["direct:daqp", "direct:proxqp", "qpsolvers:daqp"], "repeat": 5},
     ],
 }
 

@@ -8,7 +8,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import shlex
@@ -18,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.registry import COMMON_COLUMNS, InputError
+from bench.results import open_run_folder
 
 KEY = ["family", "instance", "method", "backend", "settings"]
 SOLVER = ["method", "backend", "settings"]
@@ -74,33 +73,14 @@ def _read_csv(p: Path) -> pd.DataFrame:
 
 
 def load_run(run_dir) -> Run:
-    d = Path(run_dir)
-    if not d.exists():
-        raise InputError(f"run folder '{d}' does not exist")
-    if not d.is_dir():
-        raise InputError(f"'{d}' is not a folder; give a run folder (it holds run.json and <family>.csv)")
-    meta = {}
-    mp = d / "run.json"
-    if mp.exists():
-        try:
-            meta = json.loads(mp.read_text())
-        except (OSError, ValueError) as e:
-            raise InputError(f"'{mp}' is not readable JSON ({e})") from None
+    d, meta, csvs, tables = open_run_folder(run_dir, require_meta=False)
     frames, extra = {}, {}
-    for p in sorted(d.glob("*.csv")):
-        try:
-            with p.open() as fh:
-                header = fh.readline().strip().split(",")
-        except OSError:
-            continue
-        if tuple(header[: len(COMMON_COLUMNS)]) == tuple(COMMON_COLUMNS):
-            df = _read_csv(p)
-            if len(df):
-                frames[p.stem] = df
-        elif all(c in header for c in KEY):
-            extra[p.stem] = _read_csv(p)
-    if not mp.exists() and not frames:
-        raise InputError(f"'{d}' is not a run folder: it has neither run.json nor a family CSV")
+    for p in csvs:
+        df = _read_csv(p)
+        if len(df):
+            frames[p.stem] = df
+    for p in tables:
+        extra[p.stem] = _read_csv(p)
     return Run(d, meta, frames, extra)
 
 
