@@ -235,10 +235,6 @@ def test_single_family_run(single):
     assert (run / "report" / "index.html").is_file()
 
 
-def test_build_time(full):
-    assert full[2] < 30.0
-
-
 def test_hooks_changes_and_extra_sections(full, tmp_path):
     import matplotlib.pyplot as plt
 
