@@ -119,8 +119,7 @@ def results(tmp_path_factory):
     from concurrent.futures import ThreadPoolExecutor
 
     def one(item):
-        kind, name = item
-        d = tmp_path_factory.mktemp(f"{kind}_{name}")
+        kind, name, d = item
         if kind == "toml":
             f = d / "suite.toml"
             f.write_text(TOML[name][0])
@@ -131,9 +130,12 @@ def results(tmp_path_factory):
             args += ["--out", str(d / "out")]
         pr = _run(args, d)
         out, err = pr.communicate(timeout=60)
-        return item, (subprocess.CompletedProcess(args, pr.returncode, out, err), d)
+        return (kind, name), (subprocess.CompletedProcess(args, pr.returncode, out, err), d)
 
-    items = [("toml", n) for n in TOML] + [("flag", n) for n in FLAGS]
+    # folders made here, one at a time: tmp_path_factory is not thread-safe (parallel first
+    # calls each create a base folder and then reject each other's paths)
+    items = [(k, n, tmp_path_factory.mktemp(f"{k}_{n}"))
+             for k, n in [("toml", n) for n in TOML] + [("flag", n) for n in FLAGS]]
     with ThreadPoolExecutor(4) as ex:
         return dict(ex.map(one, items))
 
