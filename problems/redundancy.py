@@ -638,17 +638,6 @@ INSTANCES = {
         "dt": 0.005,
         "k_w": 10.0,
     },
-    # the same at a 10 ms period (the small panda case of the every-backend sweeps)
-    "panda_line_coarse": {
-        "robot": "panda",
-        "task": "position",
-        "path": "line",
-        "q0": [0.764, -0.274, -1.48, -1.105, 0.103, 1.367, -0.057],
-        "displacement": [-0.023, 0.139, 0.265],
-        "duration": 5.0,
-        "dt": 0.01,
-        "k_w": 10.0,
-    },
     # gradient projection pushes joint 6 past its limit; the QP's damper holds it
     "panda_limits": {
         "robot": "panda",
@@ -691,6 +680,8 @@ INSTANCES = {
         "k_w": 10.0,
     },
 }
+# the same at a 10 ms period (the small panda case of the every-backend sweeps)
+INSTANCES["panda_line_coarse"] = {**INSTANCES["panda_line"], "dt": 0.01}
 
 _QUICK_QP = ["direct:daqp", "qpsolvers:proxqp", "casadi:qpoases"]
 
