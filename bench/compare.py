@@ -12,7 +12,9 @@ and timings are gated separately:
   regression, in the better direction an improvement). A metric that was finite and is now
   missing is a regression.
 - **timing** (``solve_time_s`` of the ``ok`` repeats): flagged only when the ratio of medians
-  exceeds ``1 + max(10 %, noise)`` — noise being the larger IQR/median of the two runs — *and* a
+  exceeds ``1 + max(10 %, noise)`` — noise being the larger IQR/median of the two runs, and at
+  least ``exp(3 σ)`` with σ the run-to-run spread of the ratios over all matched cases
+  (:func:`run_noise`: repeats run back to back and miss it) — *and* a
   one-sided Mann–Whitney U test over the repeats is significant (alpha 0.05). With too few
   repeats the test cannot reach significance (two runs of 3 repeats each: p >= 0.05); such
   changes are listed as *untested*, never as regressions.
@@ -150,15 +152,40 @@ def min_pvalue(n: int, m: int) -> float:
     return 1.0 / math.comb(n + m, n) if n and m else 1.0
 
 
-def timing_change(base: list, new: list) -> tuple[str, float, float, float | None, str] | None:
-    """(severity, ratio, threshold, p, note) when the medians differ past the threshold, else None."""
+RUN_NOISE_K = 3.0  # a case must move past this many robust sigmas of the run-to-run spread
+
+
+def run_noise(pairs: list[tuple[list, list]]) -> tuple[float, float]:
+    """(drift, sigma) of log(median new / median base) over every case timed in both runs.
+
+    Repeats of one case run back to back on one worker, so their spread misses what changes
+    between runs (the neighbour on the other core, memory and cache state). The spread of the
+    ratios across all cases of the two runs measures that: sigma = 1.4826·MAD of the log ratios.
+    """
+    logs = [math.log(np.median(n) / np.median(b)) for b, n in pairs
+            if b and n and np.median(b) > 0 and np.median(n) > 0]
+    if len(logs) < 10:  # too few cases to estimate a spread: repeats alone decide
+        return 0.0, 0.0
+    x = np.asarray(logs)
+    med = float(np.median(x))
+    return med, float(1.4826 * np.median(np.abs(x - med)))
+
+
+def timing_change(base: list, new: list, sigma: float = 0.0
+                  ) -> tuple[str, float, float, float | None, str] | None:
+    """(severity, ratio, threshold, p, note) when the medians differ past the threshold, else None.
+
+    threshold = max(1 + max(10 %, IQR/median of either run), exp(RUN_NOISE_K · sigma)), sigma the
+    run-to-run spread from :func:`run_noise`.
+    """
     if not base or not new:
         return None
     mb, mn = float(np.median(base)), float(np.median(new))
     if mb <= 0 or mn <= 0:
         return None
     ratio = mn / mb
-    thr = 1.0 + max(MIN_FACTOR - 1.0, _iqr_rel(base), _iqr_rel(new))
+    thr = max(1.0 + max(MIN_FACTOR - 1.0, _iqr_rel(base), _iqr_rel(new)),
+              math.exp(RUN_NOISE_K * sigma))
     slower = ratio > thr
     if not slower and ratio >= 1.0 / thr:
         return None
@@ -186,7 +213,7 @@ def _status_text(c: CaseStats) -> str:
     return ", ".join(f"{k}×{v}" for k, v in c.statuses.items())
 
 
-def compare_cases(k: tuple, b: CaseStats, n: CaseStats) -> list[Change]:
+def compare_cases(k: tuple, b: CaseStats, n: CaseStats, sigma: float = 0.0) -> list[Change]:
     out: list[Change] = []
     if b.statuses != n.statuses:
         # more ok repeats: improvement; fewer, or one failure status turned into another: regression
@@ -214,7 +241,7 @@ def compare_cases(k: tuple, b: CaseStats, n: CaseStats) -> list[Change]:
         out.append(Change("quality", "regression" if worse else "improvement", k, m, _fmt(vb),
                           _fmt(vn), f"Δ {d:+.3g}, tolerance ±{allowed:.3g} "
                           f"({tol.better} is better)"))
-    tc = timing_change(b.times, n.times)
+    tc = timing_change(b.times, n.times, sigma)
     if tc is not None:
         sev, ratio, thr, p, note = tc
         out.append(Change("timing", sev, k, "solve_time_s median", _fmt(float(np.median(b.times))),
@@ -297,8 +324,10 @@ def compare_runs(base_dir, new_dir) -> Comparison:
     base, new = load_run(base_dir), load_run(new_dir)
     changes: list[Change] = []
     notes: list[str] = []
-    for k in sorted(set(base.cases) & set(new.cases)):
-        changes += compare_cases(k, base.cases[k], new.cases[k])
+    matched = sorted(set(base.cases) & set(new.cases))
+    drift, sigma = run_noise([(base.cases[k].times, new.cases[k].times) for k in matched])
+    for k in matched:
+        changes += compare_cases(k, base.cases[k], new.cases[k], sigma)
     for k in sorted(set(new.cases) - set(base.cases)):
         c = new.cases[k]
         changes.append(Change("added", "change", k, "case added", "", _status_text(c),
@@ -326,9 +355,13 @@ def compare_runs(base_dir, new_dir) -> Comparison:
     if reps and min(reps) < 4:
         notes.append(f"some cases have only {min(reps)} timed repeat(s): a Mann–Whitney U test "
                      f"needs at least 4 + 4 (one-sided, alpha {ALPHA:g}) to flag a timing change")
-    notes.append(f"timing: flagged when the median solve_time_s ratio exceeds 1 + max(10 %, "
-                 f"IQR/median of either run) and a one-sided Mann–Whitney U test gives "
-                 f"p < {ALPHA:g}; quality metrics against the tolerance table in bench/compare.py")
+    notes.append(f"run-to-run timing spread over the matched cases: median ratio × "
+                 f"{math.exp(drift):.2f}, robust sigma of the log ratio {sigma:.3f} "
+                 f"(threshold floor × {math.exp(RUN_NOISE_K * sigma):.2f})")
+    notes.append(f"timing: flagged when the median solve_time_s ratio exceeds the larger of "
+                 f"1 + max(10 %, IQR/median of either run) and exp({RUN_NOISE_K:g}·sigma), and a "
+                 f"one-sided Mann–Whitney U test gives p < {ALPHA:g}; quality metrics against "
+                 f"the tolerance table in bench/compare.py")
     return Comparison(base, new, changes, notes, len(set(base.cases) & set(new.cases)))
 
 

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -116,3 +117,27 @@ def test_tolerance_table():
     assert tolerance("w_mean").better == "higher" and tolerance("success_rate").better == "higher"
     assert tolerance("torque_violation") and tolerance("limit_violations")
     assert tolerance("solve_time_s") is None and tolerance("qp_call_time_s") is None
+
+
+def test_run_to_run_spread_raises_the_timing_threshold():
+    """Cases that all wobble between runs (±30 %, as two workers sharing 2 cores do) are not
+    regressions; one case 3× slower still is."""
+    from bench.compare import run_noise, timing_change
+
+    rng = np.random.default_rng(0)
+    pairs = []
+    for _ in range(200):
+        t = rng.uniform(1e-3, 1.0)
+        shift = np.exp(rng.normal(0.0, 0.2))  # the case's run-to-run factor
+        base = list(t * (1 + 0.01 * rng.standard_normal(5)))
+        new = list(t * shift * (1 + 0.01 * rng.standard_normal(5)))
+        pairs.append((base, new))
+    drift, sigma = run_noise(pairs)
+    assert abs(drift) < 0.05 and 0.15 < sigma < 0.25
+    flagged = [timing_change(b, n, sigma) for b, n in pairs]
+    assert sum(f is not None and f[0] == "regression" for f in flagged) <= 2  # ~0.1 % tail
+    # without the run-level spread, the within-run repeats alone flag about a third of them
+    naive = [timing_change(b, n) for b, n in pairs]
+    assert sum(f is not None and f[0] == "regression" for f in naive) > 40
+    b, n = pairs[0][0], [3.0 * x for x in pairs[0][0]]
+    assert timing_change(b, n, sigma)[0] == "regression"
