@@ -2,8 +2,11 @@
 acceleration and torque limits (issue 7; seed 5.2–5.3, 5.5, dynamics 3.3 / 3.4.4).
 
 The path q(s), s ∈ [0, 1], is the seed's natural cubic spline through joint-space waypoints
-(problems/trajectory.py). Every method returns a rest-to-rest motion q(t) on that path; the
-suite re-samples it at 1 ms, recomputes τ with the numeric RNEA (pinocchio) and judges it.
+(problems/trajectory.py): either given (``waypoints``) or the joint samples of a Cartesian
+line / circle (``cartesian``) at fixed tool orientation, mapped to joint space by a damped
+least-squares CLIK from ``start_q`` (seed 5.6.1), each sample converged to 1e-10. Every
+method returns a rest-to-rest motion q(t) on that path; the suite re-samples it at 1 ms,
+recomputes τ with the numeric RNEA (pinocchio) and judges it.
 
 Methods
 - ``toppra``: TOPP-RA (bench/backends/toppra_backend.py), Interpolation discretisation,
@@ -40,7 +43,8 @@ import pinocchio as pin
 
 from bench.backends import register_backend, toppra_backend
 from bench.registry import Ctx, Family, Method, Outcome, Param
-from problems.robots import list_robots, load_robot
+from problems.paths import circle, line, orientation_error
+from problems.robots import list_robots, load_robot, task_jacobian
 from problems.trajectory import (
     NORMAL_FORMS,
     ConstAccelTimeLaw,
@@ -116,7 +120,19 @@ PARAMS = (
           choices=tuple(list_robots())),
     Param("waypoints", "list[list[float]]", None,
           "joint-space waypoints (rad), ≥ 2 rows of n values; natural cubic spline (seed 5.5) "
-          "with chord-length knots"),
+          "with chord-length knots (give either this or 'cartesian')"),
+    Param("cartesian", "str", "", "Cartesian path instead of waypoints: '' (use waypoints), "
+          "'line' or 'circle', at the start's fixed tool orientation, mapped to joint space by "
+          "damped least-squares CLIK (seed 5.6.1)", choices=("", "line", "circle")),
+    Param("start_q", "list[float]", None, "start configuration and IK seed of a Cartesian "
+          "path (rad; default the robot's q_nominal)"),
+    Param("displacement", "list[float]", None, "line: end position = fk(start_q) position + "
+          "this (m, 3 values)"),
+    Param("radius", "float", None, "circle: radius (m); the circle passes through the start "
+          "point, one full turn", min=0.0),
+    Param("normal", "list[float]", None, "circle: normal of its plane (3 values)"),
+    Param("ik_points", "int", 60, "Cartesian path: number of IK samples (the spline's "
+          "waypoints)", min=3, max=10000),
     Param("gridpoints", "int", 200, "number of path grid points (toppra/convex) or time "
           "nodes (collocation)", min=3, max=100000),
     Param("velocity_scale", "float", 1.0, "joint velocity limit as a multiple of the robot's "
@@ -137,14 +153,110 @@ def _accel(p: dict, n: int) -> np.ndarray | None:
     return a
 
 
+IK_TOL = 1e-10  # position (m) and orientation (rad) residual of every IK sample
+IK_DAMPING = 1e-4  # λ of the damped least-squares step
+IK_ITERS = 50  # Newton/DLS iterations per sample at most
+_CART_ONLY = ("start_q", "displacement", "radius", "normal")
+
+
+def _ik_task(robot) -> str:
+    if robot.planar:
+        return "planar_position" if robot.n < 3 else "planar_pose"
+    if robot.n < 6:
+        raise ValueError(f"robot {robot.name} has {robot.n} joints, too few for a Cartesian "
+                         "path at fixed orientation")
+    return "pose"
+
+
+def cartesian_poses(robot, p: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q_start, positions (K, 3), R0) of the Cartesian path of instance parameters ``p``."""
+    q0 = robot.q_nominal.copy() if p.get("start_q") is None else np.asarray(p["start_q"], float)
+    if q0.shape != (robot.n,):
+        raise ValueError(f"'start_q' must be {robot.n} joint values for robot {robot.name}, "
+                         f"got {len(q0)}")
+    if not robot.within_limits(q0):
+        raise ValueError(f"'start_q' is outside robot {robot.name}'s joint limits")
+    T0 = robot.fk(q0)
+    p0, R0 = T0[:3, 3].copy(), T0[:3, :3].copy()
+    K = int(p.get("ik_points") or 60)
+    dt = 1.0 / (K - 1)
+    if p["cartesian"] == "line":
+        if p.get("radius") is not None or p.get("normal") is not None:
+            raise ValueError("'radius' and 'normal' are for cartesian = 'circle', not 'line'")
+        d = p.get("displacement")
+        if d is None or len(d) != 3 or np.linalg.norm(d) <= 1e-9:
+            raise ValueError("cartesian = 'line' needs 'displacement', 3 values (m) not all "
+                             "zero")
+        P = line(p0, p0 + np.asarray(d, float), 1.0, dt, R0).p
+    else:
+        if p.get("displacement") is not None:
+            raise ValueError("'displacement' is for cartesian = 'line', not 'circle'")
+        r, nrm = p.get("radius"), p.get("normal")
+        if r is None or r <= 0 or nrm is None or len(nrm) != 3 or np.linalg.norm(nrm) <= 1e-9:
+            raise ValueError("cartesian = 'circle' needs 'radius' > 0 (m) and 'normal', 3 "
+                             "values not all zero")
+        nv = np.asarray(nrm, float) / np.linalg.norm(nrm)
+        u = np.cross(nv, [1.0, 0, 0]) if abs(nv[0]) < 0.9 else np.cross(nv, [0, 1.0, 0])
+        u /= np.linalg.norm(u)  # the same in-plane axis paths.circle uses
+        P = circle(p0 - r * u, r, nv, 1.0, dt, 0.0, 1.0, R0).p  # starts (and ends) at p0
+    return q0, P, R0
+
+
+def clik_waypoints(robot, q0: np.ndarray, P: np.ndarray, R0: np.ndarray) -> np.ndarray:
+    """Joint samples (K, n) whose tool poses are (P_k, R0): damped least-squares CLIK
+    (seed 5.6.1) from q0, each sample converged with Newton/DLS steps to IK_TOL; ValueError
+    if a sample does not converge or leaves the joint limits."""
+    task = _ik_task(robot)
+    Q = np.empty((len(P), robot.n))
+    q = np.asarray(q0, float).copy()
+    for k, pk in enumerate(P):
+        for _ in range(IK_ITERS):
+            T, J = robot.fk_jacobian(q)
+            e = task_jacobian(np.concatenate([pk - T[:3, 3], orientation_error(R0, T[:3, :3])])
+                              [:, None], task)[:, 0]
+            if np.max(np.abs(e)) <= IK_TOL:
+                break
+            Jt = task_jacobian(J, task)
+            q = q + Jt.T @ np.linalg.solve(Jt @ Jt.T + IK_DAMPING**2 * np.eye(len(e)), e)
+        else:
+            raise ValueError(f"IK of the Cartesian path failed at sample {k} of {len(P)} "
+                             f"(residual {np.max(np.abs(e)):.2g} after {IK_ITERS} iterations; "
+                             "the path leaves the workspace or crosses a singularity)")
+        if not robot.within_limits(q):
+            raise ValueError(f"IK of the Cartesian path leaves robot {robot.name}'s joint "
+                             f"limits at sample {k} of {len(P)}")
+        Q[k] = q
+    return Q
+
+
+def joint_waypoints(p: dict, robot=None) -> np.ndarray:
+    """The spline's joint-space waypoints: ``waypoints`` as given, or the CLIK samples of the
+    Cartesian path."""
+    robot = robot or load_robot(p["robot"])
+    if not p.get("cartesian"):
+        return np.asarray(p["waypoints"], float)
+    return clik_waypoints(robot, *cartesian_poses(robot, p))
+
+
 def validate(p: dict) -> None:
     robot = load_robot(p["robot"])
     n = robot.n
     wp = p.get("waypoints")
-    if wp is None:
+    cart = p.get("cartesian") or ""
+    if wp is not None and cart:
+        raise ValueError("give the path either as 'waypoints' or as 'cartesian', not both")
+    if wp is None and not cart:
         raise ValueError("parameter 'waypoints' is required (a list of at least two joint "
-                         f"vectors of length {n})")
-    W = np.asarray(wp, float)
+                         f"vectors of length {n}), unless the path is 'cartesian' "
+                         "('line' or 'circle')")
+    if cart:
+        W = joint_waypoints(p, robot)
+    else:
+        extra = [k for k in _CART_ONLY if p.get(k) is not None]
+        if extra:
+            raise ValueError(f"parameter '{extra[0]}' only applies to a 'cartesian' path, "
+                             "not to 'waypoints'")
+        W = np.asarray(wp, float)
     if W.ndim != 2 or W.shape[0] < 2 or W.shape[1] != n:
         raise ValueError(f"'waypoints' must be at least two rows of {n} joint values for "
                          f"robot {robot.name}, got shape {W.shape}")
@@ -201,13 +313,14 @@ def _rest_check(inst: MinTimeInstance) -> str:
 
 def build(p: dict) -> MinTimeInstance:
     robot = load_robot(p["robot"])
-    W = np.asarray(p["waypoints"], float)
+    W = joint_waypoints(p, robot)
     path = NaturalSpline.through(W)
     n = robot.n
     qd = p["velocity_scale"] * robot.qd_max if p["velocity_scale"] > 0 else None
     qdd = _accel(p, n)
     tau = p["torque_scale"] * robot.tau_max if p["torque_scale"] > 0 else None
-    straight = len(W) == 2  # (collinear via points could backtrack; treated as curved)
+    # a straight joint-space line (collinear via points could backtrack; treated as curved)
+    straight = len(W) == 2 and not p.get("cartesian")
     inst = MinTimeInstance(robot, path, np.linspace(0.0, 1.0, p["gridpoints"]), qd, qdd, tau,
                            straight, math.nan, 0, np.zeros((0, 2)), "")
     inst.rest_infeasible = _rest_check(inst)
@@ -746,6 +859,10 @@ INSTANCES: dict[str, dict] = {
     "panda_spline": dict(robot="panda", waypoints=_panda_path(), torque_scale=0.4),
     "panda_accel": dict(robot="panda", waypoints=_panda_path(), torque_scale=0.6,
                         acceleration_limit=PANDA_ACC),
+    # a 0.3 m Cartesian line from q_nominal at fixed orientation, mapped to joint space by IK
+    "panda_cartesian_line": dict(robot="panda", cartesian="line",
+                                 displacement=[0.0, 0.24, -0.18], ik_points=60,
+                                 torque_scale=0.4),
     "puma560_spline": dict(robot="puma560", waypoints=PUMA_PATH, torque_scale=0.5),
     "ur5_accel": dict(robot="ur5", waypoints=UR5_PATH, torque_scale=0.3,
                       acceleration_limit=10.0),

@@ -243,3 +243,83 @@ def test_bad_parameters_are_rejected_with_one_sentence():
     with pytest.raises(InputError, match="no dynamics"):
         fam.resolve_params({"robot": "stanford", "waypoints": [[0, 0, 0.5, 0, 0, 0],
                             [0.3, 0.2, 0.6, 0, 0, 0]], "torque_scale": 1.0}, "x")
+
+
+# ---------------------------------------------------------------- Cartesian paths (IK-mapped)
+
+
+def _cartesian_line_instance():
+    fam = get_family(FAM)
+    params = fam.resolve_params(mt.INSTANCES["panda_cartesian_line"], "t")
+    return params, mt.joint_waypoints(params)
+
+
+def test_cartesian_line_ik_path_lies_on_the_line_at_fixed_orientation():
+    from problems.paths import orientation_error
+    from problems.robots import load_robot
+
+    params, W = _cartesian_line_instance()
+    robot = load_robot("panda")
+    T0 = robot.fk(robot.q_nominal)
+    p0, R0 = T0[:3, 3], T0[:3, :3]
+    d = np.asarray(params["displacement"])
+    assert np.linalg.norm(d) == pytest.approx(0.3)
+    assert W.shape == (params["ik_points"], 7)
+    assert np.allclose(W[0], robot.q_nominal, atol=1e-9)
+    u = d / np.linalg.norm(d)
+    sig = []
+    for q in W:
+        assert robot.within_limits(q)
+        T = robot.fk(q)
+        r = T[:3, 3] - p0
+        assert np.linalg.norm(r - (r @ u) * u) <= 1e-6  # on the line
+        assert np.linalg.norm(orientation_error(R0, T[:3, :3])) <= 1e-6  # orientation fixed
+        sig.append(r @ u)
+    assert sig[0] == pytest.approx(0.0, abs=1e-9) and sig[-1] == pytest.approx(0.3, abs=1e-9)
+    assert np.all(np.diff(sig) > 0)  # monotone along the line
+    # the spline every method sees interpolates exactly these joint samples
+    inst_path = NaturalSpline.through(W)
+    assert np.allclose(inst_path(inst_path.knots), W, atol=1e-12)
+
+
+def test_toppra_and_convex_agree_on_cartesian_line():
+    a = row("panda_cartesian_line", "toppra", gridpoints=200)
+    b = row("panda_cartesian_line", "convex", "direct:clarabel-socp", gridpoints=200)
+    for r in (a, b):
+        assert r["status"] == "ok" and r["success"], (r["method"], r["message"])
+        assert r["torque_violation"] <= 1e-3 and r["vel_violation"] <= 1e-3
+        assert r["path_deviation"] <= 1e-6 and r["endpoint_error"] <= 1e-6
+    assert b["duration_s"] == pytest.approx(a["duration_s"], rel=5e-3)
+
+
+def test_cartesian_and_waypoints_together_or_bad_cartesian_rejected():
+    fam = get_family(FAM)
+    user = {"robot": "panda", "waypoints": mt.INSTANCES["panda_spline"]["waypoints"],
+            "cartesian": "line", "displacement": [0.0, 0.3, 0.0], "torque_scale": 0.4}
+    with pytest.raises(InputError, match="either as 'waypoints' or as 'cartesian', not both"):
+        fam.resolve_params(user, "x")
+    with pytest.raises(InputError, match="'waypoints' is required"):
+        fam.resolve_params({"robot": "panda"}, "x")
+    with pytest.raises(InputError, match="needs 'displacement'"):
+        fam.resolve_params({"robot": "panda", "cartesian": "line"}, "x")
+    with pytest.raises(InputError, match="only applies to a 'cartesian' path"):
+        fam.resolve_params(dict(mt.INSTANCES["panda_spline"], displacement=[0.1, 0, 0]), "x")
+    with pytest.raises(InputError, match="IK of the Cartesian path"):  # out of reach
+        fam.resolve_params({"robot": "panda", "cartesian": "line",
+                            "displacement": [2.0, 0.0, 0.0]}, "x")
+
+
+def test_cartesian_circle_returns_to_its_start_point():
+    from problems.robots import load_robot
+
+    fam = get_family(FAM)
+    params = fam.resolve_params({"robot": "panda", "cartesian": "circle", "radius": 0.08,
+                                 "normal": [0.0, 0.0, 1.0], "ik_points": 40,
+                                 "torque_scale": 0.4}, "t")
+    W = mt.joint_waypoints(params)
+    robot = load_robot("panda")
+    P = np.array([robot.fk(q)[:3, 3] for q in W])
+    c = P[:-1].mean(axis=0)  # evenly spaced over one turn: the centre
+    assert np.allclose(P[0], P[-1], atol=1e-9)
+    assert np.allclose(np.linalg.norm(P[:-1] - c, axis=1), 0.08, atol=1e-6)
+    assert np.allclose(P[:, 2], P[0, 2], atol=1e-9)  # in the plane ⟂ normal
