@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -88,8 +89,10 @@ def cmd_list(a) -> int:
     fams = [get_family(f) for f in (_flat(a.family) or [])] or list(families().values())
     if a.what == "families":
         for f in fams:
+            doc = " ".join((f.doc or "").split())
+            doc = re.sub(r"^Family ``\w+``:\s*", "", doc)
             print(f"{f.name:12s} {len(f.instances):3d} instances, {len(f.methods):2d} methods  "
-                  f"{f.doc.splitlines()[0] if f.doc else ''}")
+                  f"{doc[:110]}")
     elif a.what == "instances":
         for f in fams:
             print(f"# {f.name}: parameters (type, default)")

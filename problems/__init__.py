@@ -10,11 +10,7 @@ FAMILY_MODULES = ("redundancy", "ik_tracking", "ik_targets", "synthesis", "min_t
 
 def family_modules() -> tuple[str, ...]:
     """Modules to import; the harness's own QP test family joins when test backends are on."""
-    mods = tuple(m for m in FAMILY_MODULES if _exists(m))
+    mods = FAMILY_MODULES
     if os.environ.get("TRAJBENCH_TEST_BACKENDS", "") not in ("", "0"):
         mods += ("testqp",)
     return mods
-
-
-def _exists(mod: str) -> bool:
-    return os.path.exists(os.path.join(os.path.dirname(__file__), f"{mod}.py"))
