@@ -31,6 +31,16 @@ def _toppra_version() -> str:
         return ""
 
 
+def _ships(prefix: str) -> bool:
+    """Does the installed toppra distribution hold a file starting with ``prefix``?"""
+    try:
+        from importlib.metadata import files
+
+        return any(str(f).startswith(prefix) for f in files("toppra") or ())
+    except Exception:  # metadata missing: let the import-based probe decide
+        return False
+
+
 def _probe(wrapper: str) -> Callable[[], tuple[bool, str, str]]:
     def probe() -> tuple[bool, str, str]:
         if importlib.util.find_spec("toppra") is None:
@@ -38,6 +48,12 @@ def _probe(wrapper: str) -> Callable[[], tuple[bool, str, str]]:
         ver = f"toppra {_toppra_version()}"
         if wrapper in ("qpoases", "hotqpoases") and importlib.util.find_spec("qpoases") is None:
             return False, ver, "needs the qpOASES Python bindings (module 'qpoases'), not installed"
+        if wrapper == "seidel" and _ships("toppra/solverwrapper/cy_seidel_solverwrapper"):
+            return True, ver, ""  # compiled into the wheel: no need to import toppra (0.6 s)
+        if wrapper == "ecos" and _toppra_version() == PINNED:
+            return False, ver, ("toppra 0.6.10 disables its ECOS wrapper (available_solvers "
+                                "hard-codes IMPORT_ECOS = False: 'ecos solver is currently "
+                                "failing')")
         from toppra.solverwrapper import available_solvers
 
         if not dict(available_solvers(output_msg=False)).get(wrapper, False):
