@@ -63,6 +63,16 @@ def _start_cluster(tmp: Path):
     worker = subprocess.Popen([str(exe), "worker", addr, "--nthreads", "1", "--nworkers", "2",
                                "--no-dashboard"], stdout=wlog, stderr=subprocess.STDOUT,
                               env=ENV, cwd=tmp)
+    # both workers registered before the run starts (run.json counts the workers it found)
+    from distributed import Client
+
+    try:
+        with Client(addr, timeout="20s") as c:
+            c.wait_for_workers(2, timeout=60)
+    except (OSError, TimeoutError) as e:
+        worker.kill()
+        sched.kill()
+        pytest.skip(f"the Dask workers did not register on loopback: {e}")
     return addr, [worker, sched]
 
 
