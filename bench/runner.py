@@ -92,6 +92,14 @@ def run_job(wp_holder: list, spec: CaseSpec, run_id: str,
     return res
 
 
+def by_instance(jobs: list[CaseSpec]) -> list[list[CaseSpec]]:
+    """Jobs grouped by instance, in order: a worker caches the instances it has built."""
+    groups: dict[tuple, list[CaseSpec]] = {}
+    for j in jobs:
+        groups.setdefault((j.family, j.instance, j.params), []).append(j)
+    return list(groups.values())
+
+
 class _Bundles:
     """Jobs grouped by instance, so a worker builds each instance once (its cache is per process).
 
@@ -100,10 +108,7 @@ class _Bundles:
     """
 
     def __init__(self, jobs: list[CaseSpec]):
-        groups: dict[tuple, list[CaseSpec]] = {}
-        for j in jobs:
-            groups.setdefault((j.family, j.instance, j.params), []).append(j)
-        self.unstarted = sorted(groups.values(), key=len, reverse=True)
+        self.unstarted = sorted(by_instance(jobs), key=len, reverse=True)
         self.running: list[list[CaseSpec]] = []
         self.lock = threading.Lock()
 
@@ -186,11 +191,8 @@ def _dask_task(specs: list[CaseSpec], run_id: str) -> list[CaseResult]:
 
 def _chunks(jobs: list[CaseSpec], slots: int) -> list[list[CaseSpec]]:
     """Jobs grouped by instance (one build per worker), cut so there are enough to balance."""
-    groups: dict[tuple, list[CaseSpec]] = {}
-    for j in jobs:
-        groups.setdefault((j.family, j.instance, j.params), []).append(j)
     size = max(1, min(16, len(jobs) // (6 * max(1, slots))))
-    out = [g[i:i + size] for g in groups.values() for i in range(0, len(g), size)]
+    out = [g[i:i + size] for g in by_instance(jobs) for i in range(0, len(g), size)]
     return sorted(out, key=len, reverse=True)
 
 

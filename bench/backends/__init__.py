@@ -13,16 +13,8 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from dataclasses import dataclass
 
-
-@dataclass
-class BackendInfo:
-    name: str
-    kind: str
-    available: bool
-    version: str = ""
-    reason: str = ""
+from .qp import BackendInfo  # one record type for every kind of backend
 
 
 _EXTRA: dict[str, tuple[str, Callable[[], tuple[bool, str, str]]]] = {}
@@ -52,11 +44,7 @@ def backend_table() -> list[BackendInfo]:
 
         families()  # families register their own backends (toppra, SOCP, peers) on import
 
-        rows = [BackendInfo(**r) if isinstance(r, dict) else r for r in qp.backend_table()]
-        known = {r.name for r in rows}
-        for r in nlp_backend_table(nlp):
-            if r.name not in known:
-                rows.append(r)
+        rows = list(qp._registry().values()) + nlp.nlp_backend_infos()
         for name, (kind, probe) in _EXTRA.items():
             try:
                 ok, version, reason = probe()
@@ -69,12 +57,6 @@ def backend_table() -> list[BackendInfo]:
 
         return _TABLE + [BackendInfo(f"test:{f}", "qp", True, "test", "") for f in FAULTS]
     return _TABLE
-
-
-def nlp_backend_table(nlp) -> list[BackendInfo]:
-    if hasattr(nlp, "backend_table"):
-        return [BackendInfo(**r) if isinstance(r, dict) else r for r in nlp.backend_table()]
-    return [BackendInfo(n, "nlp", True, "", "") for n in nlp.nlp_backend_names()]
 
 
 def backend_names(kind: str | None = None, available_only: bool = True) -> list[str]:
@@ -102,8 +84,8 @@ def expand(tokens: tuple[str, ...] | list[str]) -> list[str]:
 
 def accepts(tokens: tuple[str, ...] | list[str], name: str) -> bool:
     """Does a method with these accepted tokens accept backend ``name`` (available or not)?"""
-    kind = next((b.kind for b in backend_table() if b.name == name), None)
-    return name in tokens or (kind is not None and kind in tokens)
+    kinds = {b.kind for b in backend_table() if b.name == name}  # casadi:fatrop is qp and nlp
+    return name in tokens or bool(kinds & set(tokens))
 
 
 def make_qp(name: str, settings: str = "default", time_limit: float | None = None):

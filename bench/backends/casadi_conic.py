@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from bench.backends.qp import QP, BackendInfo, QPBackend, RawResult, package_version, quiet_output
+from bench.backends.qp import (QP, BackendInfo, QPBackend, RawResult, casadi_plugin_infos,
+                                quiet_output)
 from bench.settings import deep_merge
 
 #: general-QP plugins tried, in table order
@@ -104,25 +105,7 @@ class CasadiConic(QPBackend):
 
 def register() -> list[BackendInfo]:
     """Plugins that load (general QP) plus the structured ones, unavailable with the reason."""
-    try:
-        import casadi as ca
-    except Exception as exc:  # noqa: BLE001 - a failing solver is a result
-        return [BackendInfo("casadi:*", "qp", False, "", f"casadi not importable: {exc}")]
-    ver = f"casadi {package_version('casadi') or ca.__version__}"
-    out = []
-    for plugin in PLUGINS:
-        name = f"casadi:{plugin}"
-        try:
-            ca.load_conic(plugin)
-        except Exception as exc:  # noqa: BLE001 - a failing solver is a result
-            out.append(BackendInfo(name, "qp", False, ver,
-                                   f"casadi conic plugin does not load: {str(exc)[:120]}"))
-            continue
-
-        def factory(settings="default", time_limit=None, _p=plugin):
-            return CasadiConic(_p, settings, time_limit)
-
-        out.append(BackendInfo(name, "qp", True, ver, "", factory))
-    for plugin, reason in STRUCTURED.items():
-        out.append(BackendInfo(f"casadi:{plugin}", "qp", False, ver, reason))
-    return out
+    return casadi_plugin_infos(
+        "qp", PLUGINS, "load_conic",
+        lambda p, settings="default", time_limit=None: CasadiConic(p, settings, time_limit),
+        STRUCTURED)

@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from bench.backends.qp import BackendInfo, _exc_text, package_version, quiet_output
+from bench.backends.qp import (BackendInfo, _exc_text, casadi_plugin_infos, make_from,
+                                quiet_output)
 from bench.settings import check_preset, deep_merge, solver_options
 
 #: nlpsol plugins offered, in table order
@@ -111,28 +112,11 @@ def nlp_backend_infos() -> list[BackendInfo]:
 
 
 def _probe_infos() -> list[BackendInfo]:
-    try:
-        import casadi as ca
-    except Exception as exc:  # noqa: BLE001 - a failing solver is a result
-        return [BackendInfo("casadi:*", "nlp", False, "", f"casadi not importable: {exc}")]
-    ver = f"casadi {package_version('casadi') or ca.__version__}"
-    out = []
-    for plugin in PLUGINS:
-        name = f"casadi:{plugin}"
-        try:
-            ca.load_nlpsol(plugin)
-        except Exception as exc:  # noqa: BLE001 - a failing solver is a result
-            out.append(BackendInfo(name, "nlp", False, ver,
-                                   f"casadi nlpsol plugin does not load: {str(exc)[:120]}"))
-            continue
-
-        def factory(settings="default", time_limit=None, options=None, _p=plugin):
-            return NLPBackend(_p, settings, time_limit, options)
-
-        out.append(BackendInfo(name, "nlp", True, ver, "", factory))
-    for plugin, reason in NOT_OFFERED.items():
-        out.append(BackendInfo(f"casadi:{plugin}", "nlp", False, ver, reason))
-    return out
+    return casadi_plugin_infos(
+        "nlp", PLUGINS, "load_nlpsol",
+        lambda p, settings="default", time_limit=None, options=None:
+            NLPBackend(p, settings, time_limit, options),
+        NOT_OFFERED)
 
 
 _INFOS: dict[str, BackendInfo] | None = None
@@ -153,11 +137,5 @@ def nlp_backend_names(available_only: bool = True) -> list[str]:
 def nlp_backend(name: str, settings: str = "default", time_limit: float | None = None,
                 options: dict[str, Any] | None = None) -> NLPBackend:
     """Make the NLP backend ``name`` (e.g. ``casadi:ipopt``); ValueError if unknown/unavailable."""
-    info = _infos().get(name)
-    if info is None or not info.available or info.factory is None:
-        why = f" ({info.reason})" if info is not None and info.reason else ""
-        raise ValueError(
-            f"NLP backend {name!r} is {'unavailable' if info else 'unknown'}{why}; "
-            f"available: {', '.join(nlp_backend_names())}"
-        )
-    return info.factory(settings=settings, time_limit=time_limit, options=options)
+    return make_from(_infos(), name, "NLP", settings=settings, time_limit=time_limit,
+                     options=options)

@@ -267,16 +267,42 @@ def qp_backend_names(available_only: bool = True) -> list[str]:
     return [n for n, i in _registry().items() if i.available or not available_only]
 
 
-def qp_backend(name: str, settings: str = "default", time_limit: float | None = None) -> QPBackend:
-    """Make the QP backend ``name``; ValueError if it is unknown or unavailable."""
-    info = _registry().get(name)
+def make_from(infos: dict[str, BackendInfo], name: str, what: str, **kw: Any):
+    """Build backend ``name`` from a registry; ValueError naming the available ones otherwise."""
+    info = infos.get(name)
     if info is None or not info.available or info.factory is None:
         why = f" ({info.reason})" if info is not None and info.reason else ""
-        raise ValueError(
-            f"QP backend {name!r} is {'unavailable' if info else 'unknown'}{why}; "
-            f"available: {', '.join(qp_backend_names())}"
-        )
-    return info.factory(settings=settings, time_limit=time_limit)
+        names = [n for n, i in infos.items() if i.available]
+        raise ValueError(f"{what} backend {name!r} is {'unavailable' if info else 'unknown'}"
+                         f"{why}; available: {', '.join(names)}")
+    return info.factory(**kw)
+
+
+def casadi_plugin_infos(kind: str, plugins, load: str, make: Callable[..., Any],
+                        not_offered: dict[str, str]) -> list[BackendInfo]:
+    """``casadi:<plugin>`` for each plugin that ``casadi.<load>`` loads; ``make(plugin, **kw)``."""
+    try:
+        import casadi as ca
+    except Exception as exc:  # noqa: BLE001 - a failing solver is a result
+        return [BackendInfo("casadi:*", kind, False, "", f"casadi not importable: {exc}")]
+    ver = f"casadi {package_version('casadi') or ca.__version__}"
+    out = []
+    for plugin in plugins:
+        try:
+            getattr(ca, load)(plugin)
+        except Exception as exc:  # noqa: BLE001 - a failing solver is a result
+            out.append(BackendInfo(f"casadi:{plugin}", kind, False, ver,
+                                   f"casadi {load[5:]} plugin does not load: {str(exc)[:120]}"))
+            continue
+        out.append(BackendInfo(f"casadi:{plugin}", kind, True, ver, "",
+                               lambda _p=plugin, **kw: make(_p, **kw)))
+    out += [BackendInfo(f"casadi:{p}", kind, False, ver, r) for p, r in not_offered.items()]
+    return out
+
+
+def qp_backend(name: str, settings: str = "default", time_limit: float | None = None) -> QPBackend:
+    """Make the QP backend ``name``; ValueError if it is unknown or unavailable."""
+    return make_from(_registry(), name, "QP", settings=settings, time_limit=time_limit)
 
 
 def backend_table() -> list[dict[str, Any]]:
