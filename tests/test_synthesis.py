@@ -296,18 +296,22 @@ def test_singular_T_is_a_clear_failure(method, backend):
     assert "singular" in row["message"]
 
 
-def test_non_assembling_design_is_a_clear_failure():
+def test_non_assembling_design_solves_its_equations_but_misses_the_task():
+    # the exact design of log10_m3 meets its three equations (solved) but does not assemble
     row = run_inline("synthesis", "log10_m3", "exact").row
-    assert row["status"] == "failed" and not row["success"]
+    assert row["status"] == "ok" and row["solved"] and not row["meets_task"]
+    assert not row["success"]
     assert "does not assemble" in row["message"] and "dead zone" in row["message"]
     assert row["assembles"] is False
     row = run_inline("synthesis", "log10_m10", "exact").row
     assert row["status"] == "failed" and "m = 3" in row["message"]
-    # a k with a3² < 0 is no linkage at all
+    assert not row["solved"] and not row["meets_task"]
+    # a k with a3² < 0 is no linkage at all (and not the least-squares answer either)
     task = _task("sin_m10")
     ctx = Ctx(FAM, "x", task, {}, FAM.methods["svd"], {}, "numpy", "default")
     out = FAM.evaluate(ctx, syn.SynthesisOutput(np.array([5.0, 1.0, 1.0])))
-    assert out.status == "failed" and "a3²" in out.message
+    assert out.status == "ok" and "a3²" in out.message
+    assert out.solved is False and out.meets_task is False
 
 
 @pytest.mark.parametrize(

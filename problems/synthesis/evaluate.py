@@ -6,10 +6,13 @@ transmission angle and the Grashof class; the metric columns and the series."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
+from bench.backends.qp import QP, QPResult
 from bench.registry import QP_TIMES, Ctx, Metric, Outcome
+from bench.verdicts import preset_tolerance, qp_solved
 from problems.synthesis import fourbar as fb
 from problems.synthesis.instance import SynthesisInstance, SynthesisOutput
 
@@ -30,6 +33,10 @@ METRICS = (
     Metric("transmission_min_deg", "deg", "higher", "transmission min"),
     Metric("transmission_max_deg", "deg", "lower", "transmission max"),
     Metric("cond_T", "", "", "cond(T)"),
+    # what the verdict ``solved`` rests on (solver accuracy, not design quality)
+    Metric("residual", "", "", "residual"),
+    Metric("ref_cost_error", "", "", "cost − exact optimum"),
+    Metric("ref_k_gap", "", "", "max|k − k*|"),
 ) + QP_TIMES
 
 
@@ -63,32 +70,115 @@ def _dead_zone(task: SynthesisInstance, k) -> str:
     return f"{deg.min():.2f}°…{deg.max():.2f}° ({bad.sum()} of {bad.size} samples)"
 
 
+@dataclass(frozen=True)
+class Solved:
+    """The verdict ``solved`` of one answer and the measures it rests on."""
+
+    solved: bool
+    why: str  # empty when solved
+    residual: float = math.nan
+    cost_error: float = math.nan
+    k_gap: float = math.nan
+
+
+def solved_verdict(
+    task: SynthesisInstance, d: SynthesisOutput, k: np.ndarray, eps: float
+) -> Solved:
+    """Did the method solve the problem it poses (``d.problem``)? Re-measured by the suite.
+
+    - ``ls`` (normal equations, QR, SVD): the stationarity residual ‖TᵀTk − Tᵀb‖∞ ≤ ε and the
+      cost ½‖Tk − b‖² within :func:`bench.verdicts.qp_cost_tolerance` of the exact optimum;
+    - ``box:<orientation>`` (qp_ls): the QP's primal/dual residuals and duality gap, from the
+      backend's answer and multipliers, ≤ ε (as qpbenchmark) and its cost within the same
+      bound of the exact bounded optimum (problems/synthesis/reference.py);
+    - ``exact``: the residual of the defining system, ‖Tk − b‖∞ ≤ ε (‖T‖∞‖k‖∞ + ‖b‖∞);
+    - ``nlp``: the returned design (whichever candidate the method kept: its NLP answer, the
+      LS start or the phase-1 point) is feasible for the NLP within ε and stationary:
+      ‖∇f + Σλ∇c‖∞ ≤ ε · max(1, ‖∇f‖∞) with λ ≥ 0 fitted on the constraints within √ε of
+      their bounds (bench/verdicts.py ``nlp_kkt``) — a kept LS start that is no KKT point of
+      the NLP is not solved.
+    """
+    refs = task.refs
+    if d.problem == "exact":
+        r = float(np.abs(task.T @ k - task.b).max())
+        scale = float(np.abs(task.T).sum(1).max() * np.abs(k).max() + np.abs(task.b).max())
+        gap = float(np.abs(k - refs.ls.k).max()) if refs and refs.ls else math.nan
+        ok = r <= eps * scale
+        why = "" if ok else f"residual ‖Tk − b‖∞ = {r:.2g} > {eps:g} × {scale:.3g}"
+        return Solved(ok, why, r, math.nan, gap)
+    if d.problem == "nlp":
+        kkt = d.nlp.kkt(d.nlp.variables(task, k), math.sqrt(eps))
+        why = (
+            f"constraint violation {kkt.violation:.2g} > {eps:g}"
+            if kkt.violation > eps
+            else f"not stationary: KKT residual {kkt.stationarity:.2g} > {eps:g}"
+            if kkt.stationarity > eps
+            else ""
+        )
+        return Solved(not why, why, max(kkt.violation, kkt.stationarity))
+    if d.problem.startswith("box:"):
+        ref = refs.box.get(d.problem[4:]) if refs else None
+        qp, raw = d.qp, d.qp_raw
+    else:
+        ref = refs.ls if refs else None
+        qp = QP(task.T.T @ task.T, -(task.T.T @ task.b))
+        raw = QPResult(k, True, "", None, math.nan, math.nan)
+    if ref is None or qp is None or raw is None:
+        return Solved(False, "no reference solution (T singular)")
+    v = qp_solved(qp, raw, eps, ref.objective, ref.k, ref.z_box, ref.mu, ref.cost_error(k))
+    res = max(v.primal_residual, v.dual_residual, v.duality_gap)
+    return Solved(v.solved, v.reason, res, v.cost_error, float(np.abs(k - ref.k).max()))
+
+
 def evaluate(ctx: Ctx, d: SynthesisOutput) -> Outcome:
-    """The suite's verdict: the linkage assembles and every task point is reached within
-    ``tolerance_deg`` of structural error."""
+    """The suite's two verdicts on a design (docs/verdicts.md).
+
+    ``solved`` — the method solved the problem it poses (:func:`solved_verdict`: residuals at
+    the preset's tolerance ε and agreement with the instance's exact least-squares reference;
+    NLPs: feasibility and stationarity), whatever the design's quality.
+    ``meets_task`` — the linkage assembles over the whole input range (every ψ sample of
+    ``check_points``), every task point is reached, and the largest structural error at the
+    task points is within ``tolerance_deg`` (seed 4.74 on the design's best assembly branch).
+    Status ``failed`` only when the method returned no design.
+    """
     task: SynthesisInstance = ctx.instance
+    eps = preset_tolerance(ctx.settings)
     notes = list(d.notes)
     metrics = _metrics(task, d.k if d.k is not None and np.isfinite(d.k).all() else None, d)
     base = {"solver_status": d.solver_status, "iterations": d.iterations}
     if d.k is None or d.failed:
         msg = "; ".join([d.failed or "no design"] + [n for n in notes if n])
-        return Outcome("failed", False, message=msg, metrics=metrics, **base)
+        return Outcome(
+            "failed", False, message=msg, metrics=metrics, solved=False, meets_task=False, **base
+        )
     k = np.asarray(d.k, float)
     if not np.isfinite(k).all():
         return Outcome(
-            "failed", False, message="non-finite Freudenstein parameters", metrics=metrics, **base
+            "failed",
+            False,
+            message="non-finite Freudenstein parameters",
+            metrics=metrics,
+            solved=False,
+            meets_task=False,
+            **base,
         )
+    sv = solved_verdict(task, d, k, eps)
+    metrics.update(residual=sv.residual, ref_cost_error=sv.cost_error, ref_k_gap=sv.k_gap)
+    if d.problem.startswith("box:"):
+        notes.append("active bounds: " + (", ".join(_active(d.qp, k)) or "none"))
+    verdict = {"solved": sv.solved, "meets_task": False}
+    head = "" if sv.solved else f"not solved: {sv.why}; "
     a = fb.lengths_from_k(k)
     if not np.isfinite(a).all() or (np.abs(a) < 1e-12).any():
         return Outcome(
-            "failed",
+            "ok",
             False,
             metrics=metrics,
             **base,
-            message=(
-                f"k = {np.round(k, 6).tolist()} gives no linkage: a3² ≤ 0 or an infinite link "
-                "(cannot assemble)"
-            ),
+            **verdict,
+            message=head
+            + f"k = {np.round(k, 6).tolist()} gives no linkage: a3² ≤ 0 or an infinite link "
+            "(cannot assemble)",
         )
     branch = fb.best_branch(k, task.psi, task.phi)
     e = np.degrees(fb.structural_error(k, task.psi, task.phi, branch))
@@ -124,24 +214,50 @@ def evaluate(ctx: Ctx, d: SynthesisOutput) -> Outcome:
         )
     series = _series(task, k, branch)
     msg_tail = "; ".join(n for n in notes if n)
+    err_max = metrics["structural_error_max_deg"]
     if not assembles:
         lo, hi = np.degrees(task.psi_range)
         return Outcome(
-            "failed",
+            "ok",
             False,
-            objective=metrics["structural_error_max_deg"],
-            message=f"does not assemble over ψ ∈ [{lo:.1f}°, {hi:.1f}°]: dead zone "
+            objective=err_max,
+            message=head + f"does not assemble over ψ ∈ [{lo:.1f}°, {hi:.1f}°]: dead zone "
             f"{_dead_zone(task, k)}; " + msg_tail,
             metrics=metrics,
             series=series,
             **base,
+            **verdict,
         )
-    err_max = metrics["structural_error_max_deg"]
-    ok = bool(reached.all() and err_max <= task.tolerance_deg)
+    meets = bool(reached.all() and err_max <= task.tolerance_deg)
+    verdict["meets_task"] = meets
     msg = (
-        "" if ok else f"max structural error {err_max:.4g}° > tolerance {task.tolerance_deg:g}°; "
-    ) + msg_tail
-    return Outcome("ok", ok, objective=err_max, message=msg, metrics=metrics, series=series, **base)
+        head
+        + (
+            ""
+            if meets
+            else f"max structural error {err_max:.4g}° > tolerance {task.tolerance_deg:g}°; "
+        )
+        + msg_tail
+    )
+    return Outcome(
+        "ok",
+        sv.solved and meets,
+        objective=err_max,
+        message=msg,
+        metrics=metrics,
+        series=series,
+        **base,
+        **verdict,
+    )
+
+
+def _active(qp: QP, k: np.ndarray) -> list[str]:
+    """Bounds of the qp_ls box the answer sits on (within 1e-6 relative)."""
+    names = ("k1", "k2", "k3")
+    lb, ub = qp.lb, qp.ub
+    tol = 1e-6 * (1 + np.abs(lb))
+    act = [f"{names[i]}={lb[i]:g}" for i in range(3) if k[i] - lb[i] <= tol[i]]
+    return act + [f"{names[i]}={ub[i]:g}" for i in range(3) if ub[i] - k[i] <= tol[i]]
 
 
 def _series(task: SynthesisInstance, k, branch: int) -> dict:

@@ -121,4 +121,14 @@ FAMILY = Family(
     suites=SUITES,
     validate=validate,
     report="problems.synthesis.report",
+    primary="structural_error_max_deg",
+    solved_doc="the method solved the problem it poses, re-measured at the preset's tolerance ε: "
+    "least squares and qp_ls — residuals (stationarity; for qp_ls the QP's primal, dual and gap "
+    "residuals from the backend's multipliers) ≤ ε and the cost within the bound a KKT point at "
+    "ε may have of the instance's exact least-squares optimum (rational arithmetic, cached per "
+    "instance); exact — ‖Tk − b‖∞ ≤ ε(‖T‖∞‖k‖∞ + ‖b‖∞); NLPs — the returned design feasible "
+    "within ε and stationary within ε (multipliers fitted by NNLS on the constraints within √ε "
+    "of their bounds)",
+    meets_task_doc="the linkage assembles over the whole input range and every task point is "
+    "reached with a largest structural error ≤ the instance's tolerance_deg",
 )

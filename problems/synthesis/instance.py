@@ -12,8 +12,8 @@ import numpy as np
 
 from bench.registry import Param
 from problems.synthesis import fourbar as fb
+from problems.synthesis.reference import References, instance_references
 
-K_MIN, K_MAX = 1e-2, 1e2  # |k2|, |k3| in [K_MIN, K_MAX]: link lengths a2, a4 in [0.01, 100]·a1
 RANK_TOL = 1e-12  # σ_min/σ_max below this: T is treated as singular
 
 PARAMS = (
@@ -134,6 +134,8 @@ class SynthesisInstance:
     tolerance_deg: float
     sv: np.ndarray  # singular values of T
     k_lstsq: np.ndarray | None  # numpy.linalg.lstsq reference (None if T is singular)
+    #: exact least-squares optima, unbounded and per qp_ls box (problems/synthesis/reference.py)
+    refs: References | None = None
 
     @property
     def m(self) -> int:
@@ -174,12 +176,19 @@ def build(p: dict) -> SynthesisInstance:
     )
     if not task.singular:
         task.k_lstsq = np.linalg.lstsq(T, b, rcond=None)[0]
+        task.refs = instance_references(T, b)  # exact, once per instance; never timed
     return task
 
 
 @dataclass
 class SynthesisOutput:
-    """What a method returns: k (or None) and how it was obtained."""
+    """What a method returns: k (or None) and how it was obtained.
+
+    ``problem`` names the problem the method poses, which the verdict ``solved`` checks
+    (evaluate): ``"ls"`` the unbounded least squares, ``"box:<orientation>"`` the bounded one
+    of ``qp_ls`` (with the QP it gave the backend, ``qp``, and the backend's answer, ``qp_raw``),
+    ``"exact"`` the square system Tk = b, ``"nlp"`` the structural-error NLP (``nlp``: its
+    definition, problems/synthesis/nlp.py)."""
 
     k: np.ndarray | None
     failed: str = ""  # non-empty: the method produced no answer, and why
@@ -188,6 +197,12 @@ class SynthesisOutput:
     notes: list[str] = field(default_factory=list)
     qp_solver_time_s: float = math.nan
     qp_call_time_s: float = math.nan
+    problem: str = "ls"
+    qp: Any = None  # bench.backends.qp.QP given to the backend
+    qp_raw: Any = None  # bench.backends.qp.QPResult as the backend returned it (no residuals)
+    nlp: Any = None  # problems.synthesis.nlp.StructuralProblem
+    nlp_x: np.ndarray | None = None  # the NLP variables of the kept answer (k, or k and t)
+    kept: str = ""  # which candidate a method returned ("NLP", "LS start", "phase 1")
 
 
 def singular_message(task: SynthesisInstance) -> str:

@@ -1,7 +1,7 @@
 """Least-squares methods of the ``synthesis`` family on the design error e = Tk − b (seed
 4.66–4.73): ``normal_equations`` (TᵀTk = Tᵀb, 4.71, Cholesky), ``qr``, ``svd`` (the
 generalised inverse T† = VΣ⁻¹Uᵀ, 4.72–4.73), and ``qp_ls``, the bounded least squares
-½‖Tk − b‖² with finite links through every QP backend's least-squares entry."""
+½‖Tk − b‖² with finite links as the QP P = TᵀT, q = −Tᵀb on every QP backend."""
 
 from __future__ import annotations
 
@@ -10,14 +10,10 @@ from collections.abc import Callable
 import numpy as np
 
 from bench.backends import make_qp
+from bench.backends.qp import ls_to_qp
 from bench.registry import Ctx, Param
-from problems.synthesis.instance import (
-    K_MAX,
-    K_MIN,
-    SynthesisInstance,
-    SynthesisOutput,
-    singular_message,
-)
+from problems.synthesis.instance import SynthesisInstance, SynthesisOutput, singular_message
+from problems.synthesis.reference import orientation_sign, qp_bounds
 
 QP_LS_PARAMS = (
     Param(
@@ -64,52 +60,30 @@ def prepare_svd(ctx: Ctx) -> Callable[[], SynthesisOutput]:
     return _least_squares(ctx, "svd")
 
 
-def qp_bounds(orientation_sign: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Box on k: |k1| ≤ K_MAX; k2, k3 of the given sign with |k| in [K_MIN, K_MAX].
-
-    a2 = 1/k2 and a4 = 1/k3 are then finite and non-zero; a3 is real wherever the linkage
-    assembles (4.58 makes a3² a squared norm), which evaluate checks.
-    """
-    lb = np.array([-K_MAX, K_MIN, K_MIN])
-    ub = np.array([K_MAX, K_MAX, K_MAX])
-    lo = np.where(orientation_sign > 0, lb, -ub)
-    hi = np.where(orientation_sign > 0, ub, -lb)
-    lo[0], hi[0] = -K_MAX, K_MAX
-    return lo, hi
-
-
 def prepare_qp_ls(ctx: Ctx) -> Callable[[], SynthesisOutput]:
-    """The backend object and the bounds (setup); ``solve`` solves the bounded LS once."""
+    """The backend object and the bounds (setup); ``solve`` forms the QP P = TᵀT, q = −Tᵀb
+    (seed 4.71) and solves it once. The suite's residuals are computed in evaluate, outside
+    the timed region, from the answer and the multipliers the backend returned."""
     task: SynthesisInstance = ctx.instance
     backend = make_qp(ctx.backend, ctx.settings, ctx.time_limit)
-    sign = np.ones(3)
-    if ctx.method_params["orientation"] == "auto" and task.k_lstsq is not None:
-        # seed, after 4.65: ψ + π or φ + π flips the sign of k3 or k2 -- mount the links the
-        # way the unconstrained answer points, so the bounds only keep lengths finite.
-        sign[1:] = np.where(task.k_lstsq[1:] < 0, -1.0, 1.0)
-    lb, ub = qp_bounds(sign)
+    orientation = ctx.method_params["orientation"]
+    lb, ub = qp_bounds(orientation_sign(orientation, task.k_lstsq))
 
     def solve() -> SynthesisOutput:
         if task.singular:
-            return SynthesisOutput(None, singular_message(task))
-        r = backend.solve_ls(task.T, task.b, lb=lb, ub=ub)
-        d = SynthesisOutput(
+            return SynthesisOutput(None, singular_message(task), problem=f"box:{orientation}")
+        qp = ls_to_qp(task.T, task.b, lb=lb, ub=ub)
+        r = backend.solve(qp, residuals=False)
+        return SynthesisOutput(
             r.x if r.found else None,
             "" if r.found else f"QP backend: {r.status}",
             solver_status=r.status,
             iterations=r.iterations,
             qp_solver_time_s=r.solve_time_s,
             qp_call_time_s=r.call_time_s,
+            problem=f"box:{orientation}",
+            qp=qp,
+            qp_raw=r,
         )
-        if r.found:
-            names = ("k1", "k2", "k3")
-            tol = 1e-6 * (1 + np.abs(lb))
-            act = [f"{names[i]}={lb[i]:g}" for i in range(3) if r.x[i] - lb[i] <= tol[i]]
-            act += [f"{names[i]}={ub[i]:g}" for i in range(3) if ub[i] - r.x[i] <= tol[i]]
-            d.notes.append("active bounds: " + (", ".join(act) if act else "none"))
-            if task.k_lstsq is not None:
-                gap = float(np.abs(r.x - task.k_lstsq).max())
-                d.notes.append(f"max|k − k_lstsq| = {gap:.2e}")
-        return d
 
     return solve

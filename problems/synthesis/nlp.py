@@ -9,14 +9,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from bench.backends.nlp import nlp_backend
 from bench.registry import Ctx, Param
+from bench.verdicts import KKT, nlp_kkt
 from problems.synthesis import fourbar as fb
 from problems.synthesis.instance import SynthesisInstance, SynthesisOutput, singular_message
-from problems.synthesis.least_squares import qp_bounds
+from problems.synthesis.reference import qp_bounds
 
 NLP_PARAMS = (
     Param(
@@ -69,6 +72,34 @@ def _feasible(task: SynthesisInstance, k, mu_min_deg: float) -> bool:
     return True
 
 
+@dataclass
+class StructuralProblem:
+    """The NLP a structural method poses (phase 2): min f(x) s.t. lbg ≤ g(x) ≤ ubg, lbx ≤ x ≤
+    ubx, x = k (RMS) or (k, t) (minimax epigraph), as casadi functions of x — what the verdict
+    ``solved`` re-measures feasibility and stationarity on (evaluate)."""
+
+    kind: str  # "rms" | "max"
+    branch: int
+    fg: Any  # casadi Function x -> (f, ∇f, g, ∂g/∂x)
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+
+    def variables(self, task: SynthesisInstance, k: np.ndarray) -> np.ndarray:
+        """The NLP's x for design k: k itself, or (k, t) with the tightest t = max|e| [deg]."""
+        if self.kind == "rms":
+            return np.asarray(k, float)
+        return np.r_[np.asarray(k, float), _start_t(task, k, self.branch)]
+
+    def kkt(self, x: np.ndarray, active_tol: float) -> KKT:
+        """Constraint violation and stationarity at x (bench/verdicts.py ``nlp_kkt``)."""
+        _, gf, g, J = (np.asarray(v, float) for v in self.fg(x))
+        return nlp_kkt(
+            x, gf.ravel(), g.ravel(), J, self.lbx, self.ubx, self.lbg, self.ubg, active_tol
+        )
+
+
 def _structural_nlp(ctx: Ctx, kind: str) -> Callable[[], SynthesisOutput]:
     """Build the phase-1 and phase-2 NLPs (setup); ``solve`` runs them from the LS answer."""
     import casadi as ca
@@ -83,7 +114,9 @@ def _structural_nlp(ctx: Ctx, kind: str) -> Callable[[], SynthesisOutput]:
         nb.options["qpsol"] = "qpoases"
         nb.options["qpsol_options"] = {"printLevel": "none", "error_on_fail": False}
     if task.singular:
-        return lambda: SynthesisOutput(None, singular_message(task) + "; no least-squares start")
+        return lambda: SynthesisOutput(
+            None, singular_message(task) + "; no least-squares start", problem="nlp"
+        )
     k0 = np.array(task.k_lstsq, float)
     branch = fb.best_branch(k0, task.psi, task.phi)
     sign = np.where(k0 < 0, -1.0, 1.0)
@@ -123,6 +156,16 @@ def _structural_nlp(ctx: Ctx, kind: str) -> Callable[[], SynthesisOutput]:
     h2 = nb.build({"x": x, "f": f, "g": ca.vertcat(*g2)})
     lbg1, ubg1 = np.concatenate(lbg), np.concatenate(ubg)
     lbg2, ubg2 = np.concatenate(lbg2), np.concatenate(ubg2)
+    gg = ca.vertcat(*g2)
+    problem = StructuralProblem(
+        kind,
+        branch,
+        ca.Function("fg", [x], [f, ca.gradient(f, x), gg, ca.jacobian(gg, x)]),
+        np.asarray(lbx, float),
+        np.asarray(ubx, float),
+        lbg2,
+        ubg2,
+    )
 
     def solve() -> SynthesisOutput:
         notes, iters = [], 0
@@ -156,21 +199,21 @@ def _structural_nlp(ctx: Ctx, kind: str) -> Callable[[], SynthesisOutput]:
         else:
             sv = "inf (does not assemble)"
         notes.insert(0, f"LS start {unit} {sv}, branch {branch:+d}")
+        common = {"solver_status": r2.status, "iterations": iters, "notes": notes}
+        common.update(problem="nlp", nlp=problem)
         if best is None:
             if start_ok:
                 notes.append(f"NLP ({r2.status}) did not improve: kept the LS start")
-                return SynthesisOutput(k0, solver_status=r2.status, iterations=iters, notes=notes)
+                return SynthesisOutput(k0, kept="LS start", **common)
             return SynthesisOutput(
                 None,
                 "the LS start is infeasible (assembly over the input range"
                 + (f", transmission ≥ {mu_min:g}°" if mu_min > 0 else "")
                 + f") and the NLP found no feasible design ({r2.status})",
-                solver_status=r2.status,
-                iterations=iters,
-                notes=notes,
+                **common,
             )
         notes.append(f"kept {best[0]} ({r2.status}): {unit} {math.degrees(best_val):.4g}°")
-        return SynthesisOutput(best[1], solver_status=r2.status, iterations=iters, notes=notes)
+        return SynthesisOutput(best[1], kept=best[0], **common)
 
     return solve
 

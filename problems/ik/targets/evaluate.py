@@ -22,6 +22,7 @@ METRICS = (
     Metric("restarts_mean", "", "", "restarts mean"),
     Metric("err_median", "m or rad", "lower", "error median"),
     Metric("limit_violations", "", "lower", "limit violations"),
+    Metric("false_claims", "", "lower", "claimed, not reached"),
 ) + QP_TIMES
 DETAIL = ExtraTable(
     name="ik_targets_detail",
@@ -55,7 +56,14 @@ def target_checks(
 
 
 def evaluate(ctx: Ctx, out: IkTargetsOutput) -> Outcome:
-    """The suite's verdict: the share of targets solved reaches the instance's pass rate."""
+    """The suite's two verdicts (docs/verdicts.md), both from FK of the returned q
+    (:func:`target_checks`), never from the method's own flag.
+
+    ``solved`` — every target the method claims (``out.claimed``) is reached: FK within
+    ``tolerance`` and q inside the joint limits; a method that claims nothing it did not
+    reach has solved its problem however few targets it reached.
+    ``meets_task`` — the share of targets reached, claimed or not, is ≥ ``pass_rate``.
+    """
     inst: IkTargetsInstance = ctx.instance
     ok, err, inside = target_checks(inst, out.q)
     N = inst.n_targets
@@ -71,6 +79,7 @@ def evaluate(ctx: Ctx, out: IkTargetsOutput) -> Outcome:
         "restarts_mean": float(np.mean(out.restarts)),
         "err_median": float(np.median(err)),
         "limit_violations": int((~inside).sum()),
+        "false_claims": int((np.asarray(out.claimed, bool) & ~ok).sum()),
         "qp_solver_time_s": out.qp_solver_time_s,
         "qp_call_time_s": out.qp_call_time_s,
     }
@@ -85,11 +94,20 @@ def evaluate(ctx: Ctx, out: IkTargetsOutput) -> Outcome:
         }
         for i in range(N)
     ]
-    claimed = int(out.claimed.sum())
-    msg = f"{int(ok.sum())}/{N} targets solved (method claims {claimed})"
+    claimed = np.asarray(out.claimed, bool)
+    false_claims = int((claimed & ~ok).sum())
+    solved = false_claims == 0
+    meets = bool(rate >= inst.pass_rate)
+    msg = f"{int(ok.sum())}/{N} targets solved (method claims {int(claimed.sum())})"
+    if not solved:
+        i = int(np.flatnonzero(claimed & ~ok)[0])
+        why = "outside the joint limits" if not inside[i] else f"error {err[i]:.3g}"
+        msg = f"not solved: {false_claims} claimed targets not reached (target {i}: {why}); " + msg
     return Outcome(
         status="ok",
-        success=rate >= inst.pass_rate,
+        success=solved and meets,
+        solved=solved,
+        meets_task=meets,
         solver_status=out.solver_status or "ok",
         iterations=metrics["iterations_mean"],
         objective=float(np.median(err)),

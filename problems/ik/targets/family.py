@@ -134,6 +134,12 @@ FAMILY = Family(
     validate=validate,
     tables=(DETAIL,),
     report="problems.ik.targets.report",
+    primary="success_rate",
+    solved_doc="every target the method claims to have solved is reached: FK of its answer "
+    "within the instance's position and orientation tolerance and inside the joint limits "
+    "(a method that claims a pose it did not reach has not solved its problem)",
+    meets_task_doc="the share of targets reached (FK within tolerance, inside the joint limits, "
+    "claimed or not) is at least the instance's pass_rate",
     extra_backends=(
         ExtraBackend(rtb_peer.BACKEND, "peer", rtb_peer.probe),
         ExtraBackend(codegen.BACKEND, "codegen", codegen.probe),

@@ -1,16 +1,20 @@
 """Evaluation of the ``ik_tracking`` family: the suite re-measures the tracking error from FK
-of the integrated q (independently of the method), the peak joint speed against the limits
-and the smallest singular value met; the metric columns and the series."""
+of the integrated q (independently of the method), the peak joint speed against the limits,
+the smallest singular value met, and every step's q̇ against the step problem the method
+poses (the verdict ``solved``); the metric columns and the series."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from bench.registry import QP_TIMES, Ctx, Metric, Outcome
+from bench.verdicts import preset_tolerance
+from problems.ik.common import chiaverini_damping, nakamura_damping
 from problems.ik.tracking.instance import IkTrackingInstance, IkTrackingOutput
-from problems.kinematics import error_norms
+from problems.kinematics import error_norms, manipulability, pose_error
 
 METRICS = (
     Metric("steps", "", "", "steps"),
@@ -20,38 +24,155 @@ METRICS = (
     Metric("qd_limit_ratio", "", "lower", "peak q̇/limit"),
     Metric("sigma_min_min", "", "", "min σ_min"),
     Metric("step_time_median_s", "s", "", "step time median"),
+    # what the verdict ``solved`` rests on: the worst step against the method's step problem
+    Metric("step_residual_max", "", "", "worst step residual"),
+    Metric("steps_unsolved", "", "", "steps not solved"),
 ) + QP_TIMES
 
 
-def errors_along(
-    inst: IkTrackingInstance, Q: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per sample: position error (m), orientation error (rad), σ_min of the task Jacobian,
-    actual tool position — from FK of the integrated q (independent of the method)."""
+@dataclass
+class Along:
+    """Per sample, from FK of the integrated q (independent of the method): position error (m),
+    orientation error (rad), σ_min of the task Jacobian, actual tool position, and the step
+    problem's data — the task Jacobian J and u = ẋ_d + G e (eq. 5.15) the method was given."""
+
+    ep: np.ndarray
+    er: np.ndarray
+    sig: np.ndarray
+    pa: np.ndarray
+    J: np.ndarray  # (K, m, n)
+    u: np.ndarray  # (K, m)
+
+
+def errors_along(inst: IkTrackingInstance, Q: np.ndarray) -> Along:
+    """:class:`Along` for every sample of Q."""
     r = inst.robot
-    K = len(Q)
+    K, rows = len(Q), inst.rows
     ep, er, sig, pa = np.zeros(K), np.zeros(K), np.zeros(K), np.zeros((K, 3))
+    Js, us = np.zeros((K, len(rows), r.n)), np.zeros((K, len(rows)))
+    vel = np.zeros(6)
     for k in range(K):
         T, J = r.fk_jacobian(Q[k])
         ep[k], er[k] = error_norms(T, inst.p[k], inst.R, r.planar)
-        sig[k] = np.linalg.svd(J[inst.rows], compute_uv=False)[-1]
+        Js[k] = J[rows]
+        sig[k] = np.linalg.svd(Js[k], compute_uv=False)[-1]
         pa[k] = T[:3, 3]
-    return ep, er, sig, pa
+        vel[:3] = inst.v[k]
+        us[k] = vel[rows] + inst.gain * pose_error(T, inst.p[k], inst.R)[rows]
+    return Along(ep, er, sig, pa, Js, us)
+
+
+@dataclass(frozen=True)
+class StepVerdict:
+    """The verdict ``solved`` of a closed-loop run: every step's q̇ solves the step problem."""
+
+    solved: bool
+    worst: float  # the largest step residual (relative backward error, or QP distance ratio)
+    unsolved: int  # steps that fail
+    why: str
+
+
+def _damping(ctx: Ctx, J: np.ndarray) -> float:
+    """λ = k² of the step, as the method chooses it (inverses.py)."""
+    name, mp = ctx.method.name, ctx.method_params
+    if name == "jacobian_inverse":
+        return 0.0
+    if name in ("dls", "qp"):
+        return mp["k"] ** 2
+    if mp["schedule"] == "chiaverini":
+        sig = np.linalg.svd(J, compute_uv=False)[-1]
+        return chiaverini_damping(sig, mp["sigma0"], mp["lam_max"]) ** 2
+    return nakamura_damping(manipulability(J), mp["w0"], mp["lam_max"]) ** 2
+
+
+def step_verdict(ctx: Ctx, a: Along, qd: np.ndarray, eps: float, qp_failures: int) -> StepVerdict:
+    """Every step's q̇ against the problem the method poses there (docs/verdicts.md):
+
+    - ``jacobian_inverse`` J q̇ = u (eq. 5.15; JᵀJ q̇ = Jᵀu for a non-square J): relative
+      backward error ‖Jq̇ − u‖∞ / (‖J‖∞‖q̇‖∞ + ‖u‖∞) ≤ ε;
+    - ``dls``, ``dls_adaptive`` (JᵀJ + λ1) q̇ = Jᵀu (eqs. 5.16–5.17, λ recomputed by the
+      method's schedule): the same backward error of that system ≤ ε;
+    - ``qp`` min ½‖Jq̇ − u‖² + ½k²‖q̇‖², |q̇| ≤ q̇_max: no failed step, and ‖q̇ − q̇*‖∞ ≤
+      √n ε / λ_min(JᵀJ + k²1) — the distance a KKT point at tolerance ε may have — from the
+      step's exact optimum q̇* (the unconstrained solve where it is inside the box, else
+      scipy's bounded-variable least squares, an active-set method; KKT checked).
+    """
+    name = ctx.method.name
+    K = len(qd)
+    res = np.zeros(K)
+    if name == "qp":
+        lim = ctx.instance.robot.qd_max
+        for k in range(K):
+            res[k] = _qp_step_ratio(a.J[k], a.u[k], ctx.method_params["k"], lim, qd[k], eps)
+    else:
+        for k in range(K):
+            J, u, x = a.J[k], a.u[k], qd[k]
+            lam = _damping(ctx, J)
+            if lam == 0.0 and J.shape[0] == J.shape[1]:
+                A, rhs = J, u
+            else:  # the normal equations (J⁺ of a non-square J: its least-squares system)
+                A, rhs = J.T @ J + lam * np.eye(J.shape[1]), J.T @ u
+            den = np.abs(A).sum(1).max() * np.abs(x).max() + np.abs(rhs).max()
+            r = np.abs(A @ x - rhs).max()
+            res[k] = r / den / eps if den > 0 else (0.0 if r == 0 else math.inf)
+    bad = ~(res <= 1.0)
+    worst = float(np.nanmax(res)) if K else math.nan
+    if qp_failures:
+        return StepVerdict(False, worst, int(bad.sum()), f"{qp_failures} QP steps failed")
+    if bad.any():
+        k = int(np.argmax(np.where(np.isfinite(res), res, np.inf)))
+        what = "from the step QP's optimum" if name == "qp" else "backward error"
+        return StepVerdict(
+            False,
+            worst,
+            int(bad.sum()),
+            f"{int(bad.sum())} steps off ({what} {res[k]:.3g}× the tolerance at step {k})",
+        )
+    return StepVerdict(True, worst, 0, "")
+
+
+def _qp_step_ratio(J, u, k, lim, x, eps) -> float:
+    """‖x − x*‖∞ over its tolerance √n ε / μ for the step QP (see :func:`step_verdict`)."""
+    from scipy.optimize import lsq_linear
+
+    n = J.shape[1]
+    P = J.T @ J + k * k * np.eye(n)
+    c = -(J.T @ u)
+    x_ref = np.linalg.solve(P, -c)
+    if (np.abs(x_ref) > lim).any():
+        A = np.vstack([J, k * np.eye(n)])
+        b = np.concatenate([u, np.zeros(n)])
+        x_ref = lsq_linear(A, b, bounds=(-lim, lim), method="bvls", tol=1e-13).x
+    # the reference is a KKT point: its natural residual ‖x − clip(x − ∇f)‖ vanishes
+    nat = np.abs(x_ref - np.clip(x_ref - (P @ x_ref + c), -lim, lim)).max()
+    mu = np.linalg.eigvalsh(P)[0]
+    if nat > 1e-9 * (1.0 + np.abs(c).max()):
+        return math.inf  # no trusted reference for this step (never seen; reported as unsolved)
+    return float(np.abs(x - x_ref).max() / (math.sqrt(n) * eps / mu))
 
 
 def evaluate(ctx: Ctx, out: IkTrackingOutput) -> Outcome:
-    """The suite's verdict: error within tolerance all along and joint speeds within limits."""
+    """The suite's two verdicts on a closed-loop run (docs/verdicts.md).
+
+    ``solved`` — the integrated state stayed finite and every step's q̇ solves the step
+    problem the method poses (:func:`step_verdict`, at the preset's tolerance ε): J⁻¹ may
+    solve J q̇ = u exactly and still ask for joint speeds no arm has.
+    ``meets_task`` — the tool followed the path within ``tol_pos`` / ``tol_rot`` at every
+    sample (FK of the integrated q) and no joint speed exceeded its limit (|q̇ᵢ| ≤ q̇_max,i).
+    """
     inst: IkTrackingInstance = ctx.instance
     r = inst.robot
     if not out.finite or len(out.q) == 0:
         Q = out.q[:-1] if len(out.q) > 1 else out.q
     else:
         Q = out.q
-    ep, er, sig, pa = errors_along(inst, Q)
+    a = errors_along(inst, Q)
+    ep, er, sig, pa = a.ep, a.er, a.sig, a.pa
     qd = out.qd[: len(Q)]
     absqd = np.abs(qd)
     qd_peak = float(absqd.max()) if qd.size else math.nan
     ratio = float((absqd / r.qd_max).max()) if qd.size else math.nan
+    sv = step_verdict(ctx, a, qd, preset_tolerance(ctx.settings), out.qp_failures)
     metrics = {
         "steps": len(out.q),
         "track_err_max": float(ep.max()),
@@ -60,6 +181,8 @@ def evaluate(ctx: Ctx, out: IkTrackingOutput) -> Outcome:
         "qd_limit_ratio": ratio,
         "sigma_min_min": float(sig.min()),
         "step_time_median_s": float(np.median(out.step_ns) * 1e-9),
+        "step_residual_max": sv.worst,
+        "steps_unsolved": sv.unsolved,
         "qp_solver_time_s": out.qp_solver_time_s,
         "qp_call_time_s": out.qp_call_time_s,
     }
@@ -82,21 +205,27 @@ def evaluate(ctx: Ctx, out: IkTrackingOutput) -> Outcome:
             message=f"joint state became non-finite after {len(out.q)} steps",
             metrics=metrics,
             series=series,
+            solved=False,
+            meets_task=False,
         )
     ok_err = ep.max() <= inst.tol_pos and er.max() <= inst.tol_rot
     ok_qd = ratio <= 1.0
     msg = (
-        f"max error {ep.max():.3g} m / {er.max():.3g} rad (tolerance {inst.tol_pos:g} / "
+        ("" if sv.solved else f"not solved: {sv.why}; ")
+        + f"max error {ep.max():.3g} m / {er.max():.3g} rad (tolerance {inst.tol_pos:g} / "
         f"{inst.tol_rot:g}); peak |q̇| {qd_peak:.3g} rad/s = {ratio:.3g}× the limit"
     )
     st = "ok" if not out.qp_failures else f"{out.qp_failures} QP failures"
+    meets = bool(ok_err and ok_qd)
     return Outcome(
         status="ok",
-        success=bool(ok_err and ok_qd),
+        success=sv.solved and meets,
         solver_status=st,
         iterations=len(out.q),
         objective=float(ep.max()),
         message=msg,
         metrics=metrics,
         series=series,
+        solved=sv.solved,
+        meets_task=meets,
     )

@@ -103,4 +103,12 @@ FAMILY = Family(
     suites=SUITES,
     validate=validate,
     report="problems.ik.tracking.report",
+    primary="qd_limit_ratio",
+    solved_doc="the integrated state stayed finite and every step's q̇ solves the step problem "
+    "the method poses, at the preset's tolerance ε: J⁻¹ and DLS — relative backward error of "
+    "J q̇ = u or (JᵀJ + λ1) q̇ = Jᵀu ≤ ε (λ recomputed by the method's schedule); qp — no "
+    "failed step and ‖q̇ − q̇*‖∞ ≤ √n ε / λ_min(JᵀJ + k²1) from each step QP's exact optimum "
+    "(bounded-variable least squares, KKT checked)",
+    meets_task_doc="the tool stays within tol_pos / tol_rot of the path at every sample (FK of "
+    "the integrated q) and no joint speed exceeds its limit",
 )
