@@ -1,7 +1,10 @@
 """Reading a run folder and aggregating timings (docs/references.md, "Benchmark methodology").
 
-- shifted geometric mean: ``sgm = exp(mean ln(t_i + sh)) - sh``, the shift ``sh`` in seconds,
-  of the order of the family's typical solve time; failures charged a penalty time;
+- shifted geometric mean: ``sgm = exp(mean ln(t_i + sh)) - sh``, the shift ``sh`` in seconds;
+  the report's own sgm runs over the problems a solver solved (failure counts shown beside
+  it), with ``sh`` of the order of the family's typical solve time; qpbenchmark's, with
+  ``sh = 10 s`` and every unsolved problem charged the run's time limit, is shown as a ratio
+  to the best (:func:`sgm_charged`);
 - Dolan–Moré performance profiles: ``r_ps = t_ps / min_s t_ps`` (∞ on failure) and
   ``rho_s(tau)`` = share of problems with ``r_ps <= tau``.
 """
@@ -22,7 +25,10 @@ from bench.results import FamilyRecord, family_records, open_run_folder
 KEY = ["family", "instance", "method", "backend", "settings"]
 SOLVER = ["method", "backend", "settings"]
 DEFAULT_TIMEOUT_S = 600.0
-PENALTY_FACTOR = 10.0
+#: qpbenchmark's shift of the runtime sgm (seconds)
+QPBENCH_SHIFT_S = 10.0
+#: the verdict columns (bench/registry.py COMMON_COLUMNS), read as booleans
+VERDICTS = ("success", "solved", "meets_task")
 
 
 @dataclass
@@ -74,13 +80,18 @@ def _read_csv(p: Path) -> pd.DataFrame:
     for c in KEY:
         if c in df:
             df[c] = df[c].fillna("").astype(str)
-    if "success" in df:
-        df["success"] = df["success"].astype(str).str.lower().isin(["true", "1", "1.0"])
+    for c in VERDICTS:
+        if c in df:
+            df[c] = df[c].astype(str).str.lower().isin(["true", "1", "1.0"])
+    if "success" in df:  # a run folder from before the two verdicts: both from success
+        for c in ("solved", "meets_task"):
+            if c not in df:
+                df[c] = df["success"]
     if "status" in df:
         df["status"] = df["status"].fillna("").astype(str)
     for c in df.columns:
         if (
-            c not in KEY + ["run_id", "status", "success", "solver_status", "message"]
+            c not in KEY + ["run_id", "status", *VERDICTS, "solver_status", "message"]
             and df[c].dtype == object
         ):
             conv = pd.to_numeric(df[c], errors="coerce")
@@ -120,39 +131,12 @@ def sgm(values, shift: float) -> float:
     return float(np.exp(np.mean(np.log(v + shift))) - shift)
 
 
-@dataclass
-class Penalty:
-    value: float
-    rule: str  # caption text
-
-
-def penalty(df: pd.DataFrame, run: Run, col: str = "solve_time_s") -> Penalty:
-    limit, given = run.timeout_s
-    ok = df.loc[df["success"], col] if col in df else pd.Series(dtype=float)
-    ok = pd.to_numeric(ok, errors="coerce").dropna()
-    lim_txt = f"the run's time limit ({fmt_time(limit)}{'' if given else ', the default'})"
-    if len(ok) and PENALTY_FACTOR * ok.max() < limit:
-        return Penalty(
-            float(PENALTY_FACTOR * ok.max()),
-            f"failures are charged {PENALTY_FACTOR:g} × the largest successful time "
-            f"in this family ({fmt_time(PENALTY_FACTOR * ok.max())}, below {lim_txt}; "
-            f"a failure that took longer is charged its own time)",
-        )
-    return Penalty(limit, f"failures are charged {lim_txt}")
-
-
-def charged_times(df: pd.DataFrame, pen: float, col: str = "solve_time_s") -> pd.Series:
-    t = pd.to_numeric(df[col], errors="coerce") if col in df else pd.Series(np.nan, df.index)
-    # a failure costs the penalty, or its own time where that was longer
-    fail = np.fmax(t.to_numpy(float), pen)
-    return pd.Series(np.where(df["success"] & t.notna(), t, fail), index=df.index, dtype=float)
-
-
-def case_times(df: pd.DataFrame, pen: float, col: str = "solve_time_s") -> pd.DataFrame:
-    """Per case the median over repeats of the charged time, and the success share."""
-    d = df.assign(_t=charged_times(df, pen, col), _s=df["success"].astype(float))
-    g = d.groupby(KEY, sort=False)
-    return g.agg(t=("_t", "median"), success=("_s", "mean"), n=("_s", "size")).reset_index()
+def sgm_charged(times, ok, limit: float, shift: float = QPBENCH_SHIFT_S) -> float:
+    """qpbenchmark's shifted geometric mean: a problem not solved is charged ``limit`` (the
+    run's time limit), a solved one its time; shift 10 s unless given."""
+    t = np.where(np.asarray(ok, bool), np.asarray(times, float), limit)
+    t = np.where(np.isfinite(t), t, limit)
+    return float(np.exp(np.mean(np.log(t + shift))) - shift) if len(t) else float("nan")
 
 
 # ---------------------------------------------------------------- performance profiles

@@ -12,6 +12,7 @@ gets the generic quality table.
 from __future__ import annotations
 
 import importlib
+import json
 import sys
 import time
 import traceback
@@ -23,18 +24,18 @@ import pandas as pd
 
 from bench.results import FamilyRecord
 
-from .aggregate import (
-    Run,
-    case_times,
-    fmt_time,
-    is_peer,
-    load_run,
-    penalty,
-    profile_ratios,
-    solver_label,
+from . import figures
+from .aggregate import Run, fmt_time, load_run
+from .comparisons import (
+    VERDICT_NOTE,
+    Pick,
+    algorithm_blocks,
+    algorithm_picks,
+    problems,
+    solver_blocks,
+    solver_picks,
 )
 from .doc import Doc, Figure, Para, Raw, Section, Table, render_html, render_md
-from .figures import performance_profile
 from .section import SectionContext
 from .tables import failures, generic_quality, status_counts, summary
 
@@ -109,7 +110,7 @@ def header(run: Run) -> Section:
             rows,
             "How and where this run was made (from run.json). Timings are "
             "comparable only within a run: one solver thread per worker; "
-            "`--executor serial` gives the quietest numbers.",
+            "`--executor serial` gives the quietest numbers. Verdict: none (run metadata).",
         )
     )
     if vers:
@@ -117,108 +118,134 @@ def header(run: Run) -> Section:
     return s
 
 
-def overview(run: Run, summaries: dict) -> Section:
-    rows = []
-    for fam, (df, s) in summaries.items():
-        if s is None or not len(s):
-            continue
-        top = s[s["success"] == s["success"].max()].sort_values("sgm").iloc[0]
-        peer = is_peer(top["method"], run.record(fam).peers)
-        rows.append(
+def _limit(run: Run) -> tuple[float, str]:
+    """The run's time limit and how captions name it (qpbenchmark charges it to failures)."""
+    limit, given = run.timeout_s
+    return limit, f"the run's time limit T = {fmt_time(limit)}" + (
+        "" if given else " (the default)"
+    )
+
+
+def overview(run: Run, picks: dict[str, tuple[list[Pick], list[Pick]]]) -> Section:
+    """Per family: the best solver per method and the best algorithm per instance, each with
+    its verdict and its runner-up (issue 18 §3, issue 19 §5)."""
+    sec = Section("Overview", level=2)
+    if not picks:
+        return sec.add(Para("This run has no result rows yet."))
+    rows_s = [
+        [
+            p.family,
+            p.what,
+            p.best,
+            p.verdict,
+            p.value,
+            p.time,
+            p.runner_up,
+            p.runner_verdict,
+            p.ratio,
+        ]
+        for s, _ in picks.values()
+        for p in s
+    ]
+    rows_a = [
+        [
+            p.family,
+            p.what,
+            p.best,
+            p.verdict,
+            p.value,
+            p.time,
+            p.runner_up,
+            p.runner_verdict,
+            p.ratio,
+        ]
+        for _, a in picks.values()
+        for p in a
+    ]
+    counts = []
+    for fam, df in run.frames.items():
+        ran = df[df["status"] != "skipped"]
+        counts.append(
             [
                 fam,
                 str(df[["instance", "method", "backend", "settings"]].drop_duplicates().shape[0]),
                 str(len(df)),
-                f"{100 * df['success'].mean():.0f} %",
-                f"{top['method']}{' (peer)' if peer else ''} · "
-                f"{top['backend']}"
-                + (f" · {top['settings']}" if df["settings"].nunique() > 1 else ""),
-                f"{100 * top['success']:.0f} %",
-                fmt_time(top["sgm"]),
+                str(int(ran["solved"].sum())),
+                str(int(ran["meets_task"].sum())),
+                str(int(ran["success"].sum())),
+                str(int((df["status"] == "skipped").sum())),
+                run.record(fam).primary or "–",
             ]
         )
-    sec = Section("Overview", level=2)
-    if rows:
+    sec.add(
+        Table(
+            [
+                "family",
+                "cases",
+                "runs",
+                "solved",
+                "meets task",
+                "success",
+                "skipped",
+                "primary metric",
+            ],
+            counts,
+            "Per family: cases (instance × method × backend × settings), case × repeat runs, "
+            "and how many runs the suite judged `solved` (the method solved the problem it "
+            "poses), `meets_task` (the answer meets the instance's tolerance) and `success` "
+            "(both); the primary quality metric each family ranks its algorithms by. Verdicts: "
+            "`solved`, `meets_task`, `success`.",
+            align=["l", "r", "r", "r", "r", "r", "r", "l"],
+        )
+    )
+    if rows_s:
         sec.add(
             Table(
                 [
                     "family",
-                    "cases",
-                    "runs",
-                    "success",
-                    "fastest of the most successful",
-                    "its success",
-                    "its sgm time",
+                    "method",
+                    "best backend",
+                    "its verdict",
+                    "sgm solve time, solved",
+                    "median, solved",
+                    "runner-up",
+                    "its verdict",
+                    "runner-up ÷ best",
                 ],
-                rows,
-                "Per family: cases (instance × method × backend × settings), case × "
-                "repeat runs and their success rate; the method × backend with the "
-                "smallest shifted geometric mean solve time among those with the highest "
-                "success rate (details and the shift in each family's section).",
-                align=["l", "r", "r", "r", "l", "r", "r"],
+                rows_s,
+                "Best solver per method (the qpbenchmark question: one method, several "
+                "backends): the backend qpbenchmark's ranking puts first — most problems "
+                "solved, then its shifted geometric mean of solve time — with the problems it "
+                "solved (failures counted, never charged into the time shown), the sgm and "
+                "median over those, and the runner-up with its time ratio on the problems both "
+                "solved (details in each family's *Solvers* section). " + VERDICT_NOTE["solved"],
+                align=["l", "l", "l", "r", "r", "r", "l", "r", "r"],
             )
         )
-    else:
-        sec.add(Para("This run has no result rows yet."))
+    if rows_a:
+        sec.add(
+            Table(
+                [
+                    "family",
+                    "instance",
+                    "best method · backend",
+                    "its verdict",
+                    "primary metric",
+                    "median solve time",
+                    "runner-up",
+                    "its verdict",
+                    "runner-up vs best",
+                ],
+                rows_a,
+                "Best algorithm per instance (the question of the course notes: different "
+                "methods, one instance): each method on its best backend, ranked by the share "
+                "of repeats that meet the task, then the family's primary quality metric, then "
+                "median solve time; the runner-up with its time ratio and primary metric "
+                "(details in each family's *Algorithms* section). " + VERDICT_NOTE["meets_task"],
+                align=["l", "l", "l", "r", "r", "r", "l", "r", "l"],
+            )
+        )
     return sec
-
-
-def profile_block(ctx: SectionContext, df: pd.DataFrame, run: Run, pen) -> Figure | None:
-    show_set = df["settings"].nunique() > 1
-    fam = ctx.family
-    peers = ctx.record.peers
-    prof = next((t for t in ctx.record.tables.values() if t.problem and t.time), None)
-    piv = None
-    if prof is not None and ctx.extra.get(prof.name) is not None:
-        tname, pcol, tcol = prof.name, prof.problem, prof.time
-        d = ctx.extra[tname]
-        if pcol in d and tcol in d and "success" in d and len(d):
-            d = d.copy()
-            d["_ok"] = d["success"].astype(str).str.lower().isin(["true", "1", "1.0"])
-            d["_t"] = pd.to_numeric(d[tcol], errors="coerce").where(d["_ok"], np.inf)
-            d["_solver"] = [
-                solver_label(m, b, s, show_set, peers)
-                for m, b, s in zip(d["method"], d["backend"], d["settings"])
-            ]
-            d["_problem"] = d["instance"].astype(str) + "#" + d[pcol].astype(str)
-            piv = d.pivot_table(index="_problem", columns="_solver", values="_t", aggfunc="median")
-            how = (
-                f"per {pcol} (problem = instance × {pcol}, {piv.shape[0]} problems), time "
-                f"`{tcol}` from `{tname}.csv` (run.json declares it the table's time column), "
-                f"median over repeats; unsolved ones ∞"
-            )
-    if piv is None:
-        ct = case_times(df, pen.value)
-        ct["_t"] = ct["t"].where(ct["success"] >= 0.5, np.inf)
-        ct["_solver"] = [
-            solver_label(m, b, s, show_set, peers)
-            for m, b, s in zip(ct["method"], ct["backend"], ct["settings"])
-        ]
-        piv = ct.pivot_table(index="instance", columns="_solver", values="_t", aggfunc="median")
-        how = (
-            f"problem = instance ({piv.shape[0]} problems), `solve_time_s` median over "
-            f"repeats, failed cases (judged by the suite in most repeats) ∞"
-        )
-    if piv.shape[1] < 2:
-        return None
-    # a solver that never ran on a problem is treated as having failed it
-    r = profile_ratios(piv.fillna(np.inf))
-    if not len(r):
-        return None
-    name = performance_profile(
-        r, ctx.outdir, f"{ctx.prefix}_profile.png", f"{fam}: performance profile of solve time"
-    )
-    return Figure(
-        name,
-        f"Dolan–Moré performance profile of solve time across every method × "
-        f"backend{' × settings' if show_set else ''}: r = t / (fastest time on "
-        f"the problem), ρ(τ) = share of problems with r ≤ τ, against log₂ τ; "
-        f"{how}. Higher and further left is better; the value at log₂ τ = 0 is "
-        f"the share of problems on which the solver was fastest; the right end "
-        f"is its success share. Problems no solver solved are left out; a solver "
-        f"that did not run on a problem counts as failing it. Legend "
-        f"ordered by area under the curve.",
-    )
 
 
 def section_entry(record: FamilyRecord) -> tuple[Callable | None, str]:
@@ -234,9 +261,11 @@ def section_entry(record: FamilyRecord) -> tuple[Callable | None, str]:
 
 
 def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
+    """The family's section — Solvers, Algorithms, Runs, Quality — and its overview picks."""
     rec = run.record(fam)
     ctx = SectionContext(rec, df, run.extra, run.dir, outdir)
     sec = Section(f"Family `{fam}`", level=2)
+    ran = df[df["status"] != "skipped"]
     n_cases = df[["instance", "method", "backend", "settings"]].drop_duplicates().shape[0]
     sec.add(
         Para(
@@ -246,19 +275,46 @@ def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
                 f"`{m}`" + (" (peer)" if ctx.is_peer(m) else "")
                 for m in dict.fromkeys(df["method"])
             )
-            + f"; {df['backend'].nunique()} backend(s); "
-            f"{int(df['success'].sum())} successful."
+            + f"; {df['backend'].nunique()} backend(s); {int(ran['solved'].sum())} solved, "
+            f"{int(ran['meets_task'].sum())} meet the task, {int(ran['success'].sum())} "
+            f"successful (both)."
         )
     )
-    pen = penalty(df, run)
-    t_sum, s = summary(df, pen, peers=rec.peers)
-    timing = Section("Solve time and success", level=3)
-    timing.add(t_sum, status_counts(df, rec.peers), failures(df, rec.peers))
+    verdicts = rec.verdicts or {}
+    if verdicts.get("solved") or verdicts.get("meets_task"):
+        sec.add(
+            Para(
+                f"**Verdicts of `{fam}`.** `solved`: {verdicts.get('solved') or '–'}. "
+                f"`meets_task`: {verdicts.get('meets_task') or '–'}. `success` = both."
+            )
+        )
+    else:
+        sec.add(
+            Para(
+                f"**Verdicts of `{fam}`.** The family does not define `solved` and "
+                "`meets_task` apart yet: both equal its `success`."
+            )
+        )
+    limit, limit_text = _limit(run)
+    picks: tuple[list, list] = ([], [])
+    solvers = Section("Solvers: one method on several backends", level=3)
     try:
-        timing.add(profile_block(ctx, df, run, pen))
+        P = problems(df, rec, run.extra, "solved")
+        solvers.add(*solver_blocks(P, rec, limit, limit_text, outdir, ctx.prefix))
+        picks = (solver_picks(fam, P, limit), picks[1])
     except Exception as e:  # noqa: BLE001 - shown in the report, never hidden
-        timing.add(_broken("performance profile", e))
-    sec.add(timing)
+        solvers.add(_broken("solver comparison", e))
+    sec.add(solvers)
+    algos = Section("Algorithms: methods on their best backend", level=3)
+    try:
+        algos.add(*algorithm_blocks(df, rec, run.extra, outdir, ctx.prefix))
+        picks = (picks[0], algorithm_picks(fam, df, rec))
+    except Exception as e:  # noqa: BLE001
+        algos.add(_broken("algorithm comparison", e))
+    sec.add(algos)
+    runs = Section("Runs: verdicts and times", level=3)
+    runs.add(summary(df, peers=rec.peers), status_counts(df, rec.peers), failures(df, rec.peers))
+    sec.add(runs)
     qual = Section("Quality", level=3)
     fn, why = section_entry(rec)
     if why:
@@ -269,7 +325,7 @@ def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
     except Exception as e:  # noqa: BLE001
         qual.add(_broken(f"{fam} quality section", e))
     sec.add(qual)
-    return sec, s
+    return sec, picks
 
 
 def _broken(what: str, e: Exception) -> Para:
@@ -301,14 +357,15 @@ def build_report(
         if p.name != "screenshot.png":
             p.unlink()
     doc = Doc(f"trajbench report — run `{run.meta.get('run_id', run.dir.name)}`")
-    fam_secs, summaries = [], {}
+    fam_secs, picks = [], {}
+    figures.STATS.clear()
     order = {f: i for i, f in enumerate(run.families)}
     for fam, df in sorted(run.frames.items(), key=lambda kv: (order.get(kv[0], 99), kv[0])):
-        sec, s = family_section(run, fam, df, outdir)
+        sec, p = family_section(run, fam, df, outdir)
         fam_secs.append(sec)
-        summaries[fam] = (df, s)
+        picks[fam] = p
     doc.sections.append(header(run))
-    doc.sections.append(overview(run, summaries))
+    doc.sections.append(overview(run, picks))
     if changes_md or base is not None:
         ch = Section("Changes since baseline", level=2)
         if base is not None:
@@ -331,8 +388,10 @@ def build_report(
             if p.parent.resolve() != outdir.resolve():
                 dst = outdir / p.name
                 dst.write_bytes(p.read_bytes())
-            sec.add(Figure(p.name, p.stem.replace("_", " ")))
+            sec.add(Figure(p.name, p.stem.replace("_", " ") + ". Verdict: as the section says."))
         doc.sections.append(sec)
+    # what every figure of this report holds (curves, legend entries): tests read it back
+    (outdir / "figures.json").write_text(json.dumps(dict(sorted(figures.STATS.items())), indent=1))
     md_path = outdir / "index.md"
     md_path.write_text(render_md(doc))
     (outdir / "index.html").write_text(render_html(doc))
@@ -388,7 +447,7 @@ def _baseline_summary(run: Run, base: Run):
         rows[:200],
         "Cases whose success share changed or whose median solve time moved by more "
         "than a factor 1.1 against the baseline (no significance test here; "
-        "`trajbench compare` applies one).",
+        "`trajbench compare` applies one). Verdict: `success`.",
     )
 
 

@@ -24,16 +24,19 @@ import pandas as pd
 from bench.results import FamilyRecord, load_series
 
 from .aggregate import KEY, fmt_num, fmt_time, is_peer
+from .comparisons import VERDICT_NOTE
 from .doc import Figure, Para, Table
-from .figures import legend, plt, save, style, subplots
+from .figures import boxplot, legend, plt, save, style, subplots, width
 from .tables import case_medians, case_table, fmt_pct, fmt_share, metric_column
 
 MAX_INSTANCES = 6
 MAX_TS_INSTANCES = 3
 REP_CAPTION = (
     "one line per method; where a method ran on several backends the one with the "
-    "smallest median solve time among successful runs is drawn (repeat 0's series)"
+    "smallest median solve time among its `solved` runs is drawn (repeat 0's series)"
 )
+#: what a figure caption says when its section names no verdict
+NO_VERDICT = "Verdict: none — every answer drawn is shown whatever its verdicts."
 
 
 class UndeclaredMetric(KeyError):
@@ -54,6 +57,9 @@ class SectionContext:
     # the plotting kit (matplotlib, Agg backend, figures closed after saving)
     plt = plt
     style = staticmethod(style)
+    width = staticmethod(width)
+    boxplot = staticmethod(boxplot)
+    verdict_note = VERDICT_NOTE
     subplots = staticmethod(subplots)
     legend = staticmethod(legend)
     # formatting
@@ -162,13 +168,13 @@ class SectionContext:
     @staticmethod
     def representatives(df: pd.DataFrame) -> list[tuple[str, str, str]]:
         """One (method, backend, settings) per method for the time-series figures: the backend
-        with the smallest median solve time among successful runs (else the first), default
+        with the smallest median solve time among its ``solved`` runs (else the first), default
         settings first."""
         out = []
         for m, g in df.groupby("method", sort=False):
             sets = sorted(g["settings"].unique(), key=lambda s: (s != "default", s))
             g = g[g["settings"] == sets[0]]
-            ok = g[g["success"]]
+            ok = g[g["solved"]]
             src = ok if len(ok) else g
             med = src.groupby("backend")["solve_time_s"].median().sort_values()
             b = med.index[0] if len(med) and med.notna().any() else g["backend"].iloc[0]
@@ -189,12 +195,15 @@ class SectionContext:
         df: pd.DataFrame | None = None,
     ) -> Table:
         """The per-case table (medians over repeats) of ``columns``, sorted by instance, method,
-        backend: a name is a declared metric (heading and format from its caption and unit), a
-        tuple (column starting with '_', heading, formatter) a column the section derived in
+        backend: a name is a declared metric (heading and format from its caption and unit;
+        left out when this run's record lacks it, i.e. the run predates the metric), a tuple
+        (column starting with '_', heading, formatter) a column the section derived in
         ``df``."""
         cols = []
         for c in columns:
             if isinstance(c, str):
+                if self.record.metric(c) is None and self.record.metrics:
+                    continue  # a run folder made before the family declared this metric
                 cols.append(metric_column(self.record.metric(self.metric(c))))
             elif not c[0].startswith("_"):
                 raise ValueError(f"derived column {c[0]!r} must start with '_'")
@@ -212,8 +221,12 @@ class SectionContext:
     def para(text: str) -> Para:
         return Para(text)
 
-    def figure(self, fig, what: str, caption: str) -> Figure:
-        """Save ``fig`` as ``<family>_<what>.png`` in the report folder (and close it)."""
+    def figure(self, fig, what: str, caption: str, verdict: str = "") -> Figure:
+        """Save ``fig`` as ``<family>_<what>.png`` in the report folder (and close it).
+        ``verdict``: the sentence naming the verdict the figure uses (see
+        :data:`VERDICT_NOTE`); without one, the caption says it uses none."""
+        if "Verdict" not in caption:
+            caption = caption.rstrip() + " " + (verdict or NO_VERDICT)
         return Figure(save(fig, self.outdir, f"{self.prefix}_{safe_name(what)}.png"), caption)
 
     def ts_panels(self, inst: str, panels: Sequence[tuple[str, str, str, bool]]):
@@ -237,7 +250,7 @@ class SectionContext:
                 t = np.asarray(s.get("t", np.arange(len(y))), float)
                 if len(t) != len(y):
                     t = np.arange(len(y))
-                ax.plot(t, y, lw=1.3, label=self.label(r[0], r[1], multi), **style(k))
+                ax.plot(t, y, lw=width(k), label=self.label(r[0], r[1], multi), **style(k))
                 k += 1
             if logy:
                 ax.set_yscale("log")
@@ -280,7 +293,7 @@ class SectionContext:
                     data.append(v[np.isfinite(v)])
                     labels.append(self.label(r[0], r[1], multi))
             if data:
-                ax.boxplot(data, flierprops={"markersize": 2})
+                boxplot(ax, data, flierprops={"markersize": 2})
                 ax.set_xticks(
                     range(1, len(labels) + 1), labels, rotation=40, ha="right", fontsize=8
                 )

@@ -8,17 +8,7 @@ import pandas as pd
 from bench.registry import Metric
 from bench.results import FamilyRecord
 
-from .aggregate import (
-    KEY,
-    SOLVER,
-    Penalty,
-    case_times,
-    fmt_num,
-    fmt_time,
-    method_label,
-    nice_shift,
-    sgm,
-)
+from .aggregate import KEY, SOLVER, fmt_num, fmt_time, method_label, nice_shift, sgm
 from .doc import Table
 
 STATUS_ORDER = ("ok", "failed", "infeasible", "timeout", "crash", "error", "skipped")
@@ -27,77 +17,89 @@ MAX_FAILURE_ROWS = 25
 
 def summary(
     df: pd.DataFrame,
-    pen: Penalty,
     col: str = "solve_time_s",
     what: str = "solve time",
     peers: frozenset[str] = frozenset(),
-) -> tuple[Table, pd.DataFrame]:
-    """Success and shifted-geometric-mean time per (method, backend, settings)."""
-    ct = case_times(df, pen.value, col)
-    ok_t = pd.to_numeric(df.loc[df["success"], col], errors="coerce") if col in df else []
+) -> Table:
+    """Every method × backend × settings: its runs, the three verdicts' counts, and the
+    shifted geometric mean of ``col`` over its successful cases (failures counted beside it,
+    never folded into the time)."""
+    ran = df[df["status"] != "skipped"]
+    ok_t = pd.to_numeric(ran.loc[ran["success"], col], errors="coerce") if col in ran else []
     sh = nice_shift(ok_t)
+    d = ran.assign(_t=pd.to_numeric(ran[col], errors="coerce") if col in ran else np.nan)
+    cases = d.groupby(KEY, sort=False).agg(
+        t=("_t", "median"), ok=("success", "mean"), n=("_t", "size")
+    )
+    cases = cases.reset_index()
     rows = []
-    for key, g in ct.groupby(SOLVER, sort=False):
-        raw = df[(df["method"] == key[0]) & (df["backend"] == key[1]) & (df["settings"] == key[2])]
-        okr = raw[raw["success"]]
+    for key, g in df.groupby(SOLVER, sort=False):
+        r = ran[
+            (ran["method"] == key[0]) & (ran["backend"] == key[1]) & (ran["settings"] == key[2])
+        ]
+        c = cases[
+            (cases["method"] == key[0])
+            & (cases["backend"] == key[1])
+            & (cases["settings"] == key[2])
+        ]
+        okc = c[c["ok"] >= 0.5]
         rows.append(
             {
-                "method": key[0],
-                "backend": key[1],
-                "settings": key[2],
-                "instances": g["instance"].nunique(),
-                "runs": len(raw),
-                "success": raw["success"].mean() if len(raw) else np.nan,
-                "sgm": sgm(g["t"], sh),
-                "median_ok": pd.to_numeric(okr[col], errors="coerce").median()
-                if col in okr
-                else np.nan,
-                "median_wall": pd.to_numeric(raw["wall_time_s"], errors="coerce").median(),
+                "key": key,
+                "instances": c["instance"].nunique(),
+                "runs": len(r),
+                "skipped": int((g["status"] == "skipped").sum()),
+                "solved": int(r["solved"].sum()),
+                "meets": int(r["meets_task"].sum()),
+                "success": int(r["success"].sum()),
+                "sgm": sgm(okc["t"], sh),
+                "n_ok": len(okc),
+                "n_cases": len(c),
+                "wall": pd.to_numeric(r["wall_time_s"], errors="coerce").median(),
             }
         )
-    s = pd.DataFrame(rows)
-    best = s["sgm"].min() if len(s) else np.nan
-    s["norm"] = s["sgm"] / best if best and np.isfinite(best) and best > 0 else np.nan
-    s = s.sort_values(["norm", "method", "backend"], na_position="last").reset_index(drop=True)
+    rows.sort(key=lambda x: (x["key"][0], -x["success"] / max(1, x["runs"]), x["key"][1]))
     body = [
         [
-            method_label(r.method, peers),
-            r.backend,
-            r.settings,
-            str(r.instances),
-            str(r.runs),
-            f"{100 * r.success:.0f} %" if np.isfinite(r.success) else "–",
-            f"{r.norm:.2f}" if np.isfinite(r.norm) else "–",
-            fmt_time(r.sgm),
-            fmt_time(r.median_ok),
-            fmt_time(r.median_wall),
+            method_label(x["key"][0], peers),
+            x["key"][1],
+            x["key"][2],
+            str(x["instances"]),
+            f"{x['runs']}" + (f" (+{x['skipped']} skipped)" if x["skipped"] else ""),
+            str(x["solved"]),
+            str(x["meets"]),
+            str(x["success"]),
+            fmt_time(x["sgm"]),
+            f"{x['n_cases'] - x['n_ok']} of {x['n_cases']}",
+            fmt_time(x["wall"]),
         ]
-        for r in s.itertuples()
+        for x in rows
     ]
-    t = Table(
+    return Table(
         [
             "method",
             "backend",
             "settings",
             "instances",
             "runs",
+            "solved",
+            "meets task",
             "success",
-            "sgm ×best",
-            f"sgm {what}",
-            f"median {what} (successful)",
+            f"sgm {what}, successful cases",
+            "cases not successful",
             "median wall time",
         ],
         body,
-        f"Success rate (share of case × repeat runs judged successful by the suite) and "
-        f"shifted geometric mean of {what} (`{col}`, perf_counter_ns around the solve alone) "
-        f"per method × backend × settings, sgm = exp(mean ln(t + sh)) − sh with sh = "
-        f"{fmt_time(sh)}, over each case's median across repeats; {pen.rule}. "
-        f"'sgm ×best' divides by the smallest sgm (1.00 = fastest). Absolute medians beside "
-        f"it count successful runs only; wall time includes the harness. Rows with "
-        f"*(peer)* are external reference tools run in the same job. Sorted fastest first.",
-        align=["l", "l", "l", "r", "r", "r", "r", "r", "r", "r"],
+        f"Every method × backend × settings of this run: case × repeat runs and how many the "
+        f"suite judged `solved`, `meets_task` and `success` (both, status ok); the shifted "
+        f"geometric mean of {what} (`{col}`, perf_counter_ns around the solve alone) over the "
+        f"cases that succeeded in most repeats (each case's median across repeats, "
+        f"sh = {fmt_time(sh)}), with the cases that did not succeed counted beside it — never "
+        f"charged into the time; wall time includes the harness. Rows with *(peer)* are "
+        f"external reference tools run in the same job. Sorted by method, then success. "
+        f"Verdicts: `solved`, `meets_task`, `success`.",
+        align=["l", "l", "l", "r", "r", "r", "r", "r", "r", "r", "r"],
     )
-    return t, s
 
 
 def status_counts(df: pd.DataFrame, peers: frozenset[str] = frozenset()) -> Table:
@@ -115,9 +117,10 @@ def status_counts(df: pd.DataFrame, peers: frozenset[str] = frozenset()) -> Tabl
         ["method", "backend", "settings"] + present + ["ok but unsuccessful", "total"],
         rows,
         "Status of every case × repeat run per method × backend × settings, as written "
-        "by the harness (ok = the method returned; success is then judged by the "
-        "suite's own checks; 'ok but unsuccessful' counts ok runs that failed those "
-        "checks). Nothing is filtered out.",
+        "by the harness (ok = the method returned an answer; the verdicts are then judged "
+        "by the suite's own checks; 'ok but unsuccessful' counts ok runs that are not "
+        "`solved` or do not meet the task). Nothing is filtered out. Verdict: `success` "
+        "(in the last but one column only).",
         align=["l", "l", "l"] + ["r"] * (len(present) + 2),
     )
 
@@ -138,27 +141,47 @@ def failures(df: pd.DataFrame, peers: frozenset[str] = frozenset()) -> Table | N
                 r.settings,
                 str(r.repeat),
                 r.status,
+                fmt_num(bool(r.solved)),
+                fmt_num(bool(r.meets_task)),
                 (msg[:117] + "…") if len(msg) > 120 else msg,
             ]
         )
     more = len(bad) - len(rows)
     return Table(
-        ["instance", "method", "backend", "settings", "repeat", "status", "message"],
+        [
+            "instance",
+            "method",
+            "backend",
+            "settings",
+            "repeat",
+            "status",
+            "solved",
+            "meets task",
+            "message",
+        ],
         rows,
-        f"Unsuccessful runs ({len(bad)} of {len(df)}) with the harness's message"
+        f"Unsuccessful runs ({len(bad)} of {len(df)}: not `solved`, not meeting the task, or "
+        f"not status ok) with the harness's message"
         + (f"; the first {len(rows)} shown, {more} more in the CSV" if more > 0 else "")
-        + ".",
+        + ". Verdicts: `solved`, `meets_task`, `success`.",
     )
 
 
 def case_medians(df: pd.DataFrame, cols: list[str]) -> pd.DataFrame:
-    """One row per case: medians over repeats of numeric columns, the success share."""
+    """One row per case: medians over repeats of numeric columns, the shares of repeats that
+    are successful (``_success``), solved (``_solved``) and meet the task (``_meets``)."""
     num = [c for c in cols if c in df and pd.api.types.is_numeric_dtype(df[c])]
     other = [c for c in cols if c in df and c not in num]
-    d = df.assign(_s=df["success"].astype(float))
+    d = df.assign(
+        _s=df["success"].astype(float),
+        _sv=df["solved"].astype(float),
+        _mt=df["meets_task"].astype(float),
+    )
     agg = {c: (c, "median") for c in num}
     agg.update({c: (c, "first") for c in other})
     agg["_success"] = ("_s", "mean")
+    agg["_solved"] = ("_sv", "mean")
+    agg["_meets"] = ("_mt", "mean")
     agg["_n"] = ("_s", "size")
     agg["_status"] = (
         "status",
@@ -181,7 +204,7 @@ def case_table(
     cm = case_medians(df, [c[0] for c in cols])
     if sort:
         cm = cm.sort_values([s for s in sort if s in cm], kind="stable")
-    hdr = ["instance", "method", "backend", "settings", "status", "success"]
+    hdr = ["instance", "method", "backend", "settings", "status", "solved", "meets task"]
     hdr += [h for _, h, _ in cols] + (["median solve time"] if include_time else [])
     rows = []
     for _, r in cm.iterrows():
@@ -191,7 +214,8 @@ def case_table(
             r["backend"],
             r["settings"],
             r["_status"],
-            f"{100 * r['_success']:.0f} %",
+            f"{100 * r['_solved']:.0f} %",
+            f"{100 * r['_meets']:.0f} %",
         ]
         for c, _, f in cols:
             row.append((f or fmt_num)(r[c]))
@@ -199,6 +223,11 @@ def case_table(
             row.append(fmt_time(r["_solve"]))
         rows.append(row)
     align = ["l"] * 5 + ["r"] * (len(hdr) - 5)
+    if "Verdict" not in caption:
+        caption += (
+            " Verdicts: `solved` and `meets_task` as the share of repeats (columns 6–7); the "
+            "other columns are shown whatever the verdicts."
+        )
     return Table(hdr, rows, caption, align=align)
 
 

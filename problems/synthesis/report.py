@@ -62,9 +62,11 @@ def section(ctx) -> list:
     if insts:
         fig, axes = ctx.subplots(len(insts), ncols=3, w=4.4, h=3.2)
         n = 0
+        color: dict[str, int] = {}  # one style per method across the panels
         for ax, inst in zip(axes, insts):
-            reps = ctx.representatives(df[df["instance"] == inst])
-            for i, r in enumerate(reps):
+            reps = _one_ls(ctx.representatives(df[df["instance"] == inst]), ls_methods)[:8]
+            for r in reps:
+                i = color.setdefault(r[0], len(color))
                 c = ctx.series.get((inst, *r), {}).get("curve2d/error_vs_psi")
                 if c is None or np.ndim(c) != 2 or len(c) == 0:
                     continue
@@ -73,11 +75,11 @@ def section(ctx) -> list:
                     c[:, 0],
                     c[:, 1],
                     marker="." if len(c) < 60 else None,
-                    lw=1.2,
-                    label=ctx.label(r[0], r[1], multi),
+                    lw=ctx.width(i),
+                    label=ctx.label(r[0], r[1], False),  # its backend may differ per task
                     **ctx.style(i),
                 )
-            n = max(n, len(reps))
+            n = len(color)
             ax.axhline(0, color="k", lw=0.6)
             ax.set_title(inst, fontsize=10)
             ax.set_xlabel("ψ [deg]")
@@ -89,7 +91,10 @@ def section(ctx) -> list:
                 fig,
                 "error_vs_psi",
                 f"Structural error φ(ψ) − φ̄(ψ) against the input angle ψ, per task; "
-                f"{ctx.rep_caption}.",
+                f"{ctx.rep_caption}; normal equations, QR and SVD give the same design, so "
+                f"one of them is drawn (at most eight lines). Verdict: none for the curves "
+                f"(every design is drawn whatever its verdicts; `meets_task` asks its largest "
+                f"|error| at the task points to be within the tolerance).",
             )
         )
     out.extend(_linkages(ctx, multi, ls_methods))
@@ -116,29 +121,20 @@ def _linkages(ctx, multi: bool, ls_methods: tuple[str, ...]) -> list:
             if "skeleton3d" in ctx.series.get((inst, *r), {})
         ]
         reps.sort(key=lambda r: pref.index(r[0]) if r[0] in pref else len(pref))
-        # one least-squares method is enough beside the others
-        seen_ls, pick = False, []
-        for r in reps:
-            if r[0] in ls_methods:
-                if seen_ls:
-                    continue
-                seen_ls = True
-            pick.append(r)
-        pick = pick[:4]
+        pick = _one_ls(reps, ls_methods)[:4]  # one least-squares method beside the others
         if not pick:
             continue
         fig, axes = ctx.subplots(len(pick), ncols=4, w=3.4, h=3.2)
         for ax, r in zip(axes, pick):
             s = ctx.series[(inst, *r)]
             sk = np.asarray(s["skeleton3d"], float)
-            psi = np.asarray(s.get("ts/psi_deg", []), float)
             idx = np.unique(np.linspace(0, len(sk) - 1, 5).round().astype(int))
             for j, f in enumerate(idx):
                 p = sk[f]
                 if not np.all(np.isfinite(p)):
                     continue
                 a = 0.35 + 0.65 * j / max(1, len(idx) - 1)
-                lab = f"ψ = {psi[f]:.0f}°" if len(psi) == len(sk) else f"frame {f}"
+                lab = f"input angle {j + 1} of {len(idx)}"  # the same labels in every panel
                 ax.plot(
                     p[:, 0],
                     p[:, 1],
@@ -161,10 +157,25 @@ def _linkages(ctx, multi: bool, ls_methods: tuple[str, ...]) -> list:
             ctx.figure(
                 fig,
                 f"linkage_{inst}",
-                f"`{inst}`: the synthesised four-bar drawn at five input angles across "
-                f"the task range (ground link dashed, coupler midpoint path grey), "
+                f"`{inst}`: the synthesised four-bar drawn at five input angles equally spaced "
+                f"over the range where it assembles (light to dark: first to last; ground link "
+                f"dashed, coupler midpoint path grey), "
                 f"per method (one least-squares method shown), from the series' "
-                f"`skeleton3d` joint positions.",
+                f"`skeleton3d` joint positions. Verdict: none (drawn whatever its verdicts; "
+                f"the panel title is the method).",
             )
         )
+    return out
+
+
+def _one_ls(reps: list, ls_methods: tuple[str, ...]) -> list:
+    """The representatives with only the first least-squares method (normal equations, QR and
+    SVD return the same design: their curves would coincide)."""
+    seen, out = False, []
+    for r in reps:
+        if r[0] in ls_methods:
+            if seen:
+                continue
+            seen = True
+        out.append(r)
     return out

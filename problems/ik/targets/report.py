@@ -35,12 +35,14 @@ def section(ctx) -> list:
                 "restarts_mean",
                 "err_median",
                 "limit_violations",
+                "false_claims",
             ],
             "IK on seeded random reachable poses per case (medians over repeats): share of targets "
             "solved (FK of the answer within tolerance and inside the joint limits, judged by the "
             "suite), time per pose (perf_counter_ns per target, failures included), its ratio to "
-            "the peer's median on the same targets in this run, iterations and restarts, and the "
-            "median final error. `rtb_ik_lm` (roboticstoolbox C++ `ik_LM`) is a peer.",
+            "the peer's median on the same targets in this run, iterations and restarts, the "
+            "median final error, and the targets the method claimed but did not reach (any makes "
+            "the case not `solved`). `rtb_ik_lm` (roboticstoolbox C++ `ik_LM`) is a peer.",
             df=df,
         ),
         ctx.para(
@@ -65,8 +67,8 @@ def section(ctx) -> list:
     insts = ctx.instances(det, ctx.max_instances)
     solvers = list(det.groupby(["method", "backend", "settings"], sort=True).groups)
     reps = set(ctx.representatives(df))
-    if len(solvers) > 10:
-        solvers = [s for s in solvers if s in reps]
+    if len(solvers) > 8:  # one backend per method, at most eight lines
+        solvers = [s for s in solvers if s in reps][:8]
     multi = ctx.multi_backend(det)
     fig, axes = ctx.subplots(len(insts), ncols=3, w=4.4, h=3.3)
     fig2, axes2 = ctx.subplots(len(insts), ncols=3, w=4.4, h=3.4)
@@ -85,7 +87,7 @@ def section(ctx) -> list:
                     np.concatenate([[t[0]], t]),
                     np.arange(len(t) + 1) / n,
                     where="post",
-                    lw=1.4,
+                    lw=ctx.width(i),
                     label=lab,
                     **ctx.style(i),
                 )
@@ -100,7 +102,7 @@ def section(ctx) -> list:
         ax.set_title(inst, fontsize=10)
         ax.grid(alpha=0.3, which="both")
         if data:
-            ax2.boxplot(data, showfliers=True, flierprops={"markersize": 2})
+            ctx.boxplot(ax2, data, showfliers=True, flierprops={"markersize": 2})
             ax2.set_xticks(range(1, len(labels) + 1), labels, rotation=40, ha="right", fontsize=8)
             ax2.set_yscale("log")
         ax2.set_ylabel("time per pose [s]")
@@ -118,6 +120,7 @@ def section(ctx) -> list:
             "Share of targets solved within a given time per pose, per method "
             "and robot (from the per-target detail table, repeat 0; a curve "
             "that ends below 1 leaves targets unsolved). Peers marked (peer).",
+            verdict=ctx.verdict_note["reached"],
         )
     )
     out.append(
@@ -127,6 +130,7 @@ def section(ctx) -> list:
             "Distribution of the time per pose (solved and unsolved targets) "
             "per method and robot: box = quartiles, whiskers 1.5 IQR, points "
             "beyond; log scale.",
+            verdict="Verdict: none (every target's time, reached or not).",
         )
     )
     return out

@@ -18,6 +18,8 @@ METRICS = (
     "qd_limit_ratio",
     "sigma_min_min",
     "step_time_median_s",
+    "step_residual_max",
+    "steps_unsolved",
 )
 
 
@@ -30,8 +32,10 @@ def section(ctx) -> list:
             METRICS,
             "Closed-loop IK along a path per case (medians over repeats): position tracking "
             "error, the peak joint speed ‖q̇‖ [rad/s] and its ratio to the joint limit, the "
-            "smallest singular value of J met, and the median time per step (perf_counter_ns). "
-            "Success = error within tolerance and joint speeds within limits.",
+            "smallest singular value of J met, the median time per step (perf_counter_ns), and "
+            "what `solved` rests on: the worst step's residual against the method's step "
+            "problem (in units of the tolerance; ≤ 1 is solved) and the steps that fail it. "
+            "`meets_task` = error within tolerance and joint speeds within limits.",
         )
     ]
     sweeps = [[(e, i) for e, i in g if e > 0] for g in ctx.sweep("eps", ctx.instances(df, 1000))]
@@ -40,24 +44,36 @@ def section(ctx) -> list:
     d = df[df["instance"].isin(list(eps_of))]
     if len(d) and d[qd_peak].notna().any():
         d = d.assign(_eps=d["instance"].map(eps_of))
-        fig, ax = ctx.plt.subplots(figsize=(6.4, 4.4))
+        fig, ax = ctx.plt.subplots(figsize=(6.4, 4.4), layout="constrained")
         multi = ctx.multi_backend(d)
         reps = set(ctx.representatives(d))
         k = 0
         for gi, g in enumerate(sweeps):
             cm = ctx.case_medians(d[d["instance"].isin([i for _, i in g])], [qd_peak, "_eps"])
             groups = list(cm.groupby(["method", "backend", "settings"], sort=True))
-            show = groups if len(groups) <= 12 else [x for x in groups if x[0] in reps]
-            for (m, b, s), h in show:
+            if len(groups) > 8:  # one line per method, then the eight of lowest peak speed
+                groups = [x for x in groups if x[0] in reps]
+                groups = sorted(groups, key=lambda x: x[1][qd_peak].median())[:8]
+            for (m, b, s), h in groups:
                 h = h.sort_values("_eps")
                 label = ctx.label(m, b, multi) + (f" · {s}" if s != "default" else "")
+                st = ctx.style(k)
                 ax.plot(
                     h["_eps"],
                     h[qd_peak],
-                    marker="o",
-                    lw=1.5,
+                    lw=ctx.width(k),
                     label=label + (f" · {g[0][1]}…" if len(sweeps) > 1 else ""),
-                    **ctx.style(k),
+                    **st,
+                )
+                meets = h["_meets"] >= 0.5
+                ax.plot(h["_eps"][meets], h[qd_peak][meets], "o", color=st["color"], ms=6)
+                ax.plot(
+                    h["_eps"][~meets],
+                    h[qd_peak][~meets],
+                    "o",
+                    mfc="white",
+                    color=st["color"],
+                    ms=6,
                 )
                 k += 1
         ax.set_xscale("log")
@@ -74,7 +90,10 @@ def section(ctx) -> list:
                 "singularity, log–log, per method (the pseudo-inverse grows like v/ε, "
                 "damped least squares stays bounded), over the instances that differ in ε only "
                 "(ε from the parameters run.json records); peak ‖q̇‖ is the `qd_peak` column "
-                "(median over repeats).",
+                "(median over repeats); at most eight lines (one backend per method, then the "
+                "lowest peaks). Filled marker: the case meets the task in most repeats; hollow: "
+                "it does not.",
+                verdict=ctx.verdict_note["meets_task"],
             )
         )
     # q̇ and sigma_min over time: the instance closest to the singularity, and one other
