@@ -141,10 +141,12 @@ def profile_figures(
     stem: str,
     title: str,
     what: str,
+    order: list[str] | None = None,
 ) -> tuple[list, list[str]]:
     """Performance profiles of the solvers in ``P`` (keys (method, backend, settings)), one per
-    shared problem set with ≥ MIN_PROBLEMS problems; returns (figures, notes on the sets
-    without a profile)."""
+    shared problem set with ≥ MIN_PROBLEMS problems, the legend in ``order`` (labels, best
+    first; default: by area under the curve); returns (figures, notes on the sets without a
+    profile)."""
     tab = P.table
     keys = list(dict.fromkeys(zip(tab["method"], tab["backend"], tab["settings"])))
     ran = {k: set() for k in keys}
@@ -173,6 +175,7 @@ def profile_figures(
             outdir,
             f"{stem}{'' if j == 0 else f'_{j + 1}'}.png",
             f"{title} ({len(r)} problems)",
+            order=order,
         )
         over = (
             f"over the {len(probs)} problems every plotted solver ran on"
@@ -185,8 +188,8 @@ def profile_figures(
             + (f" ({drop} that none of them solved left out)" if drop else "")
             + f": r = t / (fastest time on the problem), ρ(τ) = share of problems with r ≤ τ, "
             f"against log₂ τ; {P.how}; a problem a solver did not solve counts as r = ∞. Higher "
-            "and further left is better; the right end is the share solved. Legend ordered by "
-            "area under the curve"
+            "and further left is better; the right end is the share solved. Legend ordered "
+            + ("as the table ranks" if order else "by area under the curve")
             + (
                 f"; the best {len(lines)} drawn as lines, the other {len(band)} as a grey band "
                 f"(the range of their ρ): {', '.join(band)}"
@@ -363,6 +366,7 @@ def solver_blocks(
                 f"{prefix}_solvers_{_safe(m)}_{_safe(s)}" + ("" if j == 0 else f"_{j + 1}"),
                 f"{record.name}: {m} on its backends, {s} settings",
                 f"solve time of {what} over its backends",
+                order=[r.backend for r in rows],  # qpbenchmark's ranking, as the table
             )
             out.extend(figs)
             out.extend(Para(f"{what}: {n}.") for n in notes)

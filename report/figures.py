@@ -143,12 +143,18 @@ def _auc(x: np.ndarray, rho: np.ndarray) -> float:
 
 
 def performance_profile(
-    ratios: pd.DataFrame, outdir: Path, name: str, title: str, max_lines: int = MAX_LINES
+    ratios: pd.DataFrame,
+    outdir: Path,
+    name: str,
+    title: str,
+    max_lines: int = MAX_LINES,
+    order: list | None = None,
 ) -> tuple[str, list[str], list[str]]:
     """ratios: problems × solvers (r_ps, inf on failure). Step plot of ρ_s against log₂ τ,
-    legend ordered by area under the curve (best first). With more than ``max_lines`` solvers
-    the best ``max_lines − 1`` are drawn as lines and the others as one grey band (the range
-    of their ρ). Returns (file name, solvers drawn as lines, solvers in the band)."""
+    legend in ``order`` (best first; default: by area under the curve). With more than
+    ``max_lines`` solvers the first ``max_lines − 1`` are drawn as lines and the others as one
+    grey band (the range of their ρ). Returns (file name, solvers drawn as lines, solvers in
+    the band)."""
     fig, ax = plt.subplots(figsize=(8.2, 4.4), layout="constrained")
     fin = ratios.to_numpy(float)
     fin = fin[np.isfinite(fin)]
@@ -160,7 +166,10 @@ def performance_profile(
         rho = np.append(rho, rho[-1])
         curves[s] = (x, rho)
         scores[s] = _auc(x, rho)
-    order = sorted(curves, key=lambda s: (-scores[s], str(s)))
+    if order is None:
+        order = sorted(curves, key=lambda s: (-scores[s], str(s)))
+    else:
+        order = [s for s in order if s in curves] + [s for s in curves if s not in order]
     lines, band = (
         (order, [])
         if len(order) <= max_lines

@@ -195,7 +195,11 @@ def test_every_family_has_its_section_and_figures(full):
     md = md_path.read_text()
     for fam in FAMILIES + ["testqp"]:
         sec = family_md(md, fam)
-        assert "sgm ×best" in sec and "Dolan–Moré" in sec, fam
+        for part in ("### Solvers", "### Algorithms", "### Runs", "### Quality"):
+            assert part in sec, (fam, part)
+        assert "cases not successful" in sec, fam
+    # three instances and two methods: the algorithms are compared in a profile
+    assert "Dolan–Moré" in family_md(md, "ik_tracking")
     assert "could not be built" not in md
     for needle in [
         "ik_tracking_qd_peak_vs_eps.png",
@@ -216,13 +220,58 @@ def test_every_family_has_its_section_and_figures(full):
         assert not any("published" in c.lower() for r in rows for c in r)
 
 
-def test_every_caption(full):
+def test_every_caption_names_its_verdict(full):
     _, md_path, _ = full
     md = md_path.read_text()
     n_tables = len(md_tables(md))
     n_figs = len(re.findall(r"^!\[", md, re.MULTILINE))
-    assert len(re.findall(r"^\*Table \d+\. .{40,}\*$", md, re.MULTILINE)) == n_tables
-    assert len(re.findall(r"^\*Figure \d+\. .{40,}\*$", md, re.MULTILINE)) == n_figs
+    tables = re.findall(r"^\*Table \d+\. (.{40,})\*$", md, re.MULTILINE)
+    figs = re.findall(r"^\*Figure \d+\. (.{40,})\*$", md, re.MULTILINE)
+    assert len(tables) == n_tables and len(figs) == n_figs
+    for cap in tables + figs:
+        assert re.search(r"Verdicts?: (none|`(solved|meets_task|success)`|per target)", cap), cap
+
+
+def test_no_figure_has_more_than_eight_lines(full):
+    """What every figure held as the report drew it (report/figures.json): per panel at most
+    eight curves told apart by the legend and at most eight without a legend entry."""
+    run, _, _ = full
+    stats = json.loads((run / "report" / "figures.json").read_text())
+    md_imgs, _ = images_referenced(run / "report")
+    assert set(stats) == set(md_imgs)
+    for name, st in stats.items():
+        for ax in st["axes"]:
+            assert ax["legend"] <= 8, (name, ax)
+            assert ax["unlabelled"] <= 8, (name, ax)
+            assert ax["curves"] - ax["unlabelled"] <= 8, (name, ax)
+
+
+def test_fewer_than_three_problems_get_a_table_not_a_profile(full):
+    run, md_path, _ = full
+    sec = family_md(md_path.read_text(), "testqp")  # qp on 3 backends, 2 instances
+    solvers = [h for _, h, _ in md_tables(sec) if "qpbenchmark sgm ×best" in h]
+    assert solvers, "no solver table"
+    assert "fewer than 3" in sec and "Dolan–Moré" not in sec
+    assert not list((run / "report").glob("testqp_*profile*")) and not list(
+        (run / "report").glob("testqp_solvers_*.png")
+    )
+
+
+def test_overview_ranks_per_method_and_per_instance(full):
+    run, md_path, _ = full
+    md = md_path.read_text()
+    ov = re.search(r"^## Overview$(.*?)(?=^## )", md, re.DOTALL | re.MULTILINE).group(1)
+    assert "fastest of the most successful" not in md
+    tabs = md_tables(ov)
+    solvers = next(rows for _, h, rows in tabs if "best backend" in h)
+    algos = next(rows for _, h, rows in tabs if "best method · backend" in h)
+    # failure counts beside the times, never folded into them
+    assert all(re.fullmatch(r"\d+/\d+ solved", r[3]) for r in solvers)
+    assert all(r[3].startswith("meets task ") for r in algos)
+    # one best algorithm per instance of each family
+    for fam in FAMILIES:
+        insts = set(pd.read_csv(run / f"{fam}.csv")["instance"])
+        assert {r[1] for r in algos if r[0] == fam} == insts, fam
 
 
 def test_images_exist_and_all_are_used(full, single):
@@ -249,15 +298,19 @@ def test_table_rows_match_csv_cases(full, fam):
     assert len(quality) == 1
     got = [(r[0], strip_peer(r[1]), r[2], r[3]) for r in quality[0]]
     assert len(got) == len(set(got)) and set(got) == cases
-    summary = [rows for _, h, rows in tables if "sgm ×best" in h]
+    summary = [rows for _, h, rows in tables if "cases not successful" in h]
     assert len(summary) == 1
     solvers = {(strip_peer(r[0]), r[1], r[2]) for r in summary[0]}
     assert solvers == {c[1:] for c in cases}
     assert len(summary[0]) == len(solvers)
-    assert min(float(r[6]) for r in summary[0] if r[6] != "–") == 1.0
     status = [rows for _, h, rows in tables if "total" in h]
     df = pd.read_csv(run / f"{fam}.csv")
     assert sum(int(r[-1]) for r in status[0]) == len(df)
+    # the verdict counts of the summary are the CSV's
+    hdr = next(h for _, h, _ in tables if "cases not successful" in h)
+    for col in ("solved", "meets_task", "success"):
+        i = hdr.index("meets task" if col == "meets_task" else col)
+        assert sum(int(r[i]) for r in summary[0]) == int(df[col].sum()), col
 
 
 def test_failures_are_shown(full):
@@ -394,6 +447,69 @@ def test_aggregates():
     assert list(r["a"]) == [1.0, 2.0, np.inf] and list(r["b"]) == [2.0, 1.0, 1.0]
     _, rho = profile_curve(r["a"])
     assert rho[0] == pytest.approx(1 / 3) and rho[-1] == pytest.approx(2 / 3)
+
+
+def test_qpbenchmark_sgm_charges_the_time_limit():
+    from report.aggregate import sgm_charged
+
+    # shift 10 s: exp((ln 11 + ln 110) / 2) − 10 = √1210 − 10
+    assert sgm_charged([1.0, 2.0], [True, False], 100.0) == pytest.approx(1210**0.5 - 10)
+    assert sgm_charged([1.0, 1.0], [True, True], 100.0) == pytest.approx(1.0)
+
+
+def _problems(rows):
+    from report.comparisons import Problems
+
+    tab = pd.DataFrame(rows, columns=["method", "backend", "problem", "ok", "t"])
+    tab = tab.assign(settings="default", instance=tab["problem"])
+    return Problems(tab, "instance", "test times", "solved")
+
+
+def test_a_profile_keeps_eight_lines_and_bands_the_rest(tmp_path):
+    from report import figures
+    from report.comparisons import profile_figures
+
+    rng = np.random.default_rng(0)
+    rows = [
+        ("m", f"b{j:02d}", f"p{i}", bool(rng.random() > 0.1), float(rng.uniform(1, 10)))
+        for j in range(25)
+        for i in range(12)
+    ]
+    figs, notes = profile_figures(_problems(rows), lambda k: k[1], tmp_path, "x", "t", "w")
+    assert len(figs) == 1 and not notes
+    st = figures.STATS[figs[0].path]
+    assert st["max_legend"] == 8 and st["axes"][0]["bands"] == 1
+    assert "grey band" in figs[0].caption and "18" in figs[0].caption
+
+
+def test_one_problem_gets_no_profile(tmp_path):
+    from report.comparisons import profile_figures
+
+    rows = [("m", f"b{j:02d}", "p0", True, 1.0 + j) for j in range(25)]
+    figs, notes = profile_figures(_problems(rows), lambda k: k[1], tmp_path, "x", "t", "w")
+    assert figs == [] and len(notes) == 1 and "fewer than 3" in notes[0]
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_profiles_are_drawn_over_shared_problems_only(tmp_path):
+    """issue 13 §6: `fast` ran on 3 problems only, `slow` on 5; judged on the 3 both ran,
+    `fast` is fastest on every one of them (ρ(1) = 1), not punished for the other two."""
+    from report.comparisons import profile_figures, shared_sets
+
+    rows = [("m", "fast", f"p{i}", True, 1.0) for i in range(3)]
+    rows += [("m", "slow", f"p{i}", True, 2.0) for i in range(5)]
+    rows += [("m", "other", f"p{i}", True, 3.0) for i in range(5)]
+    groups = shared_sets(
+        {
+            "fast": {"p0", "p1", "p2"},
+            "slow": set(map("p{}".format, range(5))),
+            "other": set(map("p{}".format, range(5))),
+        }
+    )
+    assert groups[0] == (["slow", "other"], ["p0", "p1", "p2", "p3", "p4"])
+    assert groups[1] == (["fast", "slow", "other"], ["p0", "p1", "p2"])
+    figs, _ = profile_figures(_problems(rows), lambda k: k[1], tmp_path, "x", "t", "w")
+    assert len(figs) == 2 and "over the 3 problems" in figs[1].caption
 
 
 def test_html_in_headless_chromium(full):
