@@ -117,6 +117,7 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
     meta["status"] = "running"
     meta["cases"] = len({j.key for j in jobs})
     meta["jobs"] = len(jobs)
+    meta["timeout"] = max((j.time_limit or 0.0 for j in jobs), default=0.0) or None  # per job, s
     meta["families"] = family_records(jobs)
     write_json(run_dir / "run.json", meta)
     print(

@@ -56,7 +56,8 @@ class Run:
 
     @property
     def timeout_s(self) -> tuple[float, bool]:
-        """The run's per-case time limit and whether it was given on the command line."""
+        """The run's per-case time limit and whether it is known (recorded in run.json, or on
+        the command line) rather than assumed (the default)."""
         for k in ("timeout", "timeout_s"):
             if isinstance(self.meta.get(k), (int, float)):
                 return float(self.meta[k]), True

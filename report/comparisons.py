@@ -381,16 +381,22 @@ def _safe(s: str) -> str:
 
 
 def _primary_key(value: float, direction: str) -> float:
+    """Sort key of a primary-metric value: to three significant digits (as the tables show
+    it; differences below that are a solver's accuracy, not the answer's quality), the
+    better first."""
     if not np.isfinite(value):
         return math.inf
-    return -value if direction == "higher" else value
+    v = float(f"{value:.3g}")
+    return -v if direction == "higher" else v
 
 
 def algorithm_ranking(df: pd.DataFrame, record: FamilyRecord) -> pd.DataFrame:
-    """Per instance × method, its best backend × settings on that instance, and the methods
-    ranked within the instance: by ``meets_task`` (share of repeats), then the primary metric
-    (its direction), then median solve time. Columns: instance, method, backend, settings,
-    meets, solved, primary, t, rank."""
+    """Per instance × method, its best backend × settings on that instance — most repeats
+    meeting the task, then most ``solved`` (a backend that did not solve the method's problem
+    does not stand for it), then the primary metric, then median solve time — and the methods
+    ranked within the instance by ``meets_task`` (share of repeats), then the primary metric
+    (its direction, to three significant digits), then median solve time. Columns: instance,
+    method, backend, settings, meets, solved, primary, t, rank."""
     ran = df[df["status"] != "skipped"]
     prim = record.primary if record.primary in ran else ""
     direction = record.metric(prim).direction if prim else ""
@@ -407,12 +413,16 @@ def algorithm_ranking(df: pd.DataFrame, record: FamilyRecord) -> pd.DataFrame:
     c = d.groupby(KEY, sort=False).agg(**agg).reset_index()
     if not prim:
         c["primary"] = np.nan
+    c["_pick"] = [
+        (-mt, -sv, _primary_key(p, direction), _nan_last(t))
+        for mt, sv, p, t in zip(c["meets"], c["solved"], c["primary"], c["t"])
+    ]
     c["_key"] = [
         (-mt, _primary_key(p, direction), _nan_last(t))
         for mt, p, t in zip(c["meets"], c["primary"], c["t"])
     ]
-    best = c.sort_values("_key", kind="stable").groupby(["instance", "method"], sort=False).head(1)
-    best = best.sort_values(["instance", "_key"], kind="stable")
+    best = c.sort_values("_pick", kind="stable").groupby(["instance", "method"], sort=False).head(1)
+    best = best.sort_values(["instance", "_key"], kind="stable").drop(columns="_pick")
     best["rank"] = best.groupby("instance").cumcount() + 1
     return best.drop(columns="_key").reset_index(drop=True)
 
@@ -468,9 +478,10 @@ def algorithm_blocks(
             ],
             body,
             f"Algorithms per instance: each method on its best backend × settings on that "
-            f"instance, ranked by the share of repeats that meet the task, then {pdoc}, then "
-            f"median solve time; the best in bold (its verdict `solved` beside, for "
-            f"information). {VERDICT_NOTE['meets_task']}",
+            f"instance (most repeats meeting the task, then most `solved`, then the primary "
+            f"metric, then time), ranked by the share of repeats that meet the task, then "
+            f"{pdoc} (to three significant digits), then median solve time; the best in bold "
+            f"(its verdict `solved` beside, for information). {VERDICT_NOTE['meets_task']}",
             align=["l", "r", "l", "l", "r", "r", "r", "r"],
         )
     ]

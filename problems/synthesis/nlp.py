@@ -75,16 +75,19 @@ def _feasible(task: SynthesisInstance, k, mu_min_deg: float) -> bool:
 @dataclass
 class StructuralProblem:
     """The NLP a structural method poses (phase 2): min f(x) s.t. lbg ≤ g(x) ≤ ubg, lbx ≤ x ≤
-    ubx, x = k (RMS) or (k, t) (minimax epigraph), as casadi functions of x — what the verdict
-    ``solved`` re-measures feasibility and stationarity on (evaluate)."""
+    ubx, x = k (RMS) or (k, t) (minimax epigraph) — what the verdict ``solved`` re-measures
+    feasibility and stationarity on (evaluate). ``sym`` holds the casadi expressions (x, f,
+    g); their function and derivatives are built on first use, in evaluate, outside the
+    method's timed setup."""
 
     kind: str  # "rms" | "max"
     branch: int
-    fg: Any  # casadi Function x -> (f, ∇f, g, ∂g/∂x)
+    sym: tuple  # casadi (x, f, g)
     lbx: np.ndarray
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
+    _fg: Any = None
 
     def variables(self, task: SynthesisInstance, k: np.ndarray) -> np.ndarray:
         """The NLP's x for design k: k itself, or (k, t) with the tightest t = max|e| [deg]."""
@@ -94,7 +97,12 @@ class StructuralProblem:
 
     def kkt(self, x: np.ndarray, active_tol: float) -> KKT:
         """Constraint violation and stationarity at x (bench/verdicts.py ``nlp_kkt``)."""
-        _, gf, g, J = (np.asarray(v, float) for v in self.fg(x))
+        if self._fg is None:
+            import casadi as ca
+
+            xs, f, g = self.sym
+            self._fg = ca.Function("fg", [xs], [ca.gradient(f, xs), g, ca.jacobian(g, xs)])
+        gf, g, J = (np.asarray(v, float) for v in self._fg(x))
         return nlp_kkt(
             x, gf.ravel(), g.ravel(), J, self.lbx, self.ubx, self.lbg, self.ubg, active_tol
         )
@@ -156,11 +164,10 @@ def _structural_nlp(ctx: Ctx, kind: str) -> Callable[[], SynthesisOutput]:
     h2 = nb.build({"x": x, "f": f, "g": ca.vertcat(*g2)})
     lbg1, ubg1 = np.concatenate(lbg), np.concatenate(ubg)
     lbg2, ubg2 = np.concatenate(lbg2), np.concatenate(ubg2)
-    gg = ca.vertcat(*g2)
     problem = StructuralProblem(
         kind,
         branch,
-        ca.Function("fg", [x], [f, ca.gradient(f, x), gg, ca.jacobian(gg, x)]),
+        (x, f, ca.vertcat(*g2)),
         np.asarray(lbx, float),
         np.asarray(ubx, float),
         lbg2,

@@ -14,7 +14,7 @@ from problems.kinematics import error_norms
 
 METRICS = (
     Metric("targets", "", "", "targets"),
-    Metric("success_rate", "fraction", "higher", "solved"),
+    Metric("success_rate", "fraction", "higher", "targets reached"),
     Metric("time_median_s", "s", "", "time/pose median"),
     Metric("time_mean_s", "s", "", "mean"),
     Metric("time_p95_s", "s", "", "p95"),

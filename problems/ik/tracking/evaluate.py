@@ -72,17 +72,20 @@ class StepVerdict:
     why: str
 
 
-def _damping(ctx: Ctx, J: np.ndarray) -> float:
-    """λ = k² of the step, as the method chooses it (inverses.py)."""
+def _damping(ctx: Ctx, a: Along) -> np.ndarray:
+    """λ = k² of every step, as the method chooses it (inverses.py): 0 for J⁻¹, k² for DLS and
+    the QP, the schedule's value from σ_min(J) (Chiaverini) or w(J) (Nakamura) for the
+    adaptive DLS."""
     name, mp = ctx.method.name, ctx.method_params
+    K = len(a.J)
     if name == "jacobian_inverse":
-        return 0.0
+        return np.zeros(K)
     if name in ("dls", "qp"):
-        return mp["k"] ** 2
+        return np.full(K, mp["k"] ** 2)
     if mp["schedule"] == "chiaverini":
-        sig = np.linalg.svd(J, compute_uv=False)[-1]
-        return chiaverini_damping(sig, mp["sigma0"], mp["lam_max"]) ** 2
-    return nakamura_damping(manipulability(J), mp["w0"], mp["lam_max"]) ** 2
+        return np.array([chiaverini_damping(s, mp["sigma0"], mp["lam_max"]) ** 2 for s in a.sig])
+    w = [manipulability(J) for J in a.J]
+    return np.array([nakamura_damping(x, mp["w0"], mp["lam_max"]) ** 2 for x in w])
 
 
 def step_verdict(ctx: Ctx, a: Along, qd: np.ndarray, eps: float, qp_failures: int) -> StepVerdict:
@@ -96,32 +99,35 @@ def step_verdict(ctx: Ctx, a: Along, qd: np.ndarray, eps: float, qp_failures: in
       √n ε / λ_min(JᵀJ + k²1) — the distance a KKT point at tolerance ε may have — from the
       step's exact optimum q̇* (the unconstrained solve where it is inside the box, else
       scipy's bounded-variable least squares, an active-set method; KKT checked).
+
+    Returns the worst step's residual in units of its tolerance (≤ 1: solved).
     """
-    name = ctx.method.name
     K = len(qd)
-    res = np.zeros(K)
-    if name == "qp":
-        lim = ctx.instance.robot.qd_max
-        for k in range(K):
-            res[k] = _qp_step_ratio(a.J[k], a.u[k], ctx.method_params["k"], lim, qd[k], eps)
+    if K == 0:
+        return StepVerdict(False, math.nan, 0, "no step")
+    J, u, x = a.J[:K], a.u[:K], qd
+    lam = _damping(ctx, a)[:K]
+    n = J.shape[2]
+    JtJ = np.einsum("kji,kjl->kil", J, J) + lam[:, None, None] * np.eye(n)
+    Jtu = np.einsum("kji,kj->ki", J, u)
+    if ctx.method.name == "qp":
+        k = ctx.method_params["k"]
+        res = _qp_steps(J, u, JtJ, Jtu, k, ctx.instance.robot.qd_max, x, eps)
     else:
-        for k in range(K):
-            J, u, x = a.J[k], a.u[k], qd[k]
-            lam = _damping(ctx, J)
-            if lam == 0.0 and J.shape[0] == J.shape[1]:
-                A, rhs = J, u
-            else:  # the normal equations (J⁺ of a non-square J: its least-squares system)
-                A, rhs = J.T @ J + lam * np.eye(J.shape[1]), J.T @ u
-            den = np.abs(A).sum(1).max() * np.abs(x).max() + np.abs(rhs).max()
-            r = np.abs(A @ x - rhs).max()
-            res[k] = r / den / eps if den > 0 else (0.0 if r == 0 else math.inf)
+        direct = (lam == 0.0) if J.shape[1] == n else np.zeros(K, bool)
+        A = np.where(direct[:, None, None], J, JtJ) if J.shape[1] == n else JtJ
+        rhs = np.where(direct[:, None], u, Jtu) if J.shape[1] == n else Jtu
+        r = np.abs(np.einsum("kij,kj->ki", A, x) - rhs).max(1)
+        den = np.abs(A).sum(2).max(1) * np.abs(x).max(1) + np.abs(rhs).max(1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            res = np.where(den > 0, r / den / eps, np.where(r == 0, 0.0, np.inf))
     bad = ~(res <= 1.0)
-    worst = float(np.nanmax(res)) if K else math.nan
+    worst = float(np.nanmax(np.where(np.isnan(res), np.inf, res)))
     if qp_failures:
         return StepVerdict(False, worst, int(bad.sum()), f"{qp_failures} QP steps failed")
     if bad.any():
         k = int(np.argmax(np.where(np.isfinite(res), res, np.inf)))
-        what = "from the step QP's optimum" if name == "qp" else "backward error"
+        what = "from the step QP's optimum" if ctx.method.name == "qp" else "backward error"
         return StepVerdict(
             False,
             worst,
@@ -131,24 +137,24 @@ def step_verdict(ctx: Ctx, a: Along, qd: np.ndarray, eps: float, qp_failures: in
     return StepVerdict(True, worst, 0, "")
 
 
-def _qp_step_ratio(J, u, k, lim, x, eps) -> float:
-    """‖x − x*‖∞ over its tolerance √n ε / μ for the step QP (see :func:`step_verdict`)."""
+def _qp_steps(J, u, P, Jtu, k, lim, x, eps) -> np.ndarray:
+    """Per step ‖x − x*‖∞ over its tolerance √n ε / μ for the step QP (see
+    :func:`step_verdict`); ∞ where no trusted reference is found."""
     from scipy.optimize import lsq_linear
 
-    n = J.shape[1]
-    P = J.T @ J + k * k * np.eye(n)
-    c = -(J.T @ u)
-    x_ref = np.linalg.solve(P, -c)
-    if (np.abs(x_ref) > lim).any():
-        A = np.vstack([J, k * np.eye(n)])
-        b = np.concatenate([u, np.zeros(n)])
-        x_ref = lsq_linear(A, b, bounds=(-lim, lim), method="bvls", tol=1e-13).x
+    n = J.shape[2]
+    x_ref = np.linalg.solve(P, Jtu[..., None])[..., 0]  # the unconstrained optimum
+    for i in np.flatnonzero((np.abs(x_ref) > lim).any(1)):  # a bound is active: bvls
+        A = np.vstack([J[i], k * np.eye(n)])
+        b = np.concatenate([u[i], np.zeros(n)])
+        x_ref[i] = lsq_linear(A, b, bounds=(-lim, lim), method="bvls", tol=1e-13).x
     # the reference is a KKT point: its natural residual ‖x − clip(x − ∇f)‖ vanishes
-    nat = np.abs(x_ref - np.clip(x_ref - (P @ x_ref + c), -lim, lim)).max()
-    mu = np.linalg.eigvalsh(P)[0]
-    if nat > 1e-9 * (1.0 + np.abs(c).max()):
-        return math.inf  # no trusted reference for this step (never seen; reported as unsolved)
-    return float(np.abs(x - x_ref).max() / (math.sqrt(n) * eps / mu))
+    g = np.einsum("kij,kj->ki", P, x_ref) - Jtu
+    nat = np.abs(x_ref - np.clip(x_ref - g, -lim, lim)).max(1)
+    trusted = nat <= 1e-9 * (1.0 + np.abs(Jtu).max(1))
+    mu = np.linalg.eigvalsh(P)[:, 0]
+    ratio = np.abs(x - x_ref).max(1) / (math.sqrt(n) * eps / mu)
+    return np.where(trusted, ratio, np.inf)
 
 
 def evaluate(ctx: Ctx, out: IkTrackingOutput) -> Outcome:
