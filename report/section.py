@@ -59,7 +59,6 @@ class SectionContext:
     style = staticmethod(style)
     width = staticmethod(width)
     boxplot = staticmethod(boxplot)
-    verdict_note = VERDICT_NOTE
     subplots = staticmethod(subplots)
     legend = staticmethod(legend)
     # formatting
@@ -220,6 +219,12 @@ class SectionContext:
     @staticmethod
     def para(text: str) -> Para:
         return Para(text)
+
+    @staticmethod
+    def verdict(name: str) -> str:
+        """The caption sentence naming a verdict: ``solved``, ``meets_task``, ``success`` or
+        ``reached`` (per IK target)."""
+        return VERDICT_NOTE[name]
 
     def figure(self, fig, what: str, caption: str, verdict: str = "") -> Figure:
         """Save ``fig`` as ``<family>_<what>.png`` in the report folder (and close it).

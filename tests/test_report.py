@@ -198,8 +198,10 @@ def test_every_family_has_its_section_and_figures(full):
         for part in ("### Solvers", "### Algorithms", "### Runs", "### Quality"):
             assert part in sec, (fam, part)
         assert "cases not successful" in sec, fam
-    # three instances and two methods: the algorithms are compared in a profile
-    assert "Dolan–Moré" in family_md(md, "ik_tracking")
+    # 120 targets: the algorithms are compared in a profile; ik_tracking's methods meet the
+    # task on 2 of its 3 instances only: fewer than 3 problems, a table and no profile
+    assert "Dolan–Moré" in family_md(md, "ik_targets")
+    assert "fewer than 3" in family_md(md, "ik_tracking")
     assert "could not be built" not in md
     for needle in [
         "ik_tracking_qd_peak_vs_eps.png",

@@ -120,7 +120,7 @@ def section(ctx) -> list:
             "Share of targets solved within a given time per pose, per method "
             "and robot (from the per-target detail table, repeat 0; a curve "
             "that ends below 1 leaves targets unsolved). Peers marked (peer).",
-            verdict=ctx.verdict_note["reached"],
+            verdict=ctx.verdict("reached"),
         )
     )
     out.append(

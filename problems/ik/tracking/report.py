@@ -58,6 +58,7 @@ def section(ctx) -> list:
                 h = h.sort_values("_eps")
                 label = ctx.label(m, b, multi) + (f" · {s}" if s != "default" else "")
                 st = ctx.style(k)
+                colour = st.get("color")
                 ax.plot(
                     h["_eps"],
                     h[qd_peak],
@@ -66,13 +67,13 @@ def section(ctx) -> list:
                     **st,
                 )
                 meets = h["_meets"] >= 0.5
-                ax.plot(h["_eps"][meets], h[qd_peak][meets], "o", color=st["color"], ms=6)
+                ax.plot(h["_eps"][meets], h[qd_peak][meets], "o", color=colour, ms=6)
                 ax.plot(
                     h["_eps"][~meets],
                     h[qd_peak][~meets],
                     "o",
                     mfc="white",
-                    color=st["color"],
+                    color=colour,
                     ms=6,
                 )
                 k += 1
@@ -93,7 +94,7 @@ def section(ctx) -> list:
                 "(median over repeats); at most eight lines (one backend per method, then the "
                 "lowest peaks). Filled marker: the case meets the task in most repeats; hollow: "
                 "it does not.",
-                verdict=ctx.verdict_note["meets_task"],
+                verdict=ctx.verdict("meets_task"),
             )
         )
     # q̇ and sigma_min over time: the instance closest to the singularity, and one other
