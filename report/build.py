@@ -132,36 +132,8 @@ def overview(run: Run, picks: dict[str, tuple[list[Pick], list[Pick]]]) -> Secti
     sec = Section("Overview", level=2)
     if not picks:
         return sec.add(Para("This run has no result rows yet."))
-    rows_s = [
-        [
-            p.family,
-            p.what,
-            p.best,
-            p.verdict,
-            p.value,
-            p.time,
-            p.runner_up,
-            p.runner_verdict,
-            p.ratio,
-        ]
-        for s, _ in picks.values()
-        for p in s
-    ]
-    rows_a = [
-        [
-            p.family,
-            p.what,
-            p.best,
-            p.verdict,
-            p.value,
-            p.time,
-            p.runner_up,
-            p.runner_verdict,
-            p.ratio,
-        ]
-        for _, a in picks.values()
-        for p in a
-    ]
+    rows_s = [p.row() for s, _ in picks.values() for p in s]
+    rows_a = [p.row() for _, a in picks.values() for p in a]
     counts = []
     for fam, df in run.frames.items():
         ran = df[df["status"] != "skipped"]

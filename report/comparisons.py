@@ -525,6 +525,20 @@ class Pick:
     runner_verdict: str
     ratio: str  # runner-up ÷ best
 
+    def row(self) -> list[str]:
+        """The overview's table row."""
+        return [
+            self.family,
+            self.what,
+            self.best,
+            self.verdict,
+            self.value,
+            self.time,
+            self.runner_up,
+            self.runner_verdict,
+            self.ratio,
+        ]
+
 
 def solver_picks(family: str, P: Problems, limit: float) -> list[Pick]:
     """The best backend per method × settings and its runner-up (qpbenchmark's ranking), in

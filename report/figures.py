@@ -117,13 +117,25 @@ def subplots(n: int, ncols: int = 3, w: float = 4.2, h: float = 3.2, **kw):
 
 def legend(ax, n: int = 0) -> None:
     """The legend outside the data, right of ``ax``, naming every labelled line of the
-    figure's panels once (two columns beyond 25 entries)."""
+    figure's panels once (two columns beyond 25 entries). A label drawn in several panels is
+    given the style of its first line everywhere, so that one legend is true of every panel."""
     handles, labels = [], []
     for a in ax.figure.axes:
         for h, lab in zip(*a.get_legend_handles_labels()):
             if lab not in labels:
                 handles.append(h)
                 labels.append(lab)
+            elif isinstance(h, Line2D):
+                first = handles[labels.index(lab)]
+                if isinstance(first, Line2D):
+                    h.set(
+                        color=first.get_color(),
+                        linestyle=first.get_linestyle(),
+                        linewidth=first.get_linewidth(),
+                        marker=first.get_marker(),
+                        markerfacecolor=first.get_markerfacecolor(),
+                        markeredgecolor=first.get_markeredgecolor(),
+                    )
     if not handles:
         return
     ax.legend(

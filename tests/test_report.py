@@ -550,3 +550,26 @@ def test_html_in_headless_chromium(full):
     for err in (dom.stderr, shot.stderr):
         assert not re.findall(r":CONSOLE\(?\d*\)?[:\]].*", err), err[-2000:]
     shutil.rmtree(report.parent / ".chromium", ignore_errors=True)
+
+
+def test_one_legend_is_true_of_every_panel(tmp_path):
+    """A label drawn in two panels with different styles: the legend (outside the data) gives
+    it its first style everywhere (min_time's phase plane had toppra in two colours)."""
+    from report.figures import figure_stats, legend, save, style, subplots
+
+    fig, axes = subplots(2, ncols=2)
+    x = np.linspace(0.0, 1.0, 20)
+    axes[0].plot(x, x, label="a", **style(0))
+    axes[0].plot(x, x**2, label="b", **style(1))
+    axes[1].plot(x, x**2, label="b", **style(0))
+    axes[1].plot(x, x, label="a", **style(1))
+    legend(axes[-1])
+    by = [
+        {ln.get_label(): (ln.get_color(), ln.get_linestyle()) for ln in a.get_lines()} for a in axes
+    ]
+    assert by[0] == by[1]
+    leg = axes[-1].get_legend()
+    assert [t.get_text() for t in leg.get_texts()] == ["a", "b"]
+    assert leg.get_bbox_to_anchor().x0 > axes[-1].get_window_extent().x1 - 1  # outside
+    assert figure_stats(fig)["max_unlabelled"] == 0
+    save(fig, tmp_path, "x.png")
