@@ -351,7 +351,9 @@ def solver_blocks(
                     f"Solvers of {what}: {scope} ({P.unit}), ranked as qpbenchmark ranks "
                     f"them — by its shifted geometric mean of solve time with shift "
                     f"{QPBENCH_SHIFT_S:g} s and every problem not solved charged {limit_text} "
-                    f"(last column, ÷ the best: most problems solved first, then time). The "
+                    f"(last column, ÷ the best: most problems solved first, then time; "
+                    f"qpbenchmark charges the limit to runs without a solution and judges "
+                    f"accuracy apart, here every run not `solved` is charged it). The "
                     f"sgm beside the counts runs over the problems each backend solved, "
                     f"sh = {fmt_time(shift)}, nothing charged; {P.how}. "
                     f"{VERDICT_NOTE[P.verdict]}",
