@@ -528,6 +528,11 @@ def families() -> dict[str, Family]:
         for entry in problems.FAMILIES:
             fam = _load_entry(entry)
             found[fam.name] = fam
+        from .plugins import family_plugins  # installed plugins (entry points), after ours
+
+        for p in family_plugins():
+            if p.available and p.obj.name not in found:
+                found[p.obj.name] = p.obj
         _FAMILIES = found
     if test_fixtures_enabled() and "testqp" not in _FAMILIES:
         fam = _load_test_family()

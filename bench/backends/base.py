@@ -34,6 +34,7 @@ class BackendInfo:
     version: str = ""
     reason: str = ""
     factory: Callable[..., Any] | None = None
+    package: str = ""  # the plugin distribution it comes from ("" = this repository)
 
     def row(self) -> dict[str, Any]:
         return {
@@ -42,6 +43,7 @@ class BackendInfo:
             "available": self.available,
             "version": self.version,
             "reason": self.reason,
+            "package": self.package,
         }
 
 

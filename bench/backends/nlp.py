@@ -144,7 +144,10 @@ _INFOS: dict[str, BackendInfo] | None = None
 def _infos() -> dict[str, BackendInfo]:
     global _INFOS
     if _INFOS is None:
+        from bench.plugins import backend_infos  # installed plugins, after our own
+
         _INFOS = {i.name: i for i in _probe_infos()}
+        _INFOS.update({i.name: i for i in backend_infos("nlp") if i.name not in _INFOS})
     return _INFOS
 
 

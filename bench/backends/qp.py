@@ -259,7 +259,10 @@ def _collect(module_names: tuple[str, ...], kind: str) -> dict[str, BackendInfo]
 def _registry() -> dict[str, BackendInfo]:
     global _REGISTRY
     if _REGISTRY is None:
+        from bench.plugins import backend_infos  # installed plugins, after our own
+
         _REGISTRY = _collect(_QP_MODULES, "qp")
+        _REGISTRY.update({i.name: i for i in backend_infos("qp") if i.name not in _REGISTRY})
     return _REGISTRY
 
 

@@ -247,18 +247,28 @@ _BUILDERS: dict[str, Callable[[], Robot]] = {
 }
 
 
+def _builders() -> dict[str, Callable[[], Robot]]:
+    """The built-in robots, then those of installed plugins (``trajbench.robots``) that load
+    and do not reuse a built-in name (problems/robots/plugins.py)."""
+    from problems.robots.plugins import robot_builders
+
+    extra = {n: p.obj for n, p in robot_builders().items() if p.available and n not in _BUILDERS}
+    return {**_BUILDERS, **extra}
+
+
 def list_robots() -> list[str]:
-    """Names accepted by :func:`load_catalog_robot`."""
-    return list(_BUILDERS)
+    """Names accepted by :func:`load_catalog_robot` (built-in, then plugin robots)."""
+    return list(_builders())
 
 
 @cache
 def _load(name: str) -> Robot:
-    return _BUILDERS[name]()
+    return _builders()[name]()
 
 
 def load_catalog_robot(name: str) -> Robot:
-    """The cached built-in :class:`Robot` called ``name`` (one object per process)."""
-    if name not in _BUILDERS:
-        raise ValueError(f"Unknown robot {name!r}; available: {', '.join(_BUILDERS)}.")
+    """The cached built-in or plugin :class:`Robot` called ``name`` (one object per process)."""
+    names = list_robots()
+    if name not in names:
+        raise ValueError(f"Unknown robot {name!r}; available: {', '.join(names)}.")
     return _load(name)
