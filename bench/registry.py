@@ -79,7 +79,12 @@ PARAM_TYPES = (
 )
 
 
-class InputError(ValueError):
+class TrajbenchError(Exception):
+    """Every error trajbench reports to its user (bad input, an unwritable folder): the message
+    is the one line the CLI prints before exiting 2; the Python API (bench/api.py) raises it."""
+
+
+class InputError(TrajbenchError, ValueError):
     """Bad user input: the CLI prints the message as one line and exits 2."""
 
 

@@ -23,13 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from .registry import COMMON_COLUMNS, ExtraTable, Family, Metric, families
+from .registry import COMMON_COLUMNS, ExtraTable, Family, Metric, TrajbenchError, families
 
 KEY_COLUMNS = ("family", "instance", "method", "backend", "settings")
 TABLE_KEY = ("run_id", "family", "instance", "method", "backend", "settings", "repeat")
 
 
-class OutputError(Exception):
+class OutputError(TrajbenchError):
     """The output folder cannot be written (the CLI exits 2 with the message)."""
 
 

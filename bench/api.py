@@ -1,0 +1,294 @@
+"""The Python API: what the command line does, for notebooks and scripts (the CLI calls it).
+
+    from bench import api
+    run = api.run(family="ik_tracking", method=["dls", "qp"], backend="direct:daqp")
+    df = run.frame("ik_tracking")           # one row per case × repeat, typed columns
+    cmp = api.compare("results/base", run)  # run folders or Run objects
+    print(cmp.verdict, len(cmp.changes))
+
+Every filter takes a name, a comma-separated string of names or a list of names (method specs
+such as ``dls(k=0.01)`` included). Every error the user can cause raises
+:class:`TrajbenchError` (``InputError`` and ``OutputError`` are its kinds) carrying the one
+line the CLI prints before exiting 2; nothing has run when the error is bad input.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .registry import COMMON_COLUMNS, InputError, TrajbenchError
+from .results import KEY_COLUMNS, case_id, family_records, open_run_folder
+
+__all__ = ["Comparison", "Run", "TrajbenchError", "compare", "load", "run"]
+
+#: the common columns' types (the family's metric columns take theirs from run.json)
+_STR = ("run_id", *KEY_COLUMNS, "status", "solver_status", "message")
+_BOOL = ("success", "solved", "meets_task")
+_FILTERS = ("family", "instance", "method", "backend", "settings")
+
+
+def names(value: str | Iterable[str] | None) -> list[str] | None:
+    """A filter as a list of names: ``"a,b"`` and ``["a", "b"]`` alike; a method spec with
+    parentheses (``lm(k=0.1,lam=2)``) stays one name."""
+    if value is None:
+        return None
+    items = [value] if isinstance(value, str) else list(value)
+    out: list[str] = []
+    for s in items:
+        if not isinstance(s, str):
+            raise InputError(f"a filter holds names (strings), got {s!r}")
+        out += [s.strip()] if "(" in s else [t.strip() for t in s.split(",") if t.strip()]
+    return out or None
+
+
+def _argv(filters: dict, opts: dict) -> list[str]:
+    """The ``trajbench run`` command line with the same meaning (recorded in run.json)."""
+    argv = ["run"]
+    if opts["suite"] is not None:
+        argv += ["--suite", str(opts["suite"])]
+    for k in _FILTERS:
+        v = filters[k]
+        if v:
+            argv += (
+                [x for n in v for x in (f"--{k}", n)]
+                if any("(" in n for n in v)
+                else [f"--{k}", ",".join(v)]
+            )
+    for k, flag in (("repeat", "--repeat"), ("timeout", "--timeout")):
+        if filters[k] is not None:
+            argv += [flag, str(filters[k])]
+    argv += ["--executor", opts["executor"]]
+    for k in ("workers", "scheduler", "run_id"):
+        if opts[k] is not None:
+            argv += [f"--{k.replace('_', '-')}", str(opts[k])]
+    argv += ["--out", str(opts["out"])]
+    if opts["resume"]:
+        argv.append("--resume")
+    if not opts["rerun"]:
+        argv.append("--no-rerun")
+    return argv
+
+
+def run(
+    suite: str | None = None,
+    *,
+    family: str | Iterable[str] | None = None,
+    instance: str | Iterable[str] | None = None,
+    method: str | Iterable[str] | None = None,
+    backend: str | Iterable[str] | None = None,
+    settings: str | Iterable[str] | None = None,
+    repeat: int | None = None,
+    timeout: float | None = None,
+    executor: str = "process",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    out: str | Path = "results",
+    run_id: str | None = None,
+    resume: bool = False,
+    rerun: bool = True,
+    report: bool = False,
+    argv: list[str] | None = None,
+) -> Run:
+    """Run a suite (``quick``, ``nightly``, ``all`` or a TOML path; None: ``all`` when a filter
+    selects, else ``quick``) narrowed by the filters, exactly as ``trajbench run`` does, and
+    return the finished run. ``argv``: the command line to record (the CLI passes its own)."""
+    from .run import RunOptions, start_run
+    from .suites import Filters
+
+    if executor not in ("serial", "process", "dask"):
+        raise InputError(f"executor '{executor}' is not one of serial, process, dask")
+    flt = {k: names(v) for k, v in zip(_FILTERS, (family, instance, method, backend, settings))}
+    flt |= {"repeat": repeat, "timeout": timeout}
+    opts = dict(
+        suite=suite,
+        executor=executor,
+        workers=workers,
+        scheduler=scheduler,
+        out=str(out),
+        run_id=run_id,
+        resume=resume,
+        rerun=rerun,
+    )
+    try:
+        run_dir = start_run(RunOptions(filters=Filters(**flt), **opts), argv or _argv(flt, opts))
+    finally:
+        import sys
+
+        if "bench.runner" in sys.modules:  # workers started for this run end with it
+            sys.modules["bench.runner"].discard_prestarted()
+    result = Run(Path(run_dir))
+    if report:
+        result.report()
+    return result
+
+
+def load(run_dir: str | Path) -> Run:
+    """An existing run folder (TrajbenchError if it is not one)."""
+    r = Run(Path(run_dir))
+    r.meta  # noqa: B018 - checks the folder now, not at first use
+    return r
+
+
+def _typed(df: pd.DataFrame, units: dict[str, str]) -> pd.DataFrame:
+    """Strings as str ("" when empty), verdicts and ``bool`` metrics as bool (pandas'
+    nullable boolean when a value is missing), every other column as float (NaN missing)."""
+    for c in df.columns:
+        col = df[c]
+        if c in _STR:
+            df[c] = col.fillna("").astype(str)
+        elif c in _BOOL or units.get(c) == "bool":
+            b = col.map({"True": True, "False": False, "true": True, "false": False})
+            df[c] = b.astype(bool) if b.notna().all() else b.astype("boolean")
+        elif c == "repeat":
+            df[c] = pd.to_numeric(col, errors="coerce").astype("Int64")
+        elif c in units or c in COMMON_COLUMNS:
+            df[c] = pd.to_numeric(col, errors="coerce").astype(float)
+        else:  # a column run.json does not declare: a number if every value is one
+            num = pd.to_numeric(col, errors="coerce")
+            df[c] = num.astype(float) if num.notna().sum() == col.notna().sum() else col
+    return df
+
+
+@dataclass(frozen=True)
+class Run:
+    """A run folder: its metadata, its rows per family, extra tables, series and report."""
+
+    path: Path
+
+    def _open(self):
+        return open_run_folder(self.path)
+
+    @property
+    def meta(self) -> dict:
+        """run.json as a dict."""
+        return self._open()[1]
+
+    @property
+    def run_id(self) -> str:
+        return str(self.meta.get("run_id", self.path.name))
+
+    @property
+    def families(self) -> list[str]:
+        """The families with rows in this run (their CSVs), in run.json's order."""
+        _, meta, csvs, _ = self._open()
+        order = list(meta.get("families") or {})
+        have = [p.stem for p in csvs]
+        return [f for f in order if f in have] + [f for f in have if f not in order]
+
+    @property
+    def tables(self) -> list[str]:
+        """The extra tables of the run (e.g. ``ik_targets_detail``)."""
+        return [p.stem for p in self._open()[3]]
+
+    def frame(self, family: str) -> pd.DataFrame:
+        """That family's rows, one per case × repeat, with typed columns (see :func:`_typed`)."""
+        _, meta, csvs, _ = self._open()
+        path = next((p for p in csvs if p.stem == family), None)
+        if path is None:
+            raise InputError(
+                f"run '{self.path}' has no rows of family '{family}'; it has "
+                f"{', '.join(self.families) or 'none'}"
+            )
+        rec = family_records(meta).get(family)
+        units = {m.name: m.unit for m in rec.metrics} if rec else {}
+        return _typed(pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[""]), units)
+
+    def detail(self, table: str) -> pd.DataFrame:
+        """An extra table (``ik_targets_detail``, ...), typed like :meth:`frame`."""
+        path = next((p for p in self._open()[3] if p.stem == table), None)
+        if path is None:
+            raise InputError(
+                f"run '{self.path}' has no table '{table}'; it has {', '.join(self.tables) or 'none'}"
+            )
+        return _typed(pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[""]), {})
+
+    def series(self, case) -> dict[str, np.ndarray]:
+        """The time series of a case (repeat 0): ``case`` a row of :meth:`frame`, a dict with
+        the key columns, or the tuple (family, instance, method, backend, settings)."""
+        if isinstance(case, (pd.Series, dict)):
+            key = tuple(str(case[c]) for c in KEY_COLUMNS)
+        else:
+            key = tuple(str(x) for x in case)
+        if len(key) != len(KEY_COLUMNS):
+            raise InputError(f"a case is ({', '.join(KEY_COLUMNS)}), got {case!r}")
+        p = self.path / "series" / key[0] / f"{case_id(key)}.npz"
+        if not p.is_file():
+            raise InputError(f"run '{self.path}' holds no series of case {'/'.join(key)}")
+        with np.load(p, allow_pickle=False) as z:
+            return {k.replace("__", "/"): z[k] for k in z.files if k != "_meta"}
+
+    def report(self, baseline: str | Path | Run | None = None) -> Path:
+        """Build ``report/`` (Markdown, HTML, figures, CSV tables, summary.json); returns
+        the index.md path."""
+        from report.build import build_report
+
+        base = baseline.path if isinstance(baseline, Run) else baseline
+        return build_report(self.path, str(base) if base is not None else None)
+
+    def summary(self) -> dict:
+        """The report's summary.json (built by :meth:`report`), as a dict."""
+        p = self.path / "report" / "summary.json"
+        if not p.is_file():
+            raise InputError(f"run '{self.path}' has no report yet: call report() first")
+        return json.loads(p.read_text())
+
+
+def _path(r: str | Path | Run) -> Path:
+    return r.path if isinstance(r, Run) else Path(r)
+
+
+@dataclass
+class Comparison:
+    """Two runs compared (bench/compare.py): the changes, one row each, and the verdict."""
+
+    base: Run
+    new: Run
+    raw: object  # bench.compare.Comparison
+
+    @property
+    def regression(self) -> bool:
+        return bool(self.raw.regression)
+
+    @property
+    def verdict(self) -> str:
+        """``"regression"`` when any change is one (the CLI exits 1), else ``"no regression"``."""
+        return "regression" if self.regression else "no regression"
+
+    @property
+    def changes(self) -> pd.DataFrame:
+        """One row per change: kind, severity, the case key columns, what, base, new, detail."""
+        rows = []
+        for c in self.raw.to_dict()["changes"]:
+            key = c.pop("key", {}) or {}
+            rows.append({"kind": c.pop("kind", ""), "severity": c.pop("severity", ""), **key, **c})
+        cols = ["kind", "severity", *KEY_COLUMNS, "what", "base", "new", "detail"]
+        df = pd.DataFrame(rows)
+        return df.reindex(columns=cols + [c for c in df.columns if c not in cols])
+
+    def to_dict(self) -> dict:
+        return self.raw.to_dict()
+
+    def markdown(self) -> str:
+        """What ``trajbench compare`` prints."""
+        return self.raw.to_markdown()
+
+
+def compare(base: str | Path | Run, new: str | Path | Run, history: str | None = None) -> Comparison:
+    """Compare two runs (folders or :class:`Run`), as ``trajbench compare`` does; ``history``:
+    the ``--out`` folder of earlier nightlies, to take each case's noise from them."""
+    from . import compare as cmp
+
+    b, n = _path(base), _path(new)
+    if history:
+        from .history import noise_for
+
+        raw = cmp.compare_runs(b, n, noise_for(history, cmp.load_run(b), cmp.load_run(n)))
+    else:
+        raw = cmp.compare_runs(b, n)
+    return Comparison(Run(b), Run(n), raw)
