@@ -279,7 +279,9 @@ class Comparison:
         return self.raw.to_markdown()
 
 
-def compare(base: str | Path | Run, new: str | Path | Run, history: str | None = None) -> Comparison:
+def compare(
+    base: str | Path | Run, new: str | Path | Run, history: str | None = None
+) -> Comparison:
     """Compare two runs (folders or :class:`Run`), as ``trajbench compare`` does; ``history``:
     the ``--out`` folder of earlier nightlies, to take each case's noise from them."""
     from . import compare as cmp

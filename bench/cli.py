@@ -112,6 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("base_dir")
     c.add_argument("new_dir")
     c.add_argument("--json", action="store_true", help="print JSON instead of Markdown")
+    _add_export(sub)
     n = sub.add_parser("nightly", help="run the nightly suite, compare with the last, report")
     n.add_argument("--out", default="results")
     n.add_argument("--baseline", help="run folder to compare with (default: latest nightly)")
@@ -124,6 +125,43 @@ def build_parser() -> argparse.ArgumentParser:
     n.add_argument("--no-rerun", action="store_true")
     n.add_argument("--timeout", type=float)
     return p
+
+
+def _add_export(sub) -> None:
+    """``trajbench export qp-testset``: the QPs of the per-step families for qpbenchmark."""
+    e = sub.add_parser("export", help="export problems for other tools (qp-testset: qpbenchmark)")
+    e.add_argument("what", choices=["qp-testset"])
+    e.add_argument("--family", action="append", help="redundancy, ik_tracking, ik_targets")
+    e.add_argument("--instance", action="append", help="instances (default: the quick suite's)")
+    e.add_argument("--out", required=True, help="folder of the test set")
+    e.add_argument("--every", type=int, default=10, help="keep QP calls 0, N, 2N, ... (10)")
+    e.add_argument("--backend", default="direct:daqp", help="backend driving the trajectory")
+    e.add_argument("--settings", default="default", help="its accuracy preset")
+    e.add_argument(
+        "--runtime-limit", type=float, default=1.0, help="qpbenchmark's time limit per QP, s"
+    )
+
+
+def cmd_export(a, argv: list[str]) -> int:
+    from .export import QP_FAMILIES, export_qp_testset
+
+    res = export_qp_testset(
+        _flat(a.family) or list(QP_FAMILIES),
+        a.out,
+        every=a.every,
+        instances=_flat(a.instance),
+        backend=a.backend,
+        settings=a.settings,
+        runtime_limit=a.runtime_limit,
+        argv=argv,
+    )
+    print(
+        f"{res.problems} QPs ("
+        + ", ".join(f"{f} {n}" for f, n in res.per_family.items())
+        + f") in {res.path}; run: cd {res.path} && qpbenchmark {res.test_set.name} "
+        f"--results-path results/{res.test_set.stem}.csv run --solver daqp --author NAME"
+    )
+    return 0
 
 
 def _subparser(parser: argparse.ArgumentParser, cmd: str | None) -> argparse.ArgumentParser:
@@ -355,6 +393,8 @@ def main(argv: list[str] | None = None) -> int:
             from .compare import cmd_compare
 
             return cmd_compare(a)
+        if a.cmd == "export":
+            return cmd_export(a, argv)
         if a.cmd == "nightly":
             from .nightly import cmd_nightly
 

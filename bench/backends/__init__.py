@@ -86,6 +86,10 @@ def accepts(tokens: tuple[str, ...] | list[str], name: str) -> bool:
     return name in tokens or bool(kinds & set(tokens))
 
 
+#: bench/export.py sets this to wrap every QP backend made while it records a method's QPs
+QP_WRAPPER: Callable | None = None
+
+
 def make_qp(name: str, settings: str = "default", time_limit: float | None = None):
     """A QP backend object (see bench/backends/qp.py for the uniform interface)."""
     if name.startswith("test:") and test_fixtures_enabled():
@@ -94,4 +98,5 @@ def make_qp(name: str, settings: str = "default", time_limit: float | None = Non
         return fault_backend(name)
     from .qp import qp_backend
 
-    return qp_backend(name, settings, time_limit)
+    made = qp_backend(name, settings, time_limit)
+    return made if QP_WRAPPER is None else QP_WRAPPER(made)

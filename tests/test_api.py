@@ -1,0 +1,123 @@
+"""The Python API (bench/api.py): a run through the API equals the CLI's with the same
+arguments on every deterministic column; typed frames, series, compare, one error type."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bench import api
+from bench.results import KEY_COLUMNS
+from tests.helpers import bench_run
+
+#: one quick-suite instance, a closed form and a QP method, on one QP backend
+ARGS = dict(
+    family="ik_tracking",
+    instance="planar3r_shoulder_e0.01",
+    method=["dls", "qp"],
+    backend="numpy,direct:daqp",
+    executor="serial",
+    rerun=False,
+)
+CLI = ["--family", "ik_tracking", "--instance", "planar3r_shoulder_e0.01", "--method",
+       "dls,qp", "--backend", "numpy,direct:daqp", "--executor", "serial", "--no-rerun"]  # fmt: skip
+
+
+def _timing(df: pd.DataFrame) -> list[str]:
+    """Columns that hold a measurement of time or memory (or the run's name): not compared."""
+    return [
+        c
+        for c in df.columns
+        if c == "run_id" or "time" in c or c in ("solve_cpu_s", "peak_rss_mb", "batch")
+    ]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("api")
+    a = api.run(out=out, run_id="api", **ARGS)
+    p = bench_run("run", *CLI, "--out", str(out), "--run-id", "cli", timeout=300)
+    assert p.returncode == 0, p.stderr
+    return a, api.load(out / "cli")
+
+
+def test_api_and_cli_give_equal_deterministic_columns(runs):
+    a, c = runs
+    fa, fc = a.frame("ik_tracking"), c.frame("ik_tracking")
+    assert len(fa) == 2 and set(fa["method"]) == {"dls", "qp"}
+    assert list(fa.columns) == list(fc.columns)
+    det = [x for x in fa.columns if x not in _timing(fa)]
+    assert {"success", "track_err_max", "qd_peak", "status"} <= set(det)
+    key = [*KEY_COLUMNS, "repeat"]
+    pd.testing.assert_frame_equal(
+        fa[det].sort_values(key).reset_index(drop=True),
+        fc[det].sort_values(key).reset_index(drop=True),
+    )
+    # the API records the command line that reproduces it
+    assert a.meta["command"].startswith("trajbench run --family ik_tracking")
+    assert "--method dls,qp" in a.meta["command"]
+
+
+def test_frame_columns_are_typed(runs):
+    a, _ = runs
+    df = a.frame("ik_tracking")
+    assert df["success"].dtype == bool and df["solved"].dtype == bool
+    assert df["track_err_max"].dtype == float and df["solve_time_s"].dtype == float
+    assert df["method"].map(type).eq(str).all()
+    assert df["track_err_max"].notna().all()
+    assert a.path.name == "api" and a.families == ["ik_tracking"]
+
+
+def test_series_of_a_case_by_row_or_key(runs):
+    a, _ = runs
+    row = a.frame("ik_tracking").iloc[0]
+    s = a.series(row)
+    assert s["t"].ndim == 1 and len(s["t"]) > 10
+    same = a.series(tuple(row[c] for c in KEY_COLUMNS))
+    assert np.array_equal(s["t"], same["t"])
+    with pytest.raises(api.TrajbenchError, match="no series"):
+        a.series(("ik_tracking", "nope", "dls", "numpy", "default"))
+
+
+def test_compare_a_run_with_itself_and_the_cli_run(runs):
+    a, c = runs
+    cmp = api.compare(a, c.path)
+    assert cmp.verdict == "no regression" and not cmp.regression
+    ch = cmp.changes
+    assert list(ch.columns[:7]) == ["kind", "severity", *KEY_COLUMNS]
+    assert not (ch["severity"] == "regression").any()
+    assert "Comparison" in cmp.markdown()
+
+
+def test_report_writes_tables_and_summary(runs):
+    a, _ = runs
+    md = a.report()
+    assert md.is_file()
+    summ = a.summary()
+    assert summ["families"]["ik_tracking"]["runs"] == 2
+
+
+@pytest.mark.parametrize(
+    "kw, words",
+    [
+        (dict(family="ik_trackin"), "did you mean 'ik_tracking'"),
+        (dict(family="ik_tracking", executor="threads"), "executor 'threads'"),
+        (dict(family="ik_tracking", repeat=0), "--repeat must be a positive integer"),
+    ],
+)
+def test_errors_raise_one_type_with_the_cli_line(tmp_path, kw, words):
+    with pytest.raises(api.TrajbenchError, match=words) as e:
+        api.run(out=tmp_path, **kw)
+    assert "\n" not in str(e.value)
+    if "executor" not in kw:  # the CLI prints the same line (argparse checks --executor itself)
+        flag = [f"--{k}={v}" for k, v in kw.items()]
+        p = bench_run("run", *flag, "--out", str(tmp_path))
+        assert p.returncode == 2 and p.stderr.strip() == f"trajbench: error: {e.value}"
+
+
+def test_load_refuses_a_folder_that_is_no_run(tmp_path):
+    with pytest.raises(api.TrajbenchError, match="no run.json"):
+        api.load(tmp_path)
+    with pytest.raises(api.TrajbenchError, match="does not exist"):
+        api.load(tmp_path / "missing")
