@@ -3,7 +3,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-EXTRAS ?= peers,dask,dev
+EXTRAS ?= peers,dask,dev,qpbench
 
 .PHONY: setup run test nightly clean
 

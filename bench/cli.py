@@ -62,7 +62,7 @@ def _flat(v):
     return out
 
 
-LISTS = ["families", "instances", "methods", "backends", "suites", "robots"]
+LISTS = ["families", "instances", "methods", "backends", "suites", "robots", "plugins"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,7 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = p.add_subparsers(dest="cmd", parser_class=_Parser)
     sub.required = True
-    ls = sub.add_parser("list", help="list families, instances, methods, backends, suites, robots")
+    ls = sub.add_parser(
+        "list", help="list families, instances, methods, backends, suites, robots, plugins"
+    )
     ls.add_argument("what", nargs="?", default="families", choices=LISTS)
     ls.add_argument("--family", action="append", help="only these families")
     ls.add_argument("--all", action="store_true", help="backends: also the unavailable ones")
@@ -247,26 +249,56 @@ def _list_backends(show_all: bool) -> None:
                 hidden += 1
                 continue
             kinds = ", ".join(b.kind for b in ok)
-            print(f"{name:28s} {kinds:9s} {ok[0].version}")
+            print(f"{name:28s} {kinds:9s} {ok[0].version}{_from(ok[0].package)}")
             continue
         kinds = ", ".join(b.kind for b in infos)
         avail = "yes" if len(ok) == len(infos) else "no" if not ok else "as " + ok[0].kind
         reasons = "; ".join(
             (f"as {b.kind}: " if len(infos) > 1 else "") + b.reason for b in infos if b.reason
         )
-        print(f"{name:28s} {kinds:9s} {avail:9s} {infos[0].version[:22]:22s} {reasons}")
+        print(
+            f"{name:28s} {kinds:9s} {avail:9s} {infos[0].version[:22]:22s} {reasons}"
+            f"{_from(infos[0].package)}"
+        )
     if hidden:
         print(f"({hidden} unavailable backends not shown: trajbench list backends --all)")
+
+
+def _from(package: str) -> str:
+    """Where a plugin's entry comes from, for listings ("" for this repository's own)."""
+    return f"  [plugin: {package}]" if package else ""
+
+
+def _list_plugins() -> None:
+    """Every entry point of the three plugin groups, with its package, and whether it loaded."""
+    from .plugins import GROUPS, family_plugins, plugins
+
+    fams = {p.name: p for p in family_plugins()}
+    print(f"{'group':20s} {'name':16s} {'package':30s} {'status':12s} entry point / reason")
+    n = 0
+    for g in GROUPS:
+        for p in plugins(g):
+            p = fams.get(p.name, p) if g == "trajbench.families" else p
+            n += 1
+            status = "ok" if p.available else "unavailable"
+            print(f"{g:20s} {p.name:16s} {p.source:30s} {status:12s} {p.reason or p.value}")
+    if not n:
+        print("(no plugin installed: a package declares entry points in these groups; README, "
+              "'Benchmark your own solver')")  # fmt: skip
 
 
 def _list_robots(available: bool) -> None:
     from problems.robots import erd_robots_dir, list_robots, load_robot
 
+    from problems.robots.plugins import robot_builders
+
+    plugged = robot_builders()
     for name in list_robots():
         row = load_robot(name).catalog_row()
         print(
-            f"{row['name']} (n = {row['n']}, joints {row['joints']}, reach "
+            f"{name} (n = {row['n']}, joints {row['joints']}, reach "
             f"{row['reach_m']:.3g} m, dynamics {row['dynamics']})"
+            + (_from(plugged[name].source) if name in plugged else "")
         )
         for k in ("q_limits", "qd_max", "qdd_max", "tau_max", "source"):
             print(f"    {k:9s} {row[k]}")
@@ -313,13 +345,21 @@ def cmd_list(a) -> int:
 
     fams = [get_family(f) for f in (_flat(a.family) or [])] or list(families().values())
     if a.what == "families":
+        from .plugins import family_plugins
+
+        plugged = {p.obj.name: p for p in family_plugins() if p.available}
         for f in fams:
             doc = " ".join((f.doc or "").split())
             doc = re.sub(r"^Family ``\w+``:\s*", "", doc)
+            p = plugged.get(f.name)
+            src = _from(p.source) if p is not None and p.obj is f else ""
             print(
                 f"{f.name:12s} {len(f.instances):3d} instances, {len(f.methods):2d} methods  "
-                f"{doc[:110]}"
+                f"{doc[:110]}{src}"
             )
+        for p in family_plugins():
+            if not p.available:
+                print(f"{p.name:12s} unavailable plugin family ({p.source}): {p.reason}")
     elif a.what == "instances":
         _list_instances(fams)
     elif a.what == "methods":
@@ -349,6 +389,8 @@ def cmd_list(a) -> int:
         print("or a TOML file: trajbench run --suite my-suite.toml (see README)")
     elif a.what == "robots":
         _list_robots(a.available)
+    elif a.what == "plugins":
+        _list_plugins()
     return 0
 
 

@@ -48,6 +48,13 @@ def backend_table() -> list[BackendInfo]:
             except Exception as e:  # a broken probe is an unavailable backend, not an error
                 ok, version, reason = False, "", f"{type(e).__name__}: {e}"
             rows.append(BackendInfo(name, kind, ok, version, reason))
+        from ..plugins import plugins  # a backend plugin that does not import: one row
+
+        rows += [
+            BackendInfo(f"{p.name}:*", "plugin", False, p.source, p.reason, package=p.package)
+            for p in plugins("trajbench.backends")
+            if not p.available
+        ]
         _TABLE = rows
     if test_fixtures_enabled():  # decided per call, never cached: tests toggle it
         from .faults import FAULTS

@@ -155,7 +155,7 @@ def demo_arm3():
     """A spatial 3R arm from a standard DH table (no dynamics)."""
     from problems.robots import load_robot
 
-    return load_robot(
+    robot = load_robot(
         {
             "name": "demo_arm3_table",  # the definition; the plugin robot is demo_arm3
             "dh": [[0.0, 1.5708, 0.3, 0.0], [0.4, 0.0, 0.0, 0.0], [0.35, 0.0, 0.0, 0.0]],
@@ -164,3 +164,5 @@ def demo_arm3():
             "qd_max": [2.0, 2.0, 3.0],
         }
     )
+    robot.name = "demo_arm3"  # the entry point's name (the table's may not reuse it)
+    return robot
