@@ -25,7 +25,7 @@ import pandas as pd
 from .registry import COMMON_COLUMNS, InputError, TrajbenchError
 from .results import KEY_COLUMNS, case_id, family_records, open_run_folder
 
-__all__ = ["Comparison", "Run", "TrajbenchError", "compare", "load", "run"]
+__all__ = ["Comparison", "Run", "TrajbenchError", "compare", "load", "reload_plugins", "run"]
 
 #: the common columns' types (the family's metric columns take theirs from run.json)
 _STR = ("run_id", *KEY_COLUMNS, "status", "solver_status", "message")
@@ -126,6 +126,24 @@ def run(
     if report:
         result.report()
     return result
+
+
+def reload_plugins() -> None:
+    """Forget every plugin and the registries built from them (a plugin was installed or
+    removed in this process's lifetime; the tests put one on the path)."""
+    from problems.robots import catalog
+
+    from . import backends as bk
+    from . import plugins, registry
+    from .backends import nlp, qp
+
+    plugins.clear()
+    plugins._BACKENDS = None
+    qp._REGISTRY = None
+    nlp._INFOS = None
+    bk._TABLE = None
+    registry._FAMILIES = None
+    catalog._load.cache_clear()
 
 
 def load(run_dir: str | Path) -> Run:

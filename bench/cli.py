@@ -271,9 +271,10 @@ def _from(package: str) -> str:
 
 def _list_plugins() -> None:
     """Every entry point of the three plugin groups, with its package, and whether it loaded."""
-    from .plugins import GROUPS, family_plugins, plugins
+    from .plugins import GROUPS, plugins
+    from .registry import plugin_families
 
-    fams = {p.name: p for p in family_plugins()}
+    fams = {p.name: p for p in plugin_families()}
     print(f"{'group':20s} {'name':16s} {'package':30s} {'status':12s} entry point / reason")
     n = 0
     for g in GROUPS:
@@ -289,7 +290,6 @@ def _list_plugins() -> None:
 
 def _list_robots(available: bool) -> None:
     from problems.robots import erd_robots_dir, list_robots, load_robot
-
     from problems.robots.plugins import robot_builders
 
     plugged = robot_builders()
@@ -345,9 +345,9 @@ def cmd_list(a) -> int:
 
     fams = [get_family(f) for f in (_flat(a.family) or [])] or list(families().values())
     if a.what == "families":
-        from .plugins import family_plugins
+        from .registry import plugin_families
 
-        plugged = {p.obj.name: p for p in family_plugins() if p.available}
+        plugged = {p.obj.name: p for p in plugin_families() if p.available}
         for f in fams:
             doc = " ".join((f.doc or "").split())
             doc = re.sub(r"^Family ``\w+``:\s*", "", doc)
@@ -357,7 +357,7 @@ def cmd_list(a) -> int:
                 f"{f.name:12s} {len(f.instances):3d} instances, {len(f.methods):2d} methods  "
                 f"{doc[:110]}{src}"
             )
-        for p in family_plugins():
+        for p in plugin_families():
             if not p.available:
                 print(f"{p.name:12s} unavailable plugin family ({p.source}): {p.reason}")
     elif a.what == "instances":

@@ -10,7 +10,9 @@
   ``suites`` put it into ``quick`` and ``nightly`` like a built-in family.
 
 A plugin that fails to import, or whose ``register()`` raises, is listed as unavailable with
-the reason (``trajbench list plugins``), never an error. Workers load the same entry points,
+the reason (``trajbench list plugins``), never an error. Families are taken from the entry
+points by :func:`bench.registry.plugin_families`; ``bench.api.reload_plugins`` forgets them
+all after the installed distributions changed. Workers load the same entry points,
 so a plugin must be importable in the environment the workers run in.
 """
 
@@ -20,15 +22,7 @@ from problems.robots.plugins import GROUPS, Plugin, clear, plugins
 
 from .backends.base import BackendInfo, exc_text
 
-__all__ = [
-    "GROUPS",
-    "Plugin",
-    "backend_infos",
-    "broken",
-    "clear_caches",
-    "family_plugins",
-    "plugins",
-]
+__all__ = ["GROUPS", "Plugin", "backend_infos", "broken", "clear", "plugins"]
 
 _BACKENDS: list[BackendInfo] | None = None
 
@@ -64,38 +58,6 @@ def backend_infos(kind: str) -> list[BackendInfo]:
     return [b for b in _registered() if b.kind == kind]
 
 
-def family_plugins() -> list[Plugin]:
-    """The ``trajbench.families`` entry points; one whose object is not a Family is unavailable."""
-    from .registry import Family
-
-    out = []
-    for p in plugins("trajbench.families"):
-        if p.available and not isinstance(p.obj, Family):
-            p = Plugin(p.group, p.name, p.value, p.package, p.version, None,
-                       f"{p.value} is a {type(p.obj).__name__}, not a trajbench Family")  # fmt: skip
-        out.append(p)
-    return out
-
-
 def broken() -> list[Plugin]:
     """Every plugin entry point that did not load, in group order (for listings)."""
     return [p for g in GROUPS for p in plugins(g) if not p.available]
-
-
-def clear_caches() -> None:
-    """Forget every plugin and the registries built from them (the installed plugins changed;
-    tests put a plugin distribution on the path)."""
-    global _BACKENDS
-    from . import backends as bk
-    from . import registry
-    from .backends import nlp, qp
-
-    clear()
-    _BACKENDS = None
-    qp._REGISTRY = None
-    nlp._INFOS = None
-    bk._TABLE = None
-    registry._FAMILIES = None
-    from problems.robots import catalog
-
-    catalog._load.cache_clear()

@@ -533,9 +533,7 @@ def families() -> dict[str, Family]:
         for entry in problems.FAMILIES:
             fam = _load_entry(entry)
             found[fam.name] = fam
-        from .plugins import family_plugins  # installed plugins (entry points), after ours
-
-        for p in family_plugins():
+        for p in plugin_families():  # installed plugins (entry points), after ours
             if p.available and p.obj.name not in found:
                 found[p.obj.name] = p.obj
         _FAMILIES = found
@@ -543,6 +541,20 @@ def families() -> dict[str, Family]:
         fam = _load_test_family()
         _FAMILIES = {**_FAMILIES, fam.name: fam}
     return _FAMILIES
+
+
+def plugin_families() -> list:
+    """The ``trajbench.families`` entry points (problems/robots/plugins.py ``Plugin``s); one
+    whose object is not a :class:`Family` is unavailable, with the reason."""
+    from problems.robots.plugins import Plugin, plugins
+
+    out = []
+    for p in plugins("trajbench.families"):
+        if p.available and not isinstance(p.obj, Family):
+            why = f"{p.value} is a {type(p.obj).__name__}, not a trajbench Family"
+            p = Plugin(p.group, p.name, p.value, p.package, p.version, None, why)
+        out.append(p)
+    return out
 
 
 def get_family(name: str) -> Family:

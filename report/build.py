@@ -36,6 +36,7 @@ from .comparisons import (
     solver_picks,
 )
 from .doc import Doc, Figure, Para, Raw, Section, Table, render_html, render_md
+from .exports import family_counts, write_summary, write_tables
 from .section import SectionContext
 from .tables import failures, generic_quality, status_counts, summary
 
@@ -134,21 +135,11 @@ def overview(run: Run, picks: dict[str, tuple[list[Pick], list[Pick]]]) -> Secti
         return sec.add(Para("This run has no result rows yet."))
     rows_s = [p.row() for s, _ in picks.values() for p in s]
     rows_a = [p.row() for _, a in picks.values() for p in a]
-    counts = []
-    for fam, df in run.frames.items():
-        ran = df[df["status"] != "skipped"]
-        counts.append(
-            [
-                fam,
-                str(df[["instance", "method", "backend", "settings"]].drop_duplicates().shape[0]),
-                str(len(df)),
-                str(int(ran["solved"].sum())),
-                str(int(ran["meets_task"].sum())),
-                str(int(ran["success"].sum())),
-                str(int((df["status"] == "skipped").sum())),
-                run.record(fam).primary or "–",
-            ]
-        )
+    counts = [
+        [fam, *(str(c[k]) for k in ("cases", "runs", "solved", "meets_task", "success",
+                                    "skipped")), c["primary"] or "–"]
+        for fam, c in family_counts(run).items()
+    ]  # fmt: skip
     sec.add(
         Table(
             [
@@ -364,6 +355,8 @@ def build_report(
         doc.sections.append(sec)
     # what every figure of this report holds (curves, legend entries): tests read it back
     (outdir / "figures.json").write_text(json.dumps(dict(sorted(figures.STATS.items())), indent=1))
+    tables = write_tables(doc, outdir)  # CSVs beside the figures, linked from the captions
+    write_summary(outdir, run, picks, tables)
     md_path = outdir / "index.md"
     md_path.write_text(render_md(doc))
     (outdir / "index.html").write_text(render_html(doc))

@@ -29,6 +29,7 @@ class Table:
     rows: list[list[str]]
     caption: str
     align: list[str] | None = None  # "l" / "r" per column
+    csv: str = ""  # the table as CSV beside the report (report/exports.py), "" = none
 
 
 @dataclass
@@ -71,6 +72,41 @@ def _slug(s: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", s.lower()).strip("-") or "section"
 
 
+def figure_tables(doc: Doc) -> dict[int, int]:
+    """``id(figure)`` → the number of the table it summarises: the last table before it in
+    its own section, else the first after it there (every section shows a table, then the
+    figures drawn from it). Tables are numbered in document order, as rendered."""
+    out: dict[int, int] = {}
+    n = 0
+
+    def walk(sec: Section) -> None:
+        nonlocal n
+        last, pending = 0, []
+        for b in sec.blocks:
+            if isinstance(b, Table):
+                n += 1
+                last = n
+                out.update({id(f): n for f in pending})
+                pending = []
+            elif isinstance(b, Figure):
+                if last:
+                    out[id(b)] = last
+                else:
+                    pending.append(b)
+            elif isinstance(b, Section):
+                walk(b)
+
+    for s in doc.sections:
+        walk(s)
+    return out
+
+
+def _csv_link(t: Table, md: bool) -> str:
+    if not t.csv:
+        return ""
+    return f" [CSV]({t.csv})" if md else f' <a href="{html.escape(t.csv)}">CSV</a>'
+
+
 def _md_cell(s) -> str:
     return str(s).replace("|", "\\|").replace("\n", " ")
 
@@ -81,6 +117,7 @@ def _md_cell(s) -> str:
 def render_md(doc: Doc) -> str:
     n = {"table": 0, "figure": 0}
     lines = [f"# {doc.title}", ""]
+    of = figure_tables(doc)
 
     def block(b, level):
         if isinstance(b, Section):
@@ -98,14 +135,16 @@ def render_md(doc: Doc) -> str:
             lines.append("|" + "|".join("---:" if a == "r" else "---" for a in al) + "|")
             for r in b.rows:
                 lines.append("| " + " | ".join(_md_cell(c) for c in r) + " |")
-            lines.extend(["", f"*Table {n['table']}. {b.caption}*", ""])
+            lines.extend(["", f"*Table {n['table']}. {b.caption}{_csv_link(b, True)}*", ""])
         elif isinstance(b, Figure):
             n["figure"] += 1
             lines.extend(
                 [
                     f"![Figure {n['figure']}]({b.path})",
                     "",
-                    f"*Figure {n['figure']}. {b.caption}*",
+                    f"*Figure {n['figure']}. {b.caption}"
+                    + (f" Summarises Table {of[id(b)]}." if id(b) in of else "")
+                    + "*",
                     "",
                 ]
             )
@@ -235,7 +274,7 @@ td.r{text-align:right;font-variant-numeric:tabular-nums}
 figure{margin:1em 0}figure img{max-width:100%;border:1px solid #ddd}
 figcaption,.caption{font-size:13px;color:#444;font-style:italic;margin:.2em 0 1em;max-width:1000px}
 code{background:#f3f3f3;padding:0 3px;border-radius:3px}
-nav ul{columns:2;font-size:14px}
+nav>ul{columns:2;font-size:14px}nav ul ul{font-size:13px;margin:0}
 """
 
 # Sets document.title to "images-ok" once every <img> has loaded (the test reads it back).
@@ -254,13 +293,21 @@ window.addEventListener('load', function () {
 def render_html(doc: Doc) -> str:
     n = {"table": 0, "figure": 0}
     body: list[str] = []
-    toc: list[str] = []
+    toc: list[str] = []  # the sections of levels 2 and 3, nested
+    seen: dict[str, int] = {}
+    of = figure_tables(doc)
 
     def block(b, level):
         if isinstance(b, Section):
             sid = _slug(b.title)
+            seen[sid] = seen.get(sid, 0) + 1
+            if seen[sid] > 1:  # "Solvers" of every family: one anchor each
+                sid = f"{sid}-{seen[sid]}"
             if level == 2:
-                toc.append(f'<li><a href="#{sid}">{inline(b.title)}</a></li>')
+                toc.append(f'<li><a href="#{sid}">{inline(b.title)}</a><ul>')
+                toc.append("</ul></li>")
+            elif level == 3 and toc:
+                toc.insert(len(toc) - 1, f'<li><a href="#{sid}">{inline(b.title)}</a></li>')
             lv = min(level, 6)
             body.append(f'<h{lv} id="{sid}">{inline(b.title)}</h{lv}>')
             for c in b.blocks:
@@ -272,7 +319,7 @@ def render_html(doc: Doc) -> str:
         elif isinstance(b, Table):
             n["table"] += 1
             al = b.align or ["l"] * len(b.headers)
-            t = ['<div class="tablewrap"><table><thead><tr>']
+            t = [f'<div class="tablewrap"><table id="table-{n["table"]}"><thead><tr>']
             t += [f"<th>{inline(h)}</th>" for h in b.headers]
             t.append("</tr></thead><tbody>")
             for r in b.rows:
@@ -283,12 +330,18 @@ def render_html(doc: Doc) -> str:
                 )
             t.append("</tbody></table></div>")
             body.append("".join(t))
-            body.append(f'<p class="caption">Table {n["table"]}. {inline(b.caption)}</p>')
+            body.append(
+                f'<p class="caption">Table {n["table"]}. {inline(b.caption)}'
+                f"{_csv_link(b, False)}</p>"
+            )
         elif isinstance(b, Figure):
             n["figure"] += 1
+            k = of.get(id(b))
+            link = f' <a href="#table-{k}">Summarises Table {k}.</a>' if k else ""
             body.append(
-                f'<figure><img src="{html.escape(b.path)}" alt="Figure {n["figure"]}">'
-                f"<figcaption>Figure {n['figure']}. {inline(b.caption)}</figcaption>"
+                f'<figure id="figure-{n["figure"]}"><img src="{html.escape(b.path)}" '
+                f'alt="Figure {n["figure"]}">'
+                f"<figcaption>Figure {n['figure']}. {inline(b.caption)}{link}</figcaption>"
                 "</figure>"
             )
 

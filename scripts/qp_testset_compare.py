@@ -27,9 +27,9 @@ import pandas as pd
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from bench.backends.qp import QP, qp_backend  # noqa: E402
-from bench.settings import SETTINGS_TOL  # noqa: E402
-from report.aggregate import QPBENCH_SHIFT_S, nice_shift, sgm, sgm_charged  # noqa: E402
+from bench.backends.qp import QP, qp_backend
+from bench.settings import SETTINGS_TOL
+from report.aggregate import QPBENCH_SHIFT_S, nice_shift, sgm, sgm_charged
 
 NAME = "trajbench_qp"
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench import api, plugins
+from bench import api
 from bench.cli import main
 from bench.settings import PRESETS, SETTINGS_TOL
 
@@ -22,10 +22,10 @@ def plugin(monkeypatch):
     monkeypatch.syspath_prepend(str(PLUGIN))
     path = os.pathsep.join([str(PLUGIN), *filter(None, [os.environ.get("PYTHONPATH")])])
     monkeypatch.setenv("PYTHONPATH", path)  # the workers find it too
-    plugins.clear_caches()
+    api.reload_plugins()
     yield
     monkeypatch.undo()
-    plugins.clear_caches()
+    api.reload_plugins()
 
 
 def test_list_shows_each_plugin_with_its_package_and_the_broken_one_with_its_reason(plugin, capsys):
@@ -48,7 +48,7 @@ def test_list_shows_each_plugin_with_its_package_and_the_broken_one_with_its_rea
 
 
 def test_without_the_plugin_nothing_of_it_is_listed(capsys):
-    plugins.clear_caches()
+    api.reload_plugins()
     main(["list", "plugins"])
     assert "trajbench-demo-plugin" not in capsys.readouterr().out
     main(["list", "backends", "--all"])
