@@ -3,6 +3,11 @@ arguments on every deterministic column; typed frames, series, compare, one erro
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -24,6 +29,10 @@ CLI = ["--family", "ik_tracking", "--instance", "planar3r_shoulder_e0.01", "--me
        "dls,qp", "--backend", "numpy,direct:daqp", "--executor", "serial", "--no-rerun"]  # fmt: skip
 
 
+#: the environment of the API calls in this process (no test fixtures), for the CLI's too
+PLAIN = {k: v for k, v in os.environ.items() if k != "TRAJBENCH_TEST_BACKENDS"}
+
+
 def _timing(df: pd.DataFrame) -> list[str]:
     """Columns that hold a measurement of time or memory (or the run's name): not compared."""
     return [
@@ -37,7 +46,7 @@ def _timing(df: pd.DataFrame) -> list[str]:
 def runs(tmp_path_factory):
     out = tmp_path_factory.mktemp("api")
     a = api.run(out=out, run_id="api", **ARGS)
-    p = bench_run("run", *CLI, "--out", str(out), "--run-id", "cli", timeout=300)
+    p = bench_run("run", *CLI, "--out", str(out), "--run-id", "cli", env=PLAIN, timeout=300)
     assert p.returncode == 0, p.stderr
     return a, api.load(out / "cli")
 
@@ -112,7 +121,7 @@ def test_errors_raise_one_type_with_the_cli_line(tmp_path, kw, words):
     assert "\n" not in str(e.value)
     if "executor" not in kw:  # the CLI prints the same line (argparse checks --executor itself)
         flag = [f"--{k}={v}" for k, v in kw.items()]
-        p = bench_run("run", *flag, "--out", str(tmp_path))
+        p = bench_run("run", *flag, "--out", str(tmp_path), env=PLAIN)
         assert p.returncode == 2 and p.stderr.strip() == f"trajbench: error: {e.value}"
 
 
@@ -121,3 +130,42 @@ def test_load_refuses_a_folder_that_is_no_run(tmp_path):
         api.load(tmp_path)
     with pytest.raises(api.TrajbenchError, match="does not exist"):
         api.load(tmp_path / "missing")
+
+
+def _readme_block(heading: str) -> str:
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text.split(f"## {heading}\n", 1)[1]
+    return section.split("```python\n", 1)[1].split("```", 1)[0]
+
+
+def test_readme_api_example_runs(tmp_path):
+    code = _readme_block("Python API").replace('out="results"', f'out="{tmp_path}"')
+    p = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "no regression" in p.stdout and "track_err_max" in p.stdout
+
+
+def test_readme_own_solver_snippet_makes_a_backend(monkeypatch):
+    """The README's ten lines, with ``my_solve`` a solver of the test plugin's."""
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parent / "plugin"))
+    from trajbench_demo_plugin import DemoQuadprog
+
+    from bench.backends.base import make_from
+    from bench.backends.qp import QP
+    from tests.test_backends import PROBLEMS
+
+    def my_solve(P, q, G, h, A, b, lb, ub):
+        x, _, _, it, t, y, z, zb = DemoQuadprog()._solve(QP(P, q, G, h, A, b, lb, ub), None)
+        return x, y, z, zb, it, t
+
+    ns = {"my_solve": my_solve}
+    exec(_readme_block("Benchmark your own solver"), ns)  # noqa: S102 - the README's own code
+    infos = {i.name: i for i in ns["register"]()}
+    backend = make_from(infos, "mine:solver", "QP", settings="default", time_limit=None)
+    for make in PROBLEMS.values():
+        qp, x_star = make()
+        res = backend.solve(qp)
+        assert res.found and np.abs(res.x - x_star).max() < 1e-9
+        assert max(res.primal_residual, res.dual_residual, res.duality_gap) < 1e-9
