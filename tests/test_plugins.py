@@ -41,6 +41,8 @@ def test_list_shows_each_plugin_with_its_package_and_the_broken_one_with_its_rea
     line = next(ln for ln in out.splitlines() if ln.startswith("demo:quadprog"))
     assert "yes" in line and "[plugin: trajbench-demo-plugin]" in line
     assert any(ln.startswith("broken:*") and " no " in ln for ln in out.splitlines())
+    nlp = next(ln for ln in out.splitlines() if ln.startswith("demo:ipopt"))
+    assert " nlp " in nlp and "[plugin: trajbench-demo-plugin]" in nlp
     main(["list", "families"])
     assert "demo_lsq" in capsys.readouterr().out
     main(["list", "robots"])
@@ -77,12 +79,12 @@ def test_plugin_family_is_in_the_quick_suite_and_its_backend_runs_in_a_family(pl
 
     quick = builtin_suite("quick")
     sel = [s for s in quick.selections if s.family == "demo_lsq"]
-    assert sel and sel[0].backends == ["demo:quadprog", "direct:daqp"]
+    assert [s.backends for s in sel] == [["demo:quadprog", "direct:daqp"], ["demo:ipopt"]]
     run = api.run(
         "quick", family="demo_lsq", executor="serial", out=tmp_path, run_id="q", rerun=False
     )
-    df = run.frame("demo_lsq")
-    assert sorted(df["backend"]) == ["demo:quadprog", "direct:daqp"]
+    df = run.frame("demo_lsq")  # the plugin's QP and NLP backends, and one of ours
+    assert sorted(df["backend"]) == ["demo:ipopt", "demo:quadprog", "direct:daqp"]
     assert df["status"].eq("ok").all() and df["success"].all(), df["message"].tolist()
     assert (df["x_error"] <= 1e-6).all()
     # the plugin's backend in a built-in family (the workers load the plugin too)

@@ -1,5 +1,6 @@
-"""A tiny trajbench plugin: one QP backend (quadprog called directly), one family (box-bounded
-least squares, judged against scipy's lsq_linear) and one robot (a 3R arm from a DH table)."""
+"""A tiny trajbench plugin: a QP backend (quadprog called directly), an NLP backend (casadi's
+ipopt with the plugin's own options), a family (box-bounded least squares, judged against
+scipy's lsq_linear) and a robot (a 3R arm from a DH table)."""
 
 from __future__ import annotations
 
@@ -52,12 +53,25 @@ class DemoQuadprog(QPBackend):
         return x, True, "optimal", int(it[0]), t, y, z, z_box
 
 
+def _demo_ipopt(settings="default", time_limit=None, options=None):
+    """casadi's ipopt through the suite's NLP backend, with this plugin's options on top."""
+    from bench.backends.nlp import NLPBackend
+
+    nb = NLPBackend(
+        "ipopt", settings, time_limit, {"ipopt": {"mu_strategy": "adaptive"}, **(options or {})}
+    )
+    nb.name = "demo:ipopt"
+    return nb
+
+
 def register() -> list[BackendInfo]:
+    nlp = BackendInfo("demo:ipopt", "nlp", True, "casadi ipopt (demo options)", "", _demo_ipopt)
     try:
         import quadprog  # noqa: F401
     except ImportError as e:
-        return [BackendInfo("demo:quadprog", "qp", False, "", f"quadprog missing: {e}")]
+        return [BackendInfo("demo:quadprog", "qp", False, "", f"quadprog missing: {e}"), nlp]
     return [
+        nlp,
         BackendInfo(
             "demo:quadprog",
             "qp",
@@ -65,7 +79,7 @@ def register() -> list[BackendInfo]:
             f"quadprog {package_version('quadprog')}",
             "",
             lambda settings="default", time_limit=None: DemoQuadprog(settings, time_limit),
-        )
+        ),
     ]
 
 
@@ -92,6 +106,31 @@ def prepare_qp(ctx):
     backend = make_qp(ctx.backend, ctx.settings, ctx.time_limit)
     qp = ls_to_qp(inst["R"], inst["s"], lb=inst["lb"], ub=inst["ub"])
     return lambda: (qp, backend.solve(qp, residuals=False))
+
+
+def prepare_nlp(ctx):
+    """The same problem as an NLP (casadi expression) on any NLP backend; the answer's bound
+    multipliers are the QP's box duals (casadi's sign: positive at an upper bound)."""
+    import casadi as ca
+
+    from bench.backends.nlp import nlp_backend
+    from bench.backends.qp import QPResult, ls_to_qp
+
+    inst = ctx.instance
+    qp = ls_to_qp(inst["R"], inst["s"], lb=inst["lb"], ub=inst["ub"])
+    x = ca.SX.sym("x", qp.n)
+    nb = nlp_backend(ctx.backend, ctx.settings, ctx.time_limit)
+    handle = nb.build(
+        {"x": x, "f": 0.5 * ca.dot(x, ca.mtimes(ca.DM(qp.P), x)) + ca.dot(ca.DM(qp.q), x)}
+    )
+
+    def solve():
+        r = nb.solve(handle, np.zeros(qp.n), qp.lb, qp.ub)
+        res = QPResult(r.x, r.found, r.status, r.iterations, r.solve_time_s, r.call_time_s)
+        res.z_box = r.lam_x
+        return qp, res
+
+    return solve
 
 
 def evaluate(ctx, output) -> Outcome:
@@ -126,6 +165,7 @@ FAMILY = Family(
     build=build,
     methods=(
         Method(name="qp", prepare=prepare_qp, backends=("qp",), default_backend="demo:quadprog"),
+        Method(name="nlp", prepare=prepare_nlp, backends=("nlp",), default_backend="demo:ipopt"),
     ),
     evaluate=evaluate,
     metrics=(
@@ -139,7 +179,8 @@ FAMILY = Family(
                 "instances": ["lsq_8x5"],
                 "methods": ["qp"],
                 "backends": ["demo:quadprog", "direct:daqp"],
-            }
+            },
+            {"instances": ["lsq_8x5"], "methods": ["nlp"], "backends": ["demo:ipopt"]},
         ]
     },
     primary="x_error",
