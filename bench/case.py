@@ -3,6 +3,18 @@
 :func:`execute` follows the life cycle in bench/registry.py (and docs/architecture.md, "The
 life of one case"): setup and solve timed apart with ``perf_counter_ns``, nothing written or
 logged inside the timed region.
+
+Timing at the source (:func:`timed_solve`), the way timeit, pyperf and asv do it: the first
+call of ``solve()`` is timed alone; if it took less than :data:`TARGET_SAMPLE_S` (10 ms), the
+sample is a batch of k back-to-back calls (k from :data:`BATCH_STEPS`, the smallest with
+k × first ≥ 10 ms, chosen once per case in a worker and recorded in the ``batch`` column) and
+``solve_time_s`` is batch / k; longer solves are single calls (the first one). Beside the wall
+time, ``solve_cpu_s`` is the thread CPU time (``thread_time_ns``) per call, far less sensitive
+to a neighbour's load for a single-threaded solve. The last output is evaluated. Every call
+starts from the same state (methods reset their own, QP backends drop theirs at each new call:
+bench/backends/base.py ``new_call``); a method that says ``Method.single_shot``, or a case whose
+backend reports state it cannot reset (``mark_stateful``), is timed as single calls
+(``batch`` = 1).
 """
 
 from __future__ import annotations
@@ -16,6 +28,11 @@ from typing import Any
 from .registry import Ctx, Family, Outcome, get_family, resolve_method
 
 _INSTANCE_CACHE: dict[tuple, Any] = {}
+#: a timed sample lasts at least this long (seconds) when its solve is shorter
+TARGET_SAMPLE_S = 0.010
+#: the calls per sample k may take (a coarse ladder: k changes seldom between runs)
+BATCH_STEPS = (1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000)
+_BATCH: dict[tuple, int] = {}  # case key -> k chosen in this worker process
 
 
 @dataclass(frozen=True)
@@ -31,6 +48,7 @@ class CaseSpec:
     repeat: int = 0
     time_limit: float | None = None
     series: bool = True  # return the time series (repeat 0 only, by the runner's choice)
+    batch: int | None = None  # calls per timed sample (None: chosen here; 1: single calls)
 
     @property
     def key(self) -> tuple[str, str, str, str, str]:
@@ -100,7 +118,58 @@ def base_row(spec: CaseSpec, run_id: str, label: str | None = None) -> dict:
         "iterations": math.nan,
         "objective": math.nan,
         "message": "",
+        "batch": math.nan,
+        "solve_cpu_s": math.nan,
+        "peak_rss_mb": math.nan,
     }
+
+
+@dataclass(frozen=True)
+class TimedSolve:
+    """One timed sample: the calls in it, wall and thread CPU time per call, the last output."""
+
+    batch: int
+    wall_s: float
+    cpu_s: float
+    output: Any
+
+
+def choose_batch(first_call_s: float) -> int:
+    """Calls per sample so that a sample lasts ≥ TARGET_SAMPLE_S (1 for a longer solve)."""
+    if first_call_s >= TARGET_SAMPLE_S:
+        return 1
+    need = TARGET_SAMPLE_S / max(first_call_s, 1e-9)
+    return next((k for k in BATCH_STEPS if k >= need), BATCH_STEPS[-1])
+
+
+def timed_solve(
+    solve, key: tuple, batch: int | None = None, single_shot: bool = False
+) -> TimedSolve:
+    """Time ``solve`` as described in the module docstring; ``batch`` forces k (1: single).
+    A backend that reports state it cannot reset during the first call (``mark_stateful``)
+    makes it single calls too."""
+    from .backends.base import new_call, stateful_reasons
+
+    wall, cpu = time.perf_counter_ns, time.thread_time_ns
+    stateful_reasons(clear=True)
+    new_call()
+    c0, t0 = cpu(), wall()
+    output = solve()
+    t1, c1 = wall(), cpu()
+    if single_shot or stateful_reasons():
+        k = 1
+    else:
+        k = batch or _BATCH.get(key) or choose_batch((t1 - t0) * 1e-9)
+    if k <= 1:
+        return TimedSolve(1, (t1 - t0) * 1e-9, (c1 - c0) * 1e-9, output)
+    if batch is None:
+        _BATCH.setdefault(key, k)
+    c2, t2 = cpu(), wall()
+    for _ in range(k):
+        new_call()
+        output = solve()
+    t3, c3 = wall(), cpu()
+    return TimedSolve(k, (t3 - t2) * 1e-9 / k, (c3 - c2) * 1e-9 / k, output)
 
 
 def execute(spec: CaseSpec, run_id: str = "") -> CaseResult:
@@ -119,6 +188,9 @@ def execute(spec: CaseSpec, run_id: str = "") -> CaseResult:
         row["wall_time_s"] = (time.perf_counter_ns() - t_wall) * 1e-9
         return CaseResult(row)
     from . import backends as bk
+    from . import memory
+    from .backends.base import after_case
+    from .backends.faults import slowdown_factors, slowed
 
     if not bk.is_available(spec.backend):
         info = next((b for b in bk.backend_table() if b.name == spec.backend), None)
@@ -144,14 +216,20 @@ def execute(spec: CaseSpec, run_id: str = "") -> CaseResult:
             spec.time_limit,
             spec.repeat,
         )
+        single = bool(method.single_shot)
+        factor = slowdown_factors().get(spec.backend, 1.0)
+        rss0 = memory.start()
         t0 = time.perf_counter_ns()
         solve = method.prepare(ctx)
         t1 = time.perf_counter_ns()
-        output = solve()
-        t2 = time.perf_counter_ns()
+        ts = timed_solve(slowed(solve, factor), spec.key, spec.batch, single)
+        row["peak_rss_mb"] = memory.peak_growth_mb(rss0)
+        after_case()
         row["setup_time_s"] = (t1 - t0) * 1e-9
-        row["solve_time_s"] = (t2 - t1) * 1e-9
-        out: Outcome = family.evaluate(ctx, output)
+        row["solve_time_s"] = ts.wall_s
+        row["solve_cpu_s"] = ts.cpu_s
+        row["batch"] = ts.batch
+        out: Outcome = family.evaluate(ctx, ts.output)
     except Exception as e:  # recorded, never raised: the run goes on
         row.update(status="error", message=_one_line(f"{type(e).__name__}: {e}"), solver_status="")
         row["traceback"] = traceback.format_exc(limit=6)

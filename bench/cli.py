@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ls.add_argument("--family", action="append")
     r = sub.add_parser("run", help="run a suite")
-    r.add_argument("--suite", default="quick", help="quick, nightly or a path to a .toml file")
+    r.add_argument("--suite", help="quick (default), nightly or a path to a .toml file")
     _add_filters(r)
     r.add_argument("--executor", default="process", choices=["serial", "process", "dask"])
     r.add_argument("--workers", type=int, help="worker processes (default: the core count)")

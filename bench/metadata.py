@@ -1,9 +1,16 @@
-"""What ``run.json`` records: commit, machine, versions, threads, executor, suite, command line."""
+"""What ``run.json`` records: commit, machine, versions, threads, executor, suite, command line.
+
+The machine's *fingerprint* (:func:`fingerprint`) is what makes two runs' timings comparable:
+CPU model and count, memory, kernel, Python and the BLAS numpy uses, beside the host name
+(generic on VMs and containers). The nightly chooses its baseline by it (bench/history.py).
+"""
 
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import importlib.metadata as im
+import json
 import os
 import platform
 import subprocess
@@ -63,10 +70,16 @@ def versions() -> dict[str, str]:
 
 def machine() -> dict:
     cpu = platform.processor()
+    ids: dict[str, str] = {}
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
+            k, _, v = line.partition(":")
+            k = k.strip()
+            if k == "model name":
+                cpu = v.strip()
+            elif k in ("cpu family", "model", "stepping", "cache size") and k not in ids:
+                ids[k] = v.strip()
+            elif not k and ids:  # the first processor's block is enough
                 break
     except OSError:
         pass
@@ -77,15 +90,68 @@ def machine() -> dict:
                 ram = int(line.split()[1]) * 1024
     except OSError:
         pass
-    return {
+    m = {
         "cpu": cpu,
+        # generic model names on VMs ("Intel Xeon Processor"): family/model/stepping/cache too
+        "cpu_id": ", ".join(f"{k} {v}" for k, v in ids.items()),
         "cores": os.cpu_count(),
         "ram_bytes": ram,
         "os": platform.platform(),
+        "kernel": platform.release(),
         "hostname": platform.node(),
         "python": sys.version.split()[0],
         "python_implementation": platform.python_implementation(),
+        "blas": blas(),
     }
+    m["fingerprint"] = fingerprint(m)
+    return m
+
+
+#: the machine fields that decide whether two runs' timings are comparable
+FINGERPRINT_FIELDS = (
+    "hostname",
+    "cpu",
+    "cpu_id",
+    "cores",
+    "ram_bytes",
+    "kernel",
+    "python",
+    "blas",
+)
+
+
+def fingerprint(m: dict) -> str:
+    """A short hash of the :data:`FINGERPRINT_FIELDS` of a run.json ``machine`` record
+    ("" for a record made before they were all recorded)."""
+    if not m or any(f not in m for f in FINGERPRINT_FIELDS):
+        return ""
+    text = json.dumps([m.get(f) for f in FINGERPRINT_FIELDS], default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def blas() -> str:
+    """The BLAS numpy is built with, e.g. ``scipy-openblas 0.3.31 (Haswell)`` ("" if unknown)."""
+    try:
+        import numpy as np
+
+        info = (np.show_config(mode="dicts") or {}).get("Build Dependencies", {}).get("blas", {})
+    except Exception:  # noqa: BLE001 - an old numpy without mode="dicts"
+        return ""
+    name, ver = str(info.get("name", "")), str(info.get("version", ""))
+    conf = str(info.get("openblas configuration", "")).split()
+    arch = next((w for w in conf if w.istitle() and w.isalpha() and w not in ("OpenBLAS",)), "")
+    return f"{name} {ver}".strip() + (f" ({arch})" if arch else "")
+
+
+def describe_machine(m: dict) -> str:
+    """One line for reports: CPU × cores, memory, kernel, Python, BLAS, host."""
+    gib = (m.get("ram_bytes") or 0) / 2**30
+    return (
+        f"{m.get('cpu', '?')} ({m.get('cpu_id') or '?'}) × {m.get('cores', '?')}, "
+        f"{gib:.0f} GiB, kernel "
+        f"{m.get('kernel', '?')}, Python {m.get('python', '?')}, BLAS {m.get('blas') or '?'}, "
+        f"host {m.get('hostname', '?')} (fingerprint {m.get('fingerprint') or 'none'})"
+    )
 
 
 def run_metadata(

@@ -15,7 +15,10 @@ Life of one case × repeat inside a worker process (bench/case.py, docs/architec
 5. the runner writes the CSV row and, for repeat 0, logs ``outcome.series`` to rerun.
 
 ``ctx`` is a :class:`Ctx`. ``prepare`` must do all problem building; ``solve`` must neither log,
-print nor write files. An exception anywhere becomes status ``error``; a dead worker ``crash``.
+print nor write files. ``solve`` may be called several times after one ``prepare`` (a short
+solve is timed as a batch of k back-to-back calls, the last output evaluated): every call must
+do the same work from the same state — reset any warm start, kept solver model, cache or RNG
+at its start — or the method says why not in ``Method.single_shot``. An exception anywhere becomes status ``error``; a dead worker ``crash``.
 
 Series (``Outcome.series``) is a flat ``dict[str, np.ndarray]`` whose key prefixes say how it is
 drawn (bench/rerun_log.py and report/ read the same keys):
@@ -63,6 +66,11 @@ COMMON_COLUMNS = (
     "iterations",
     "objective",
     "message",
+    # timing at the source and memory (bench/case.py): the calls per timed sample, the thread
+    # CPU time per call beside solve_time_s (wall, per call), the peak RSS growth
+    "batch",
+    "solve_cpu_s",
+    "peak_rss_mb",
 )
 PARAM_TYPES = (
     "int",
@@ -213,14 +221,19 @@ class Metric:
     deterministic measure of the answer's quality, which ``compare`` gates against its
     tolerance; ``""`` for counts, inputs, diagnostics and timings taken inside the solve (time
     is judged by the timing gate on ``solve_time_s``). ``caption``: the short column heading
-    the report prints."""
+    the report prints. ``tolerance``: ``(rel, abs)``, how far the median of a directed metric
+    may move before ``compare`` flags it (``|new − base| > abs + rel·|base|``); None: the
+    one in bench/compare.py ``TOLERANCES`` (recorded in run.json either way)."""
 
     name: str
     unit: str = ""
     direction: str = ""
     caption: str = ""
+    tolerance: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
+        if self.tolerance is not None:
+            object.__setattr__(self, "tolerance", tuple(float(x) for x in self.tolerance))
         if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", self.name):
             raise ValueError(f"metric name {self.name!r} is not an identifier")
         if self.direction not in DIRECTIONS:
@@ -281,6 +294,10 @@ class Method:
     params: tuple[Param, ...] = ()
     peer: bool = False  # a peer library's method (a reference row)
     requires: tuple[str, ...] = ()  # importable modules it needs; missing -> status "skipped"
+    # why ``solve()`` cannot be called several times back to back from the same state (a
+    # solver keeps state between calls that cannot be reset): the harness then times single
+    # calls (bench/case.py); "" = re-entrant, the contract every method should meet
+    single_shot: str = ""
 
     def __post_init__(self) -> None:
         if not re.fullmatch(r"[A-Za-z_]\w*", self.name):

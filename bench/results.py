@@ -44,6 +44,7 @@ def describe_family(fam: Family, instances: dict[str, dict]) -> dict[str, Any]:
         "doc": " ".join(fam.doc.split()),
         "metrics": [
             {"name": m.name, "unit": m.unit, "direction": m.direction, "caption": m.caption}
+            | ({"tolerance": list(m.tolerance)} if m.tolerance else {})
             for m in fam.metrics
         ],
         "methods": list(fam.methods),
@@ -357,3 +358,153 @@ def open_run_folder(
     if not main and (require_meta or not meta):
         raise InputError(f"'{d}' is not a run folder: no <family>.csv with the trajbench columns")
     return d, meta, main, extra
+
+
+# ---------------------------------------------------------------- the job list (jobs.json)
+
+JOBS_FORMAT = "trajbench-jobs"
+JOBS_VERSION = 1
+#: one entry per case: its key, time limit, the repeats to run and those that save series
+_CASE_FIELDS = {
+    "family": str,
+    "instance": str,
+    "method": str,
+    "backend": str,
+    "settings": str,
+    "time_limit": (int, float, type(None)),
+    "repeats": list,
+    "series": list,
+}
+
+
+def write_jobs(path: Path, jobs: list) -> None:
+    """The run's case × repeat list as JSON, one entry per case and the instances' resolved
+    parameters once (``--resume`` reads it back with :func:`read_jobs`; plain data: nothing
+    in a run folder runs code when it is read)."""
+    from .case import thaw
+
+    instances: dict[str, dict[str, dict]] = {}
+    cases: dict[tuple, dict] = {}
+    for j in jobs:
+        instances.setdefault(j.family, {})[j.instance] = {k: thaw(v) for k, v in j.params}
+        c = cases.setdefault(
+            (j.key, j.time_limit),
+            {
+                "family": j.family,
+                "instance": j.instance,
+                "method": j.method,
+                "backend": j.backend,
+                "settings": j.settings,
+                "time_limit": j.time_limit,
+                "repeats": [],
+                "series": [],
+            },
+        )
+        c["repeats"].append(j.repeat)
+        if j.series:
+            c["series"].append(j.repeat)
+    data = {
+        "format": JOBS_FORMAT,
+        "version": JOBS_VERSION,
+        "instances": instances,
+        "cases": list(cases.values()),
+    }
+    tmp = Path(str(path) + ".tmp")
+    try:
+        tmp.write_text(json.dumps(data, separators=(",", ":")))
+        os.replace(tmp, path)
+    except OSError as e:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise OutputError(f"cannot write '{path}': {e.strerror or e}") from None
+
+
+def read_jobs(path: Path, meta: dict) -> list:
+    """The job list of a run folder, every entry checked against the registry and against
+    run.json's instance records; InputError with one sentence for anything else (a folder
+    copied from elsewhere may have been edited: it is data, checked, never executed)."""
+    from . import backends as bk
+    from .case import CaseSpec, params_key
+    from .registry import InputError, get_family, resolve_method
+    from .settings import PRESETS
+
+    def bad(why: str) -> InputError:
+        return InputError(f"--resume: '{path}' is not a valid trajbench job list: {why}")
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise bad(f"not readable JSON ({' '.join(str(e).split())[:120]})") from None
+    if (
+        not isinstance(data, dict)
+        or data.get("format") != JOBS_FORMAT
+        or not isinstance(data.get("cases"), list)
+        or not isinstance(data.get("instances"), dict)
+    ):
+        raise bad(f'expected an object with "format": "{JOBS_FORMAT}", "instances" and "cases"')
+    if data.get("version") != JOBS_VERSION:
+        raise bad(f"version {data.get('version')!r}, this trajbench reads {JOBS_VERSION}")
+    recorded = {f: r.instances for f, r in family_records(meta).items()}
+    known_backends = {b.name for b in bk.backend_table()}
+    resolved: dict[tuple[str, str], tuple] = {}
+    jobs, seen = [], set()
+    for i, c in enumerate(data["cases"]):
+        where = f"case {i + 1}"
+        if not isinstance(c, dict) or set(c) != set(_CASE_FIELDS):
+            raise bad(f"{where} must have exactly the keys {', '.join(_CASE_FIELDS)}")
+        for k, kind in _CASE_FIELDS.items():
+            if not isinstance(c[k], kind) or isinstance(c[k], bool):
+                raise bad(f"{where}: '{k}' has the wrong type ({type(c[k]).__name__})")
+        reps, series = c["repeats"], c["series"]
+        if not reps or not all(type(r) is int and r >= 0 for r in reps + series):
+            raise bad(f"{where}: 'repeats' must list repeat numbers (integers >= 0)")
+        if not set(series) <= set(reps):
+            raise bad(f"{where}: 'series' names a repeat that is not run")
+        tl = c["time_limit"]
+        if tl is not None and not (math.isfinite(tl) and tl > 0):
+            raise bad(f"{where}: 'time_limit' must be a positive number of seconds")
+        fam_name, inst = c["family"], c["instance"]
+        try:
+            fam = get_family(fam_name)
+            resolve_method(fam, c["method"])
+            if (fam_name, inst) not in resolved:
+                given = data["instances"].get(fam_name, {}).get(inst)
+                if not isinstance(given, dict):
+                    raise bad(f"{where}: instance '{inst}' has no parameters in \"instances\"")
+                params = fam.resolve_params(given, f"instance '{inst}'")
+                if params != given:
+                    raise bad(f"{where}: the parameters of instance '{inst}' are not resolved")
+                rec = recorded.get(fam_name, {}).get(inst)
+                if rec != given:
+                    raise bad(f"instance '{inst}' differs from its record in run.json")
+                resolved[(fam_name, inst)] = params_key(params)
+        except InputError as e:
+            if str(e).startswith("--resume"):
+                raise
+            raise bad(str(e)) from None
+        if c["backend"] not in known_backends:
+            raise bad(f"{where}: unknown backend '{c['backend']}'")
+        if c["settings"] not in PRESETS:
+            raise bad(f"{where}: unknown settings '{c['settings']}'")
+        for r in reps:
+            spec = CaseSpec(
+                fam_name,
+                inst,
+                resolved[(fam_name, inst)],
+                c["method"],
+                c["backend"],
+                c["settings"],
+                r,
+                None if tl is None else float(tl),
+                r in series,
+            )
+            k = (spec.key, r)
+            if k in seen:
+                raise bad(f"{where}: repeat {r} of this case is listed twice")
+            seen.add(k)
+            jobs.append(spec)
+    if not jobs:
+        raise bad("it lists no job")
+    return jobs

@@ -1,8 +1,14 @@
 """One run from options to a complete run folder: expand the suite (every name checked before
 anything runs), write ``run.json`` (the machine, the command, and what each family of the run
-declares, with every instance's resolved parameters), execute the jobs on the executor, then
-finish ``run.json`` and write the rerun recordings. The CLI's ``run`` and ``nightly`` both call
-:func:`start_run`.
+declares, with every instance's resolved parameters) and ``jobs.json``, execute the jobs on
+the executor, then finish ``run.json`` and write the rerun recordings. The CLI's ``run`` and
+``nightly`` both call :func:`start_run`.
+
+A run folder stays true: ``--resume`` keeps the original ``run.json`` and appends each resume
+(date, command, executor, commit) to its ``resumes`` list; it reads the job list back from
+``jobs.json`` (plain JSON, every entry checked: nothing in a run folder executes code when it
+is read); a resume with another suite or with filters is refused; a run stopped by a signal
+(Ctrl-C, SIGTERM, SIGHUP) records ``"status": "interrupted"``.
 """
 
 from __future__ import annotations
@@ -10,22 +16,32 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
-import pickle
+import signal
 import sys
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from .case import CaseSpec, thaw
+from .case import BATCH_STEPS, TARGET_SAMPLE_S, CaseSpec, thaw
 from .registry import InputError, families
-from .results import OutputError, RunWriter, describe_family, write_json
+from .results import OutputError, RunWriter, describe_family, read_jobs, write_jobs, write_json
 from .suites import Filters
+
+JOBS_FILE = "jobs.json"
+
+
+class Interrupted(KeyboardInterrupt):
+    """The run was stopped by a signal (SIGTERM, SIGHUP); Ctrl-C is a KeyboardInterrupt."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
 
 
 @dataclass
 class RunOptions:
     """What to run and where: the suite, the filters on it, the executor and the output."""
 
-    suite: str = "quick"
+    suite: str | None = None  # None: "quick" (a resume: the run's own)
     filters: Filters = field(default_factory=Filters)
     executor: str = "process"
     workers: int | None = None
@@ -61,15 +77,79 @@ def family_records(jobs: list[CaseSpec]) -> dict[str, dict]:
     insts: dict[str, dict[str, dict]] = {}
     for j in jobs:
         insts.setdefault(j.family, {}).setdefault(j.instance, {k: thaw(v) for k, v in j.params})
+    from .compare import tolerance
+
+    out = {}
+    for name, fam in families().items():
+        if name not in insts:
+            continue
+        rec = describe_family(fam, insts[name])
+        for m in rec["metrics"]:  # the tolerance compare will apply, recorded with the run
+            if m.get("direction") and not m.get("tolerance"):
+                tol = tolerance(m["name"])
+                m["tolerance"] = [tol.rel, tol.abs]
+        out[name] = rec
+    return out
+
+
+def timing_record() -> dict:
+    """run.json ``timing``: how solve_time_s, solve_cpu_s, batch and peak_rss_mb are taken."""
+    from . import memory
+
     return {
-        name: describe_family(fam, insts[name]) for name, fam in families().items() if name in insts
+        "solve_time_s": "wall time per call (perf_counter_ns); a solve shorter than "
+        f"{TARGET_SAMPLE_S * 1e3:g} ms is timed as a batch of k back-to-back calls (k in column "
+        "'batch', chosen once per case in a worker) and solve_time_s = batch time / k",
+        "solve_cpu_s": "thread CPU time per call (thread_time_ns) over the same calls",
+        "target_sample_s": TARGET_SAMPLE_S,
+        "batch_steps": list(BATCH_STEPS),
+        "single_calls": "a method with Method.single_shot, or a case whose backend keeps state "
+        "it cannot reset (casadi:qpoases, casadi:osqp, an SQP with either inside)",
+        "peak_rss_mb": memory.method(),
     }
+
+
+def _check_resume(opts: RunOptions, meta: dict, run_dir: Path) -> None:
+    """A resume completes the run as it was started: another suite or a filter is refused."""
+    if opts.suite is not None:
+        from .suites import load_suite
+
+        asked = load_suite(opts.suite).name
+        if asked != meta.get("suite"):
+            raise InputError(
+                f"--resume: run '{run_dir}' is of suite '{meta.get('suite')}', not "
+                f"'{asked}'; a resume completes a run as it was started (leave out --suite)"
+            )
+    given = [k for k, v in asdict(opts.filters).items() if v not in (None, [], ())]
+    if given:
+        raise InputError(
+            f"--resume: a resume completes run '{run_dir}' as it was started; "
+            f"--{given[0]} is not accepted with --resume"
+        )
+
+
+def _on_signals():
+    """SIGTERM and SIGHUP raise :class:`Interrupted` (main thread only); returns a restorer."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def handler(signum, _frame):
+        raise Interrupted(signum)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
+    return lambda: [signal.signal(s, h) for s, h in old.items()]
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
 def start_run(opts: RunOptions, argv: list[str]) -> Path:
     """Run ``opts`` to completion and return the run folder (InputError on bad input, before
     anything is measured; OutputError when the folder cannot be written)."""
-    from .metadata import run_metadata
+    from .metadata import _git, run_metadata
     from .runner import execute_jobs
     from .suites import expand, load_suite
 
@@ -82,58 +162,97 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
         raise InputError(f"--repeat must be a positive integer, got {opts.filters.repeat}")
     if opts.scheduler and opts.executor != "dask":
         raise InputError("--scheduler needs --executor dask")
-    run_dir = Path(opts.out) / run_id
-    jobs_file = run_dir / "jobs.pkl"
-    n_workers = 1 if opts.executor == "serial" else (opts.workers or cores())
-    if opts.executor in ("serial", "process"):  # workers import while the suite is expanded
-        from .runner import prestart_workers
+    if opts.scheduler:
+        from .runner import scheduler_address
 
-        prestart_workers(n_workers)
+        scheduler_address(opts.scheduler)
+    from .backends.faults import SLOWDOWN_VAR, slowdown_factors
+
+    try:
+        planted = slowdown_factors()
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    run_dir = Path(opts.out) / run_id
+    jobs_file = run_dir / JOBS_FILE
+    n_workers = 1 if opts.executor == "serial" else (opts.workers or cores())
     if opts.resume:
-        if not jobs_file.exists():
-            raise InputError(
-                f"--resume: no interrupted run at '{run_dir}' (give the --out and "
-                "--run-id of the run to complete)"
-            )
-        jobs = pickle.loads(jobs_file.read_bytes())
-        meta = json.loads((run_dir / "run.json").read_text())
-        suite_name = meta.get("suite", opts.suite)
+        meta = _read_meta(run_dir)
+        _check_resume(opts, meta, run_dir)
+        jobs = read_jobs(jobs_file, meta)
     else:
         if run_dir.exists() and any(run_dir.iterdir()):
             raise InputError(
                 f"run folder '{run_dir}' already exists; use --resume to complete "
                 "it or choose another --run-id"
             )
-        suite = load_suite(opts.suite)
+        suite = load_suite(opts.suite or "quick")
         jobs = expand(suite, opts.filters)
-        suite_name = suite.name
+    if opts.executor in ("serial", "process"):  # workers import while the folder is prepared
+        from .runner import prestart_workers
+
+        prestart_workers(n_workers)
     writer = RunWriter(run_dir, opts.resume)
-    if not opts.resume:
-        try:
-            jobs_file.write_bytes(pickle.dumps(jobs))
-        except OSError as e:
-            raise OutputError(f"cannot write to output folder '{run_dir}': {e.strerror}") from None
-    meta = run_metadata(run_id, suite_name, argv, opts.executor, n_workers, opts.scheduler or "")
-    meta["status"] = "running"
-    meta["cases"] = len({j.key for j in jobs})
-    meta["jobs"] = len(jobs)
-    meta["families"] = family_records(jobs)
+    command = " ".join(["trajbench", *argv])
+    if opts.resume:
+        meta.setdefault("resumes", []).append(
+            {
+                "date": _now(),
+                "command": command,
+                "executor": opts.executor,
+                "workers": n_workers,
+                "scheduler": opts.scheduler or "",
+                "commit": _git("rev-parse", "HEAD"),
+                "jobs_done_before": len(writer.done),
+            }
+        )
+        meta["status"] = "running"
+    else:
+        write_jobs(jobs_file, jobs)
+        meta = run_metadata(
+            run_id, suite.name, argv, opts.executor, n_workers, opts.scheduler or ""
+        )
+        meta["status"] = "running"
+        meta["cases"] = len({j.key for j in jobs})
+        meta["jobs"] = len(jobs)
+        meta["selection"] = {k: v for k, v in asdict(opts.filters).items() if v is not None}
+        meta["timing"] = timing_record()
+        if planted:
+            meta["planted_slowdown"] = planted
+            meta["timing"]["planted_slowdown"] = (
+                f"{SLOWDOWN_VAR}: every solve on these backends busy-waits to take the factor "
+                "times as long (a test of the regression gate, not a measurement)"
+            )
+        meta["families"] = family_records(jobs)
     write_json(run_dir / "run.json", meta)
     print(
         f"run {run_id}: {len(jobs)} case × repeat jobs "
         f"({len(writer.done)} already done) on {opts.executor}, output {run_dir}",
         file=sys.stderr,
     )
+    restore = _on_signals()
     try:
         info = execute_jobs(jobs, run_id, writer, opts.executor, opts.workers, opts.scheduler)
-    finally:
+    except KeyboardInterrupt as e:
+        meta.update(
+            status="interrupted",
+            interrupted={
+                "date": _now(),
+                "signal": str(e) or "SIGINT",
+                "jobs_done": len(writer.done),
+            },
+        )
         writer.close()
-    meta.update(
-        status="complete",
-        workers=info.workers,
-        scheduler=info.scheduler,
-        finished=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-    )
+        write_json(run_dir / "run.json", meta)
+        raise
+    finally:
+        restore()
+        writer.close()
+    meta.pop("interrupted", None)
+    meta.update(status="complete", finished=_now())
+    if opts.resume:
+        meta["resumes"][-1].update(workers=info.workers, scheduler=info.scheduler)
+    else:
+        meta.update(workers=info.workers, scheduler=info.scheduler)
     if opts.rerun:
         from .rerun_log import write_family_recording
 
@@ -149,6 +268,32 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
     except OSError:
         pass
     return run_dir
+
+
+def _read_meta(run_dir: Path) -> dict:
+    """run.json of a run to resume (InputError when there is none to resume)."""
+    mp = run_dir / "run.json"
+    if not mp.is_file():
+        raise InputError(
+            f"--resume: no interrupted run at '{run_dir}' (give the --out and "
+            "--run-id of the run to complete)"
+        )
+    if not (run_dir / JOBS_FILE).is_file():
+        if (run_dir / "jobs.pkl").exists():
+            raise InputError(
+                f"--resume: '{run_dir}' was made by an older trajbench (jobs.pkl); its "
+                "pickle file is never loaded (it could run code): start a new run"
+            )
+        raise InputError(f"--resume: '{run_dir}' has no {JOBS_FILE}: nothing to resume")
+    try:
+        meta = json.loads(mp.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise InputError(f"--resume: '{mp}' is not readable JSON ({e})") from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("families"), dict):
+        raise InputError(f"--resume: '{mp}' is not a trajbench run.json")
+    if meta.get("status") == "complete":
+        raise InputError(f"--resume: run '{run_dir}' is complete; nothing to resume")
+    return meta
 
 
 def summary_lines(run_dir: Path) -> list[str]:

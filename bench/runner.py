@@ -218,15 +218,15 @@ def _dask_client(n: int, scheduler: str | None):
             "--executor dask needs the 'dask' extra: pip install -e '.[dask]'"
         ) from None
     if scheduler:
-        if "://" not in scheduler:
-            scheduler = "tcp://" + scheduler
+        scheduler = scheduler_address(scheduler)
+        security = _tls_security(scheduler) if scheduler.startswith("tls://") else None
         try:
-            client = Client(scheduler, timeout="20s")
+            client = Client(scheduler, timeout="20s", security=security)
         except (OSError, TimeoutError, ValueError) as e:
             raise InputError(
                 f"cannot connect to the Dask scheduler at '{scheduler}': "
                 f"{type(e).__name__}: {' '.join(str(e).split())[:200]} "
-                "(expected tcp://HOST:PORT of a running 'dask scheduler')"
+                "(expected tcp://HOST:PORT or tls://HOST:PORT of a running 'dask scheduler')"
             ) from None
         try:
             client.wait_for_workers(1, timeout=60)
@@ -245,6 +245,56 @@ def _dask_client(n: int, scheduler: str | None):
     )
     client = Client(cluster)
     return client, cluster, n
+
+
+def scheduler_address(scheduler: str) -> str:
+    """``--scheduler`` as a full address (HOST:PORT means tcp://); InputError for another
+    scheme, or for tls:// without Dask's TLS configuration (checked before anything runs)."""
+    from .registry import InputError
+
+    if "://" not in scheduler:
+        scheduler = "tcp://" + scheduler
+    scheme = scheduler.split("://", 1)[0]
+    if scheme not in ("tcp", "tls"):
+        raise InputError(
+            f"--scheduler '{scheduler}': accepted are tcp://HOST:PORT and tls://HOST:PORT"
+        )
+    if scheme == "tls":
+        try:
+            _tls_security(scheduler)
+        except ImportError:
+            raise InputError(
+                "--executor dask needs the 'dask' extra: pip install -e '.[dask]'"
+            ) from None
+    return scheduler
+
+
+def _tls_security(scheduler: str):
+    """Dask's security object from its own configuration (``distributed.comm.tls.ca-file``,
+    ``.client.cert``, ``.client.key``: a Dask YAML config file or the matching
+    ``DASK_DISTRIBUTED__COMM__TLS__*`` variables, README); InputError when any is missing."""
+    from distributed.security import Security
+
+    from .registry import InputError
+
+    sec = Security()
+    missing = [
+        name
+        for name, v in (
+            ("ca-file", sec.tls_ca_file),
+            ("client.cert", sec.tls_client_cert),
+            ("client.key", sec.tls_client_key),
+        )
+        if not v
+    ]
+    if missing:
+        raise InputError(
+            f"--scheduler {scheduler} needs Dask's TLS configuration: distributed.comm.tls."
+            + ", distributed.comm.tls.".join(missing)
+            + " not set (a Dask config file, or DASK_DISTRIBUTED__COMM__TLS__CA_FILE, "
+            "..._CLIENT__CERT, ..._CLIENT__KEY; see the README)"
+        )
+    return sec
 
 
 def _dask_pool(

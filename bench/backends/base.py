@@ -16,6 +16,11 @@ from typing import Any
 
 __all__ = [
     "BackendInfo",
+    "after_case",
+    "call_epoch",
+    "mark_stateful",
+    "new_call",
+    "stateful_reasons",
     "casadi_plugin_infos",
     "exc_text",
     "make_from",
@@ -43,6 +48,54 @@ class BackendInfo:
             "version": self.version,
             "reason": self.reason,
         }
+
+
+# ---------------------------------------------------------------- re-entrant solve() calls
+
+#: Incremented by the harness before every call of a case's ``solve()`` (bench/case.py): a
+#: backend that keeps state between its own calls (a kept solver object, its warm start)
+#: drops it when the epoch it last saw differs, so every ``solve()`` call starts from the
+#: state the first one did (docs/architecture.md, "The life of one case").
+_EPOCH = [0]
+_AFTER_CASE: list[Callable[[], None]] = []
+_STATEFUL: list[str] = []  # why a backend used in this case cannot start each call afresh
+
+
+def new_call() -> None:
+    """A new ``solve()`` call begins (one increment: cheap enough inside the timed batch)."""
+    _EPOCH[0] += 1
+
+
+def call_epoch() -> int:
+    """The current ``solve()`` call's number (see :func:`new_call`)."""
+    return _EPOCH[0]
+
+
+def mark_stateful(reason: str) -> None:
+    """A backend used in this case keeps state between ``solve()`` calls that it cannot
+    reset: the harness then times the case as single calls (bench/case.py)."""
+    if reason not in _STATEFUL:
+        _STATEFUL.append(reason)
+
+
+def stateful_reasons(clear: bool = False) -> list[str]:
+    """The reasons :func:`mark_stateful` recorded (``clear``: and forget them)."""
+    out = list(_STATEFUL)
+    if clear:
+        _STATEFUL.clear()
+    return out
+
+
+def on_after_case(hook: Callable[[], None]) -> None:
+    """Register ``hook`` to run after each case's timed solve (outside the timed region)."""
+    if hook not in _AFTER_CASE:
+        _AFTER_CASE.append(hook)
+
+
+def after_case() -> None:
+    """Run the registered after-case hooks (bench/case.py calls it after the timed solve)."""
+    for hook in _AFTER_CASE:
+        hook()
 
 
 def make_from(infos: dict[str, BackendInfo], name: str, what: str, **kw: Any):

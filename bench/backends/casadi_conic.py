@@ -4,6 +4,13 @@ casadi's form is  lba ≤ a·x ≤ uba,  lbx ≤ x ≤ ubx; G rows get lba = −
 Building a conic Function is slow (ms), so one is cached per (plugin, shape, options) for the
 whole process.  casadi's multipliers are positive at an active upper bound, which is
 qpsolvers' convention for z and z_box.
+
+Two plugins keep state in the Function's memory between calls (:data:`STATEFUL`: qpOASES
+hot-starts from the previous active set, OSQP warm-starts from the previous iterate) and casadi
+offers no way to reset that memory: for them every new ``solve()`` call of a case takes a
+never-called Function from a pool that is refilled after the case, outside its timed region
+(:func:`refill`), and they report it (``mark_stateful``) so that the harness times the case as
+single calls (bench/case.py).
 """
 
 from __future__ import annotations
@@ -13,7 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from bench.backends.base import BackendInfo, casadi_plugin_infos, quiet_output
+from bench.backends.base import (
+    BackendInfo,
+    casadi_plugin_infos,
+    mark_stateful,
+    on_after_case,
+    quiet_output,
+)
 from bench.backends.qp import QP, QPBackend, RawResult
 from bench.settings import deep_merge
 
@@ -31,6 +44,41 @@ STRUCTURED = {
 NOISY = frozenset({"ipqp"})
 _COMMON = {"error_on_fail": False, "print_time": False, "record_time": True}
 _CACHE: dict[tuple, Any] = {}
+#: plugins whose Function memory keeps a hot/warm start between calls (measured: a repeated
+#: solve of the same QP takes 0 iterations (qpOASES) or ends on other last digits (OSQP))
+STATEFUL = {
+    "qpoases": "casadi's qpOASES Function hot-starts from its previous call and cannot be reset",
+    "osqp": "casadi's OSQP Function warm-starts from its previous call and cannot be reset",
+}
+_FRESH: dict[tuple, list] = {}  # stateful plugins: never-called Functions per key
+_USED: set[tuple] = set()  # keys taken from _FRESH since the last refill
+
+
+def _build(plugin: str, n: int, m: int, options: dict):
+    import casadi as ca
+
+    with quiet_output():  # qpOASES prints its banner regardless of printLevel
+        return ca.conic(
+            f"qp_{plugin}_{n}_{m}",
+            plugin,
+            {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)},
+            options,
+        )
+
+
+def refill() -> None:
+    """One never-called Function for each stateful key used since the last refill (after a
+    case, outside its timed region)."""
+    while _USED:
+        key = _USED.pop()
+        pool = _FRESH.setdefault(key, [])
+        if not pool:
+            plugin, n, m, _ = key
+            pool.append(_build(plugin, n, m, _OPTIONS[key]))
+
+
+_OPTIONS: dict[tuple, dict] = {}
+on_after_case(refill)
 
 
 class CasadiConic(QPBackend):
@@ -47,23 +95,25 @@ class CasadiConic(QPBackend):
 
         self._ca = casadi
         self._opt_key = repr(sorted(self.options.items()))
-        self._key = None
-        self._fn = None
+        self._fns: dict[tuple[int, int], Any] = {}  # (n, m) -> Function, this solve() call
+
+    def reset(self) -> None:
+        """A new ``solve()`` call: stateful plugins take never-called Functions again."""
+        self._fns = {}
 
     def _function(self, n: int, m: int):
         key = (self.plugin, n, m, self._opt_key)
-        fn = _CACHE.get(key)
-        if fn is None:
-            ca = self._ca
-            with quiet_output():  # qpOASES prints its banner regardless of printLevel
-                fn = ca.conic(
-                    f"qp_{self.plugin}_{n}_{m}",
-                    self.plugin,
-                    {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)},
-                    self.options,
-                )
-            _CACHE[key] = fn
-        self._key, self._fn = (n, m), fn
+        if self.plugin in STATEFUL:  # a never-called Function for every solve() call
+            pool = _FRESH.get(key)
+            fn = pool.pop() if pool else _build(self.plugin, n, m, self.options)
+            _OPTIONS[key] = self.options
+            _USED.add(key)
+            mark_stateful(f"{self.name}: {STATEFUL[self.plugin]}")
+        else:
+            fn = _CACHE.get(key)
+            if fn is None:
+                fn = _CACHE[key] = _build(self.plugin, n, m, self.options)
+        self._fns[(n, m)] = fn
         return fn
 
     def _solve(self, qp: QP, initvals) -> RawResult:
@@ -71,7 +121,9 @@ class CasadiConic(QPBackend):
         m_in = 0 if qp.G is None else qp.G.shape[0]
         m_eq = 0 if qp.A is None else qp.A.shape[0]
         m = m_in + m_eq
-        fn = self._fn if self._key == (n, m) else self._function(n, m)
+        fn = self._fns.get((n, m))
+        if fn is None:
+            fn = self._function(n, m)
         if m_in and m_eq:
             M = np.concatenate((qp.G, qp.A))
             lba = np.concatenate((np.full(m_in, -np.inf), qp.b))

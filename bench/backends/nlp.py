@@ -19,6 +19,7 @@ from bench.backends.base import (
     casadi_plugin_infos,
     exc_text,
     make_from,
+    mark_stateful,
     quiet_output,
 )
 from bench.settings import check_preset, deep_merge, solver_options
@@ -34,6 +35,12 @@ NOT_OFFERED = {
 #: (the redirect is outside the timed region)
 NOISY = frozenset({"blocksqp", "feasiblesqpmethod", "qrsqp", "bonmin", "fatrop"})
 _COMMON = {"print_time": False, "record_time": True, "error_on_fail": False}
+#: inner QP solvers of the SQP plugins whose memory keeps a hot start between NLP calls (the
+#: NLP handle, built once in prepare, cannot be reset: such cases are timed as single calls)
+STATEFUL_QPSOL = {
+    "qpoases": "the inner qpOASES hot-starts from the previous call",
+    "osqp": "the inner OSQP warm-starts from the previous call",
+}
 
 
 @dataclass
@@ -83,6 +90,9 @@ class NLPBackend:
 
     def solve(self, handle, x0, lbx=None, ubx=None, lbg=None, ubg=None, p=None) -> NLPResult:
         """Solve from ``x0``; bounds default to ±inf (casadi's defaults)."""
+        qpsol = self.options.get("qpsol")
+        if qpsol in STATEFUL_QPSOL:  # its QP solver hot-starts from the previous NLP's last QP
+            mark_stateful(f"{self.name} with qpsol {qpsol}: {STATEFUL_QPSOL[qpsol]}")
         args = {"x0": x0}
         for key, val in (("lbx", lbx), ("ubx", ubx), ("lbg", lbg), ("ubg", ubg), ("p", p)):
             if val is not None:

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.backends.base import BackendInfo, exc_text, make_from
+from bench.backends.base import _EPOCH, BackendInfo, exc_text, make_from
 from bench.settings import check_preset, solver_options
 
 NAN = float("nan")
@@ -152,11 +152,19 @@ class QPBackend:
     name: str = ""
     #: key into bench.settings tables
     solver_key: str = ""
+    #: the ``solve()`` call (bench/backends/base.py ``new_call``) this object last served
+    _epoch: int = -1
 
     def __init__(self, settings: str = "default", time_limit: float | None = None) -> None:
         self.settings = check_preset(settings)
         self.time_limit = time_limit
         self.options: dict[str, Any] = solver_options(self.solver_key, settings, time_limit)
+
+    def reset(self) -> None:
+        """Forget everything kept from earlier calls (solver objects, their warm starts,
+        preallocated buffers): the next call starts as the first did. Called at the first
+        QP of every new ``solve()`` call of the case (bench/backends/base.py, ``new_call``)."""
+        self._key = None
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self.name} settings={self.settings}>"
@@ -167,6 +175,9 @@ class QPBackend:
     def solve(self, qp: QP, initvals: np.ndarray | None = None, residuals: bool = True) -> QPResult:
         """Solve ``qp``; exceptions and non-finite answers become ``found=False``, never raise."""
         t0 = perf_counter_ns()
+        if self._epoch != _EPOCH[0]:  # a new solve() call: start from the first call's state
+            self._epoch = _EPOCH[0]
+            self.reset()
         try:
             x, found, status, iters, t_solve, y, z, z_box = self._solve(qp, initvals)
         except Exception as exc:  # noqa: BLE001 - a solver failure is a result, not an error
