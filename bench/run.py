@@ -23,7 +23,7 @@ from pathlib import Path
 
 from .case import BATCH_STEPS, TARGET_SAMPLE_S, CaseSpec, thaw
 from .registry import InputError, families
-from .results import OutputError, RunWriter, describe_family, read_jobs, write_jobs, write_json
+from .results import RunWriter, describe_family, read_jobs, write_jobs, write_json
 from .suites import Filters
 
 JOBS_FILE = "jobs.json"

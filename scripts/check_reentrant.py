@@ -20,9 +20,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.case import execute  # noqa: E402
-from bench.registry import get_family  # noqa: E402
-from bench.suites import Filters, expand, load_suite  # noqa: E402
+from bench.case import execute
+from bench.registry import get_family
+from bench.suites import Filters, expand, load_suite
 
 #: columns that are measurements of time or memory, not of the answer
 TIMING = {"run_id", "wall_time_s", "setup_time_s", "solve_time_s", "solve_cpu_s", "batch"}

@@ -16,7 +16,6 @@ from collections.abc import Callable
 from ..registry import BACKEND_KINDS, test_fixtures_enabled
 from .base import BackendInfo  # one record type for every kind of backend
 
-
 _EXTRA: dict[str, tuple[str, Callable[[], tuple[bool, str, str]]]] = {}
 _TABLE: list[BackendInfo] | None = None
 

@@ -18,14 +18,14 @@ __all__ = [
     "BackendInfo",
     "after_case",
     "call_epoch",
-    "mark_stateful",
-    "new_call",
-    "stateful_reasons",
     "casadi_plugin_infos",
     "exc_text",
     "make_from",
+    "mark_stateful",
+    "new_call",
     "package_version",
     "quiet_output",
+    "stateful_reasons",
 ]
 
 
@@ -117,14 +117,14 @@ def casadi_plugin_infos(
     """``casadi:<plugin>`` for each plugin that ``casadi.<load>`` loads; ``make(plugin, **kw)``."""
     try:
         import casadi as ca
-    except Exception as exc:  # noqa: BLE001 - a failing solver is a result
+    except Exception as exc:
         return [BackendInfo("casadi:*", kind, False, "", f"casadi not importable: {exc}")]
     ver = f"casadi {package_version('casadi') or ca.__version__}"
     out = []
     for plugin in plugins:
         try:
             getattr(ca, load)(plugin)
-        except Exception as exc:  # noqa: BLE001 - a failing solver is a result
+        except Exception as exc:
             out.append(
                 BackendInfo(
                     f"casadi:{plugin}",
@@ -177,7 +177,7 @@ def quiet_output():
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
-        except Exception:  # noqa: BLE001, S110 - a closed stream needs no flush
+        except Exception:
             pass
     libc.fflush(None)
     saved = [os.dup(1), os.dup(2)]
