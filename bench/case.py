@@ -7,8 +7,9 @@ logged inside the timed region.
 Timing at the source (:func:`timed_solve`), the way timeit, pyperf and asv do it: the first
 call of ``solve()`` is timed alone; if it took less than :data:`TARGET_SAMPLE_S` (10 ms), the
 sample is a batch of k back-to-back calls (k from :data:`BATCH_STEPS`, the smallest with
-k × first ≥ 10 ms, chosen once per case in a worker and recorded in the ``batch`` column) and
-``solve_time_s`` is batch / k; longer solves are single calls (the first one). Beside the wall
+k × first ≥ 10 ms, chosen once per case in a worker and recorded in the ``batch`` column),
+timed :data:`BATCHES` times, and ``solve_time_s`` is the fastest batch / k; longer solves are
+single calls (the first one). Beside the wall
 time, ``solve_cpu_s`` is the thread CPU time (``thread_time_ns``) per call, far less sensitive
 to a neighbour's load for a single-threaded solve. The last output is evaluated. Every call
 starts from the same state (methods reset their own, QP backends drop theirs at each new call:
@@ -33,6 +34,9 @@ TARGET_SAMPLE_S = 0.010
 #: the calls per sample k may take (a coarse ladder: k changes seldom between runs)
 BATCH_STEPS = (1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000)
 _BATCH: dict[tuple, int] = {}  # case key -> k chosen in this worker process
+#: batches of k calls per sample when k > 1: the fastest counts (a burst of a neighbour's load
+#: during one batch only slows that batch: timeit's "best of")
+BATCHES = 3
 
 
 @dataclass(frozen=True)
@@ -164,12 +168,15 @@ def timed_solve(
         return TimedSolve(1, (t1 - t0) * 1e-9, (c1 - c0) * 1e-9, output)
     if batch is None:
         _BATCH.setdefault(key, k)
-    c2, t2 = cpu(), wall()
-    for _ in range(k):
-        new_call()
-        output = solve()
-    t3, c3 = wall(), cpu()
-    return TimedSolve(k, (t3 - t2) * 1e-9 / k, (c3 - c2) * 1e-9 / k, output)
+    best_w = best_c = math.inf
+    for _ in range(BATCHES):
+        c2, t2 = cpu(), wall()
+        for _ in range(k):
+            new_call()
+            output = solve()
+        t3, c3 = wall(), cpu()
+        best_w, best_c = min(best_w, t3 - t2), min(best_c, c3 - c2)
+    return TimedSolve(k, best_w * 1e-9 / k, best_c * 1e-9 / k, output)
 
 
 def execute(spec: CaseSpec, run_id: str = "") -> CaseResult:

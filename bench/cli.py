@@ -78,17 +78,15 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("base_dir")
     c.add_argument("new_dir")
     c.add_argument("--json", action="store_true", help="print JSON instead of Markdown")
+    c.add_argument("--history", help="--out of the nightlies: take each case's noise from them")
     n = sub.add_parser("nightly", help="run the nightly suite, compare with the last, report")
-    n.add_argument("--out", default="results")
-    n.add_argument("--baseline", help="run folder to compare with (default: latest nightly)")
-    n.add_argument("--executor", default="process", choices=["serial", "process", "dask"])
-    n.add_argument("--workers", type=int)
-    n.add_argument("--scheduler")
-    n.add_argument("--suite", default="nightly", help=argparse.SUPPRESS)
-    n.add_argument("--run-id", help=argparse.SUPPRESS)
-    n.add_argument("--resume", action="store_true", help="complete an interrupted nightly run")
-    n.add_argument("--no-rerun", action="store_true")
-    n.add_argument("--timeout", type=float)
+    from .nightly import add_arguments as nightly_arguments  # the nightly's options live there
+
+    nightly_arguments(n, _add_filters)
+    h = sub.add_parser("history", help="print the nightly history of the cases selected")
+    from .history import add_arguments as history_arguments
+
+    history_arguments(h, _add_filters)
     return p
 
 
@@ -194,6 +192,10 @@ def main(argv: list[str] | None = None) -> int:
             from .nightly import cmd_nightly
 
             return cmd_nightly(a, argv)
+        if a.cmd == "history":
+            from .history import cmd_history
+
+            return cmd_history(a)
     except InputError as e:
         print(f"trajbench: error: {e}", file=sys.stderr)
         return 2

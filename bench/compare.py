@@ -4,27 +4,29 @@ Cases are matched by (family, instance, method, backend, settings); every repeat
 sample. Following asv (docs/references.md, "Benchmark methodology"), deterministic results and
 timings are gated separately:
 
-- **status and success** (deterministic): any change is flagged. A case whose usual status moves
-  away from ``ok`` (or to another failure status), or whose success rate drops, is a
-  *regression*; the reverse is an *improvement*.
-- **quality metrics** (deterministic): every metric column that run.json declares with a
-  direction (``lower`` or ``higher`` is better; the new run's declaration, else the base's), its
-  median over the repeats compared with that metric's tolerance in :data:`TOLERANCES`
-  (:data:`DEFAULT_TOL` for one not listed): ``|new - base| > abs + rel * |base|`` in the worse
-  direction is a regression, in the better direction an improvement. A metric that was finite
-  and is now missing is a regression. Runs whose run.json declares no metrics (made before it
-  recorded them) are compared on status, success and timing only, and the notes say so.
-- **timing** (``solve_time_s`` of the ``ok`` repeats): flagged only when the ratio of medians
-  exceeds ``1 + max(10 %, noise)`` — noise being the larger IQR/median of the two runs, and at
-  least ``exp(3 σ)`` with σ the run-to-run spread of the ratios over all matched cases
-  (:func:`run_noise`: repeats run back to back and miss it) — *and* a
-  one-sided Mann–Whitney U test over the repeats is significant (alpha 0.05). With too few
-  repeats the test cannot reach significance (two runs of 3 repeats each: p >= 0.05); such
-  changes are listed as *untested*, never as regressions.
+- **instance definitions**: an instance whose resolved parameters differ between the two
+  run.json records (``families[f].instances``) is a *changed definition*: its cases' changes
+  are listed as such, never as a regression of the algorithm.
+- **status and the verdicts** (deterministic): a case whose usual status moves away from ``ok``
+  (or to another failure status, or fails with another message) is a *regression*, the
+  reverse an *improvement*; so are the rates of ``success``, ``solved`` and ``meets_task``.
+  A case that timed out although its base median took more than half the time limit is
+  listed as "near the time limit", not as a regression.
+- **quality metrics** (deterministic): every metric that run.json declares with a direction
+  (``lower`` or ``higher`` is better), its median over the repeats against the tolerance
+  recorded with it in run.json (else :data:`TOLERANCES`, else :data:`DEFAULT_TOL`):
+  ``|new − base| > abs + rel·|base|`` in the worse direction is a regression. ``peak_rss_mb``
+  is watched the same way (lower is better, :data:`MEMORY_TOL`).
+- **timing**: the thread CPU time per call (``solve_cpu_s``) where the case's solve runs on
+  the calling thread (CPU ≥ half the wall time in the base run), else the wall time
+  (``solve_time_s``), median over the ``ok`` repeats. The run-wide drift is removed, each
+  case's noise is taken from its own history when there is one (else from cases of the same
+  time scale), and the false-discovery rate is controlled over all timed cases
+  (Benjamini–Hochberg): bench/noise.py. A change counts only when it is ≥ 10 % after the drift.
 - **cases added or gone**: listed. A gone case is a regression only when it was successful in the
   base run (a working case silently lost from the suite); otherwise it is an informational change.
 
-Improvements, added cases and untested timings never fail. Exit code: 0 no regression,
+Improvements, added cases and other changes never fail. Exit code: 0 no regression,
 1 regression, 2 bad input (missing folders, folders that are not run folders).
 """
 
@@ -33,17 +35,19 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from . import noise
 from .registry import COMMON_COLUMNS, InputError
 from .results import family_records, open_run_folder
 
 KEY = ("family", "instance", "method", "backend", "settings")
-ALPHA = 0.05
-MIN_FACTOR = 1.10  # asv's default factor
+RATES = ("success", "solved", "meets_task")  # the verdicts, compared as rates over the repeats
+CPU_SHARE = 0.5  # the CPU time is gated when it is at least this share of the wall time
 
 
 @dataclass(frozen=True)
@@ -96,10 +100,15 @@ def tolerance(metric: str) -> Tol:
     return TOLERANCES.get(metric, DEFAULT_TOL)
 
 
+MEMORY_TOL = Tol(0.5, 32.0, "peak RSS growth over prepare + solve, MiB")
+
+
 @dataclass
 class Change:
-    kind: str  # status, success, quality, timing, added, gone
-    severity: str  # regression, improvement, change, untested
+    # status, success, solved, meets_task, quality, memory, timing, definition, near_limit,
+    # step, added, gone
+    kind: str
+    severity: str  # regression, improvement, change, not confirmed
     key: tuple
     what: str
     base: str = ""
@@ -108,24 +117,65 @@ class Change:
 
 
 @dataclass
-class Run:
-    dir: Path
-    meta: dict
-    cases: dict  # key tuple -> CaseStats
-    directions: dict = field(default_factory=dict)  # family -> {metric: "lower" | "higher"}
-
-
-@dataclass
 class CaseStats:
     n: int
     status: str  # the most common status over the repeats
     statuses: dict
     success_rate: float
-    times: list  # solve_time_s of the ok repeats
+    times: list  # solve_time_s (wall, per call) of the ok repeats
     metrics: dict = field(default_factory=dict)  # metric -> median over finite repeats
+    solved_rate: float = math.nan
+    meets_task_rate: float = math.nan
+    cpu_times: list = field(default_factory=list)  # solve_cpu_s of the ok repeats
+    wall_median: float = math.nan  # median wall_time_s of the whole job (the time limit's)
+    peak_rss_mb: float = math.nan  # median over the ok repeats
+    batch: float = math.nan  # median calls per sample
+    failure: str = ""  # the most common message of the repeats that are not ok
+
+    def rate(self, what: str) -> float:
+        return {
+            "success": self.success_rate,
+            "solved": self.solved_rate,
+            "meets_task": self.meets_task_rate,
+        }[what]
+
+    def cpu_share(self) -> float:
+        """Median thread CPU time over median wall time (NaN without both)."""
+        if len(self.cpu_times) and len(self.times):
+            c, w = np.nanmedian(self.cpu_times), np.nanmedian(self.times)
+            if w > 0:
+                return float(c / w)
+        return math.nan
+
+    def timing_figure(self, typical_share: float = 1.0) -> str:
+        """The figure the timing gate uses: "cpu" when the solve runs on the calling thread,
+        its CPU share at least CPU_SHARE of the run's typical share (a loaded machine lowers
+        every case's share alike), else "wall" (a solver working in other threads, or
+        waiting)."""
+        share = self.cpu_share()
+        if math.isfinite(share) and share >= CPU_SHARE * min(1.0, typical_share):
+            return "cpu"
+        return "wall"
+
+    def sample(self, figure: str) -> list:
+        return self.cpu_times if figure == "cpu" else self.times
+
+
+@dataclass
+class Run:
+    dir: Path
+    meta: dict
+    cases: dict  # key tuple -> CaseStats
+    directions: dict = field(default_factory=dict)  # family -> {metric: "lower" | "higher"}
+    tolerances: dict = field(default_factory=dict)  # family -> {metric: Tol} recorded
+    instances: dict = field(default_factory=dict)  # family -> {instance: resolved params}
 
 
 # ---------------------------------------------------------------- loading
+
+
+def _rate(col) -> float:
+    return float(col.eq("True").mean()) if len(col) else math.nan
 
 
 def load_run(run_dir) -> Run:
@@ -133,120 +183,63 @@ def load_run(run_dir) -> Run:
     import pandas as pd
 
     d, meta, csvs, _ = open_run_folder(run_dir)
+    recs = family_records(meta)
     directions = {
-        f: {m.name: m.direction for m in rec.metrics if m.direction}
-        for f, rec in family_records(meta).items()
+        f: {m.name: m.direction for m in r.metrics if m.direction} for f, r in recs.items()
     }
+    tolerances = {
+        f: {m.name: Tol(*m.tolerance) for m in r.metrics if m.direction and m.tolerance}
+        for f, r in recs.items()
+    }
+    instances = {f: r.instances for f, r in recs.items()}
+    text = (*KEY, "status", "success", "solved", "meets_task", "message")
     cases: dict = {}
     for p in csvs:
         try:
-            df = pd.read_csv(
-                p,
-                dtype={c: str for c in (*KEY, "status", "success")},
-                keep_default_na=False,
-                na_values=[""],
-            )
+            df = pd.read_csv(p, dtype={c: str for c in text}, keep_default_na=False, na_values=[""])
         except (ValueError, pd.errors.ParserError) as e:
             raise InputError(
                 f"'{p}' is not a readable CSV ({' '.join(str(e).split())[:200]})"
             ) from None
-        for c in (*KEY, "status", "success"):
-            df[c] = df[c].fillna("").astype(str)
-        metric_cols = list(df.columns[len(COMMON_COLUMNS) :])
+        for c in text:
+            if c in df:
+                df[c] = df[c].fillna("").astype(str)
+        metric_cols = [c for c in df.columns if c not in COMMON_COLUMNS and c != "traceback"]
         for c in metric_cols:  # numbers as numbers, bools as 1 / 0, anything else nan
             col = df[c].replace({"True": 1.0, "False": 0.0}) if df[c].dtype == object else df[c]
             df[c] = pd.to_numeric(col.astype(float) if col.dtype == bool else col, errors="coerce")
+        num = {
+            c: pd.to_numeric(df[c], errors="coerce") if c in df else pd.Series(np.nan, df.index)
+            for c in ("solve_time_s", "solve_cpu_s", "wall_time_s", "peak_rss_mb", "batch")
+        }
         for key, g in df.groupby(list(KEY), sort=False):
             st = g["status"].value_counts()
-            ok = g[g["status"] == "ok"]
-            t = pd.to_numeric(ok["solve_time_s"], errors="coerce").dropna()
+            okm = g["status"] == "ok"
             mets = {}
             for c in metric_cols:
                 v = g[c].dropna()
                 mets[c] = float(v.median()) if len(v) else math.nan
+            bad = g.loc[~okm, "message"] if "message" in g else []
+            idx = g.index
             cases[tuple(key)] = CaseStats(
                 n=len(g),
                 status=str(st.index[0]),
                 statuses={k: int(v) for k, v in st.items()},
-                success_rate=float(g["success"].eq("True").mean()),
-                times=t.tolist(),
+                success_rate=_rate(g["success"]),
+                times=num["solve_time_s"][idx][okm].dropna().tolist(),
                 metrics=mets,
+                solved_rate=_rate(g["solved"]) if "solved" in g else math.nan,
+                meets_task_rate=_rate(g["meets_task"]) if "meets_task" in g else math.nan,
+                cpu_times=num["solve_cpu_s"][idx][okm].dropna().tolist(),
+                wall_median=float(num["wall_time_s"][idx].median()),
+                peak_rss_mb=float(num["peak_rss_mb"][idx][okm].median()),
+                batch=float(num["batch"][idx][okm].median()),
+                failure=Counter(bad).most_common(1)[0][0] if len(bad) else "",
             )
-    return Run(d, meta, cases, directions)
+    return Run(d, meta, cases, directions, tolerances, instances)
 
 
 # ---------------------------------------------------------------- comparing
-
-
-def _iqr_rel(x: list) -> float:
-    if len(x) < 2:
-        return 0.0
-    q1, med, q3 = np.percentile(x, [25, 50, 75])
-    return float((q3 - q1) / med) if med > 0 else 0.0
-
-
-def min_pvalue(n: int, m: int) -> float:
-    """The smallest one-sided exact Mann–Whitney p-value two samples of sizes n, m can reach."""
-    return 1.0 / math.comb(n + m, n) if n and m else 1.0
-
-
-RUN_NOISE_K = 3.0  # a case must move past this many robust sigmas of the run-to-run spread
-
-
-def run_noise(pairs: list[tuple[list, list]]) -> tuple[float, float]:
-    """(drift, sigma) of log(median new / median base) over every case timed in both runs.
-
-    Repeats of one case run back to back on one worker, so their spread misses what changes
-    between runs (the neighbour on the other core, memory and cache state). The spread of the
-    ratios across all cases of the two runs measures that: sigma = 1.4826·MAD of the log ratios.
-    """
-    logs = [
-        math.log(np.median(n) / np.median(b))
-        for b, n in pairs
-        if b and n and np.median(b) > 0 and np.median(n) > 0
-    ]
-    if len(logs) < 10:  # too few cases to estimate a spread: repeats alone decide
-        return 0.0, 0.0
-    x = np.asarray(logs)
-    med = float(np.median(x))
-    return med, float(1.4826 * np.median(np.abs(x - med)))
-
-
-def timing_change(
-    base: list, new: list, sigma: float = 0.0
-) -> tuple[str, float, float, float | None, str] | None:
-    """(severity, ratio, threshold, p, note) when the medians differ past the threshold, else None.
-
-    threshold = max(1 + max(10 %, IQR/median of either run), exp(RUN_NOISE_K · sigma)), sigma the
-    run-to-run spread from :func:`run_noise`.
-    """
-    if not base or not new:
-        return None
-    mb, mn = float(np.median(base)), float(np.median(new))
-    if mb <= 0 or mn <= 0:
-        return None
-    ratio = mn / mb
-    thr = max(
-        1.0 + max(MIN_FACTOR - 1.0, _iqr_rel(base), _iqr_rel(new)), math.exp(RUN_NOISE_K * sigma)
-    )
-    slower = ratio > thr
-    if not slower and ratio >= 1.0 / thr:
-        return None
-    if min_pvalue(len(base), len(new)) >= ALPHA:
-        return (
-            "untested",
-            ratio,
-            thr,
-            None,
-            f"{len(base)} vs {len(new)} repeats: a Mann–Whitney U test cannot be "
-            f"significant at {ALPHA:g} (needs e.g. 4 + 4 repeats)",
-        )
-    from scipy.stats import mannwhitneyu
-
-    p = float(mannwhitneyu(new, base, alternative="greater" if slower else "less").pvalue)
-    if p >= ALPHA:
-        return None
-    return ("regression" if slower else "improvement", ratio, thr, p, "")
 
 
 def _fmt(v) -> str:
@@ -261,81 +254,150 @@ def _status_text(c: CaseStats) -> str:
     return ", ".join(f"{k}×{v}" for k, v in c.statuses.items())
 
 
+def _value_change(
+    k, kind: str, what: str, vb: float, vn: float, tol: Tol, better: str
+) -> Change | None:
+    """A directed value compared against its tolerance (None: within it)."""
+    if math.isnan(vb) and math.isnan(vn):
+        return None
+    if math.isnan(vn) or math.isnan(vb):
+        sev = "regression" if math.isnan(vn) else "improvement"
+        note = "value missing" if math.isnan(vn) else "value now present"
+        return Change(kind, sev, k, what, _fmt(vb), _fmt(vn), note)
+    d = vn - vb
+    allowed = tol.abs + tol.rel * abs(vb)
+    if abs(d) <= allowed:
+        return None
+    worse = d > 0 if better == "lower" else d < 0
+    return Change(
+        kind,
+        "regression" if worse else "improvement",
+        k,
+        what,
+        _fmt(vb),
+        _fmt(vn),
+        f"Δ {d:+.3g}, tolerance ±{allowed:.3g} ({better} is better)",
+    )
+
+
 def compare_cases(
-    k: tuple, b: CaseStats, n: CaseStats, sigma: float = 0.0, directions: dict | None = None
+    k: tuple,
+    b: CaseStats,
+    n: CaseStats,
+    directions: dict | None = None,
+    tolerances: dict | None = None,
+    time_limit: float | None = None,
 ) -> list[Change]:
-    """The changes of one case; ``directions``: metric -> "lower" | "higher" (the metrics to
-    compare as quality, from run.json)."""
-    directions = directions or {}
+    """The deterministic changes of one case (timing is judged over all cases together);
+    ``directions``: metric -> "lower" | "higher" (the metrics to compare as quality, from
+    run.json), ``tolerances``: metric -> Tol recorded in run.json."""
+    directions, tolerances = directions or {}, tolerances or {}
     out: list[Change] = []
-    if b.statuses != n.statuses:
+    near = (
+        time_limit is not None
+        and n.status == "timeout"
+        and b.status == "ok"
+        and b.wall_median > 0.5 * time_limit
+    )
+    if near:
+        out.append(
+            Change(
+                "near_limit",
+                "change",
+                k,
+                "near the time limit",
+                _status_text(b),
+                _status_text(n),
+                f"base median {_fmt(b.wall_median)} s > half the {time_limit:g} s limit",
+            )
+        )
+    elif b.statuses != n.statuses:
         # more ok repeats: improvement; fewer, or one failure status turned into another: regression
         sev = "improvement" if n.statuses.get("ok", 0) > b.statuses.get("ok", 0) else "regression"
         out.append(Change("status", sev, k, "status", _status_text(b), _status_text(n)))
-    if abs(n.success_rate - b.success_rate) > 1e-12:
-        sev = "regression" if n.success_rate < b.success_rate else "improvement"
+    elif b.failure != n.failure and b.status != "ok" and n.status != "skipped":
         out.append(
             Change(
-                "success",
-                sev,
+                "status",
+                "regression",
                 k,
-                "success",
-                f"{b.success_rate:.0%}",
-                f"{n.success_rate:.0%}",
+                "failure message",
+                b.failure[:120],
+                n.failure[:120],
+                "fails with another message",
+            )
+        )
+    for what in RATES:
+        rb, rn = b.rate(what), n.rate(what)
+        if math.isnan(rb) or math.isnan(rn) or abs(rn - rb) <= 1e-12 or near:
+            continue
+        out.append(
+            Change(
+                what,
+                "regression" if rn < rb else "improvement",
+                k,
+                what,
+                f"{rb:.0%}",
+                f"{rn:.0%}",
                 f"over {b.n} / {n.n} repeats",
             )
         )
     for m in sorted(set(b.metrics) & set(n.metrics) & set(directions)):
-        tol = tolerance(m)
-        better = directions[m]
-        vb, vn = b.metrics[m], n.metrics[m]
-        if math.isnan(vb) and math.isnan(vn):
-            continue
-        if math.isnan(vn) or math.isnan(vb):
-            sev = "regression" if math.isnan(vn) else "improvement"
-            out.append(
-                Change(
-                    "quality",
-                    sev,
-                    k,
-                    m,
-                    _fmt(vb),
-                    _fmt(vn),
-                    "value missing" if math.isnan(vn) else "value now present",
-                )
-            )
-            continue
-        d = vn - vb
-        allowed = tol.abs + tol.rel * abs(vb)
-        if abs(d) <= allowed:
-            continue
-        worse = d > 0 if better == "lower" else d < 0
-        out.append(
-            Change(
-                "quality",
-                "regression" if worse else "improvement",
-                k,
-                m,
-                _fmt(vb),
-                _fmt(vn),
-                f"Δ {d:+.3g}, tolerance ±{allowed:.3g} ({better} is better)",
-            )
+        c = _value_change(
+            k,
+            "quality",
+            m,
+            b.metrics[m],
+            n.metrics[m],
+            tolerances.get(m) or tolerance(m),
+            directions[m],
         )
-    tc = timing_change(b.times, n.times, sigma)
-    if tc is not None:
-        sev, ratio, thr, p, note = tc
-        out.append(
-            Change(
-                "timing",
-                sev,
-                k,
-                "solve_time_s median",
-                _fmt(float(np.median(b.times))),
-                _fmt(float(np.median(n.times))),
-                f"× {ratio:.2f} (threshold × {thr:.2f}"
-                + (f", Mann–Whitney p = {p:.3g})" if p is not None else f"; {note})"),
-            )
+        if c:
+            out.append(c)
+    if b.status == "ok" and n.status == "ok":
+        c = _value_change(
+            k, "memory", "peak_rss_mb", b.peak_rss_mb, n.peak_rss_mb, MEMORY_TOL, "lower"
         )
+        if c and not (math.isnan(b.peak_rss_mb) or math.isnan(n.peak_rss_mb)):
+            out.append(c)
+    return out
+
+
+def typical_share(run: "Run") -> float:
+    """The median CPU share (``CaseStats.cpu_share``) over a run's cases."""
+    return noise.typical_share(c.cpu_share() for c in run.cases.values())
+
+
+def timing_input(b: CaseStats, n: CaseStats, hist: dict | None = None, shares: tuple = (1.0, 1.0)):
+    """The timing gate's view of one case: (figure, noise.CaseTiming) or None when it is not
+    timed in both runs. ``hist``: {figure: (σ, runs)} of its history; ``shares``: the typical
+    CPU shares of the base and new runs."""
+    fb, fn = b.timing_figure(shares[0]), n.timing_figure(shares[1])
+    fig = fb if fb == fn else "wall"
+    tb, tn = b.sample(fig), n.sample(fig)
+    yb, yn = noise.log_median(tb), noise.log_median(tn)
+    if not (math.isfinite(yb) and math.isfinite(yn)):
+        return None
+    hs, hn = (hist or {}).get(fig, (math.nan, 0))
+    return fig, noise.CaseTiming(yb, yn, noise.median_se(tb), noise.median_se(tn), hs, hn)
+
+
+def definition_changes(base: "Run", new: "Run") -> dict:
+    """{(family, instance): "param a → b, ..."} for instances whose resolved parameters differ
+    between the two run.json records (both must record them)."""
+    out = {}
+    for fam, insts in new.instances.items():
+        for inst, params in insts.items():
+            old = base.instances.get(fam, {}).get(inst)
+            if old is None or old == params:
+                continue
+            keys = sorted(set(old) | set(params))
+            diff = [
+                f"{p} {json.dumps(old.get(p))} → {json.dumps(params.get(p))}"
+                for p in keys
+                if old.get(p) != params.get(p)
+            ]
+            out[(fam, inst)] = ", ".join(diff)
     return out
 
 
@@ -346,6 +408,8 @@ class Comparison:
     changes: list[Change]
     notes: list[str]
     matched: int
+    drift: float = 0.0
+    timing: dict = field(default_factory=dict)  # key -> (figure, noise.TimingVerdict)
 
     @property
     def regressions(self) -> list[Change]:
@@ -356,28 +420,40 @@ class Comparison:
         return bool(self.regressions)
 
     def counts(self) -> dict:
-        out = {s: 0 for s in ("regression", "improvement", "change", "untested")}
+        out = {s: 0 for s in ("regression", "improvement", "change", "not confirmed")}
         for c in self.changes:
-            out[c.severity] += 1
+            out[c.severity] = out.get(c.severity, 0) + 1
         return out
 
+    def summary(self) -> str:
+        """One line: the verdict and the counts by kind."""
+        regs = Counter(c.kind for c in self.regressions)
+        what = ", ".join(f"{v} {k}" for k, v in sorted(regs.items()))
+        cnt = self.counts()
+        return (
+            f"{'REGRESSION' if self.regression else 'no regression'}: {self.matched} cases "
+            f"matched, {cnt['regression']} regressions"
+            + (f" ({what})" if what else "")
+            + f", {cnt['improvement']} improvements, {cnt['not confirmed']} not confirmed, "
+            f"drift × {math.exp(self.drift):.2f}"
+        )
+
     def to_dict(self) -> dict:
+        def side(r: Run) -> dict:
+            return {
+                "dir": str(r.dir),
+                "run_id": r.meta.get("run_id", ""),
+                "commit": r.meta.get("commit", ""),
+                "date": r.meta.get("date", ""),
+            }
+
         return {
-            "base": {
-                "dir": str(self.base.dir),
-                "run_id": self.base.meta.get("run_id", ""),
-                "commit": self.base.meta.get("commit", ""),
-                "date": self.base.meta.get("date", ""),
-            },
-            "new": {
-                "dir": str(self.new.dir),
-                "run_id": self.new.meta.get("run_id", ""),
-                "commit": self.new.meta.get("commit", ""),
-                "date": self.new.meta.get("date", ""),
-            },
+            "base": side(self.base),
+            "new": side(self.new),
             "matched_cases": self.matched,
             "regression": self.regression,
             "counts": self.counts(),
+            "drift": math.exp(self.drift),
             "notes": self.notes,
             "changes": [asdict(c) | {"key": dict(zip(KEY, c.key))} for c in self.changes],
         }
@@ -395,8 +471,13 @@ class Comparison:
             "",
             f"**{'REGRESSION' if self.regression else 'No regression'}**: "
             f"{self.matched} cases matched; {cnt['regression']} regressions, "
-            f"{cnt['improvement']} improvements, {cnt['change']} other changes, "
-            f"{cnt['untested']} timing changes too small a sample to test.",
+            f"{cnt['improvement']} improvements, {cnt['change']} other changes"
+            + (
+                f", {cnt['not confirmed']} timing changes not confirmed"
+                if cnt["not confirmed"]
+                else ""
+            )
+            + ".",
             "",
         ]
         for note in self.notes:
@@ -406,8 +487,8 @@ class Comparison:
         titles = (
             ("regression", "Regressions"),
             ("improvement", "Improvements"),
+            ("not confirmed", "Timing changes not confirmed"),
             ("change", "Other changes"),
-            ("untested", "Timing changes not tested"),
         )
         for sev, title in titles:
             rows = [c for c in self.changes if c.severity == sev]
@@ -428,17 +509,72 @@ class Comparison:
         return "\n".join(lines)
 
 
-def compare_runs(base_dir, new_dir) -> Comparison:
-    base, new = load_run(base_dir), load_run(new_dir)
+def _time_limit(meta: dict) -> float | None:
+    v = meta.get("time_limit")
+    return float(v) if isinstance(v, (int, float)) and v > 0 else None
+
+
+def compare_runs(base_dir, new_dir, history: dict | None = None) -> Comparison:
+    """Compare two run folders (or loaded Runs). ``history``: {key: {figure: (σ, runs)}}, each
+    case's spread over earlier nightlies on this machine (bench/history.py ``noise_for``)."""
+    base, new = (
+        base_dir if isinstance(base_dir, Run) else load_run(base_dir),
+        new_dir if isinstance(new_dir, Run) else load_run(new_dir),
+    )
+    history = history or {}
     changes: list[Change] = []
     notes: list[str] = []
     matched = sorted(set(base.cases) & set(new.cases))
-    drift, sigma = run_noise([(base.cases[k].times, new.cases[k].times) for k in matched])
+    defs = definition_changes(base, new)
     directions = {
         f: new.directions.get(f) or base.directions.get(f) or {} for f in {k[0] for k in matched}
     }
+    limit = _time_limit(new.meta)
+    shares = (typical_share(base), typical_share(new))
+    timed, figure = {}, {}
     for k in matched:
-        changes += compare_cases(k, base.cases[k], new.cases[k], sigma, directions[k[0]])
+        b, n = base.cases[k], new.cases[k]
+        tols = new.tolerances.get(k[0]) or base.tolerances.get(k[0]) or {}
+        cs = compare_cases(k, b, n, directions[k[0]], tols, limit)
+        if (k[0], k[1]) in defs:  # a changed definition: said so, never the algorithm's fault
+            for c in cs:
+                if c.severity == "regression":
+                    c.severity, c.detail = "change", (c.detail + "; instance definition changed")
+        changes += cs
+        ti = timing_input(b, n, history.get(k), shares)
+        if ti is not None and (k[0], k[1]) not in defs:
+            figure[k], timed[k] = ti
+    d, verdicts = noise.judge(timed)
+    for k, v in verdicts.items():
+        if not v.severity:
+            continue
+        b, n = base.cases[k], new.cases[k]
+        fig = figure[k]
+        changes.append(
+            Change(
+                "timing",
+                v.severity,
+                k,
+                f"solve {'CPU' if fig == 'cpu' else 'wall'} time median",
+                _fmt(float(np.median(b.sample(fig)))),
+                _fmt(float(np.median(n.sample(fig)))),
+                f"× {v.ratio:.2f} after the drift (× {v.raw_ratio:.2f} measured), σ {v.sigma:.3f} "
+                f"({v.source}), BH-adjusted p {v.p_adj:.2g}",
+            )
+        )
+    for (fam, inst), what in sorted(defs.items()):
+        n_cases = sum(1 for k in matched if k[0] == fam and k[1] == inst)
+        changes.append(
+            Change(
+                "definition",
+                "change",
+                (fam, inst, "*", "*", "*"),
+                "instance definition changed",
+                "",
+                "",
+                f"{what} ({n_cases} cases: their changes are listed as changes, not regressions)",
+            )
+        )
     for k in sorted(set(new.cases) - set(base.cases)):
         c = new.cases[k]
         changes.append(
@@ -468,8 +604,20 @@ def compare_runs(base_dir, new_dir) -> Comparison:
                 else "was not successful",
             )
         )
+    notes += _notes(base, new, d, verdicts, figure, directions)
+    return Comparison(
+        base, new, changes, notes, len(matched), d, {k: (figure[k], v) for k, v in verdicts.items()}
+    )
+
+
+def _notes(
+    base: Run, new: Run, d: float, verdicts: dict, figure: dict, directions: dict
+) -> list[str]:
+    from .metadata import same_machine
+
+    notes = []
     mb, mn = base.meta.get("machine", {}), new.meta.get("machine", {})
-    if mb and mn and (mb.get("hostname"), mb.get("cpu")) != (mn.get("hostname"), mn.get("cpu")):
+    if mb and mn and not same_machine(mb, mn):
         notes.append(
             f"different machines ({mb.get('hostname')}, {mb.get('cpu')} vs "
             f"{mn.get('hostname')}, {mn.get('cpu')}): timing changes are unreliable"
@@ -480,6 +628,9 @@ def compare_runs(base_dir, new_dir) -> Comparison:
     )
     if all(eb) and all(en) and eb != en:
         notes.append(f"different executors ({eb[0]} × {eb[1]} vs {en[0]} × {en[1]})")
+    for r, side in ((base, "base"), (new, "new")):
+        if r.meta.get("planted_slowdown"):
+            notes.append(f"the {side} run has a planted slowdown: {r.meta['planted_slowdown']}")
     vb, vn = base.meta.get("versions", {}) or {}, new.meta.get("versions", {}) or {}
     moved = [
         f"{p} {vb.get(p) or '—'} → {vn.get(p) or '—'}"
@@ -488,18 +639,21 @@ def compare_runs(base_dir, new_dir) -> Comparison:
     ]
     if moved:
         notes.append("versions changed: " + ", ".join(moved))
-    reps = [len(c.times) for c in list(base.cases.values()) + list(new.cases.values()) if c.times]
-    if reps and min(reps) < 4:
-        notes.append(
-            f"some cases have only {min(reps)} timed repeat(s): a Mann–Whitney U test "
-            f"needs at least 4 + 4 (one-sided, alpha {ALPHA:g}) to flag a timing change"
-        )
-    notes.append(
-        f"run-to-run timing spread over the matched cases: median ratio × "
-        f"{math.exp(drift):.2f}, robust sigma of the log ratio {sigma:.3f} "
-        f"(threshold floor × {math.exp(RUN_NOISE_K * sigma):.2f})"
+    src = Counter(
+        v.source.split(" of ")[0] if v.source.startswith("history") else v.source
+        for v in verdicts.values()
     )
-    undeclared = sorted(f for f, d in directions.items() if not d)
+    figs = Counter(figure.values())
+    notes.append(
+        f"timing: {len(verdicts)} cases timed in both runs ({figs.get('cpu', 0)} on thread CPU "
+        f"time, {figs.get('wall', 0)} on wall time); run-wide drift × {math.exp(d):.3f} removed "
+        f"(median ratio over them); noise from "
+        + ", ".join(f"{s} ({v})" for s, v in src.most_common())
+        + f"; flagged when ≥ × {noise.MIN_FACTOR:g} after the drift and significant with the "
+        f"false-discovery rate controlled at {noise.FDR:g} over all timed cases "
+        f"(Benjamini–Hochberg, Student-t with {noise.T_DF} degrees of freedom)"
+    )
+    undeclared = sorted(f for f, dd in directions.items() if not dd)
     if undeclared:
         notes.append(
             "no metric directions recorded in either run.json for "
@@ -507,16 +661,20 @@ def compare_runs(base_dir, new_dir) -> Comparison:
             + ": quality metrics not compared there (status, success and timing only)"
         )
     notes.append(
-        f"timing: flagged when the median solve_time_s ratio exceeds the larger of "
-        f"1 + max(10 %, IQR/median of either run) and exp({RUN_NOISE_K:g}·sigma), and a "
-        f"one-sided Mann–Whitney U test gives p < {ALPHA:g}; quality metrics: those "
-        f"run.json declares with a direction, each against its tolerance in bench/compare.py"
+        "quality metrics: those run.json declares with a direction, each against the "
+        "tolerance recorded with it; peak_rss_mb against "
+        f"{MEMORY_TOL.abs:g} MiB + {MEMORY_TOL.rel:.0%}"
     )
-    return Comparison(base, new, changes, notes, len(set(base.cases) & set(new.cases)))
+    return notes
 
 
 def cmd_compare(a) -> int:
-    cmp = compare_runs(a.base_dir, a.new_dir)
+    hist = None
+    if getattr(a, "history", None):
+        from .history import noise_for
+
+        hist = noise_for(a.history, load_run(a.base_dir), load_run(a.new_dir))
+    cmp = compare_runs(a.base_dir, a.new_dir, hist)
     if getattr(a, "json", False):
         print(json.dumps(cmp.to_dict(), indent=2, default=str))
     else:

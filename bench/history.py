@@ -1,20 +1,39 @@
-"""Earlier nightly runs on this machine (under ``--out``) and trend data of their key medians.
+"""Earlier nightlies on this machine, the history store, each case's noise and steps, trends.
 
-A run folder counts as an earlier nightly when its ``run.json`` has ``suite == "nightly"`` (the
-nightly's suite name) and the same machine (hostname and CPU model) as the current run; runs are
-ordered by their ``date``. :func:`trend_frame` collects, per run, the median ``solve_time_s`` of
-each method × backend (median over its cases' medians, ``ok`` repeats only) and the success rate;
-:func:`trend_plots` draws them (matplotlib PNGs, one per family).
+- **Which runs count as earlier nightlies** (:func:`nightly_runs`): complete run folders under
+  ``--out`` of the same suite, the same *selection* (a smoke run, ``nightly --family F
+  --repeat 2``, is only ever compared with smoke runs of the same selection; a full nightly
+  never takes one as its baseline) and the same machine *fingerprint* (bench/metadata.py:
+  CPU model, id and count, memory, kernel, Python, BLAS, host name).
+- **The history store** (:func:`append_history`, :func:`read_history`): one row per case per
+  nightly in ``<out>/history/<run_id>.parquet`` (Parquet through pyarrow, pinned), appended
+  after each nightly and read as one dataset, so a year of nightlies is one query. Rows keep
+  the case key, the run (id, date, commit, fingerprint, suite, selection), the timing medians
+  (wall and thread CPU, per repeat too), the rates of the verdicts, the status, peak memory,
+  the metric medians, the instance's parameters and the nightly's timing verdict. ``--keep``
+  never deletes a history row.
+- **Noise and steps** (:func:`noise_for`, :func:`steps_for`): each case's spread over its past
+  medians (drift-corrected run by run) and the steps established at the end of its series
+  (bench/noise.py, bench/changepoints.py).
+- **Trends** (:func:`trend_frame`, :func:`trend_plots`): median solve time and success rate of
+  each method × backend over the last runs, with the established steps marked.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from .metadata import machine
+import numpy as np
+
+from . import noise
+from .metadata import machine, same_machine
+
+HISTORY_DIR = "history"
+KEY = ("family", "instance", "method", "backend", "settings")
 
 
 @dataclass
@@ -35,13 +54,10 @@ class RunInfo:
         return str(self.meta.get("status", ""))
 
 
-def same_machine(a: dict, b: dict) -> bool:
-    return (
-        bool(a)
-        and bool(b)
-        and a.get("hostname") == b.get("hostname")
-        and a.get("cpu") == b.get("cpu")
-    )
+def selection_of(meta: dict) -> dict:
+    """The run's selection (filters) as recorded; {} for the whole suite."""
+    sel = meta.get("selection")
+    return dict(sel) if isinstance(sel, dict) else {}
 
 
 def nightly_runs(
@@ -49,8 +65,10 @@ def nightly_runs(
     suite: str = "nightly",
     this_machine: dict | None = None,
     status: str | None = "complete",
+    selection: dict | None = None,
 ) -> list[RunInfo]:
-    """Nightly run folders under ``out_dir`` on this machine, oldest first."""
+    """Nightly run folders under ``out_dir`` on this machine, oldest first (``selection``:
+    only runs of that selection; None: any)."""
     here = this_machine or machine()
     out = []
     root = Path(out_dir)
@@ -67,6 +85,8 @@ def nightly_runs(
             continue
         if status is not None and meta.get("status") != status:
             continue
+        if selection is not None and selection_of(meta) != selection:
+            continue
         out.append(RunInfo(mp.parent, meta))
     out.sort(key=lambda r: (r.date, r.run_id))
     return out
@@ -81,57 +101,349 @@ def latest_before(
     return cands[-1] if cands else None
 
 
-def trend_frame(runs: list[RunInfo]):
-    """Tidy frame: run_id, date, family, method, backend, settings, solve_time_median_s,
-    success_rate, cases (one row per run × family × method × backend × settings)."""
+# ---------------------------------------------------------------- the store
+
+_SCHEMA = None
+
+
+def _schema():
+    global _SCHEMA
+    if _SCHEMA is None:
+        import pyarrow as pa
+
+        s, f, i = pa.string(), pa.float64(), pa.int64()
+        _SCHEMA = pa.schema(
+            [
+                ("run_id", s),
+                ("date", s),
+                ("commit", s),
+                ("fingerprint", s),
+                ("hostname", s),
+                ("suite", s),
+                ("selection", s),
+                ("planted", s),
+                *[(k, s) for k in KEY],
+                ("n", i),
+                ("n_ok", i),
+                ("status", s),
+                ("statuses", s),
+                ("failure", s),
+                ("success_rate", f),
+                ("solved_rate", f),
+                ("meets_task_rate", f),
+                ("time_median_s", f),
+                ("cpu_median_s", f),
+                ("times", pa.list_(f)),
+                ("cpu_times", pa.list_(f)),
+                ("batch", f),
+                ("wall_median_s", f),
+                ("peak_rss_mb", f),
+                ("metrics", pa.map_(s, f)),
+                ("params", s),
+                ("timing_flag", s),
+                ("timing_ratio", f),
+            ]
+        )
+    return _SCHEMA
+
+
+def _med(x) -> float:
+    x = [v for v in x if v == v]
+    return float(np.median(x)) if x else math.nan
+
+
+def append_history(out_dir, run, flags: dict | None = None) -> Path:
+    """Write the run's rows to ``<out>/history/<run_id>.parquet`` (``run``: a compare.Run;
+    ``flags``: {key: (verdict, ratio)} of the nightly's timing gate). Returns the file."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    flags = flags or {}
+    m = run.meta
+    mach = m.get("machine", {}) or {}
+    rows = []
+    for k, c in run.cases.items():
+        flag, ratio = flags.get(k, ("", math.nan))
+        rows.append(
+            {
+                "run_id": str(m.get("run_id", run.dir.name)),
+                "date": str(m.get("date", "")),
+                "commit": str(m.get("commit", "")),
+                "fingerprint": str(mach.get("fingerprint", "")),
+                "hostname": str(mach.get("hostname", "")),
+                "suite": str(m.get("suite", "")),
+                "selection": json.dumps(selection_of(m), sort_keys=True),
+                "planted": json.dumps(m.get("planted_slowdown") or {}, sort_keys=True),
+                **dict(zip(KEY, k)),
+                "n": c.n,
+                "n_ok": int(c.statuses.get("ok", 0)),
+                "status": c.status,
+                "statuses": json.dumps(c.statuses, sort_keys=True),
+                "failure": c.failure,
+                "success_rate": c.success_rate,
+                "solved_rate": c.solved_rate,
+                "meets_task_rate": c.meets_task_rate,
+                "time_median_s": _med(c.times),
+                "cpu_median_s": _med(c.cpu_times),
+                "times": [float(x) for x in c.times],
+                "cpu_times": [float(x) for x in c.cpu_times],
+                "batch": c.batch,
+                "wall_median_s": c.wall_median,
+                "peak_rss_mb": c.peak_rss_mb,
+                "metrics": [(n, float(v)) for n, v in c.metrics.items()],
+                "params": json.dumps(run.instances.get(k[0], {}).get(k[1]), sort_keys=True),
+                "timing_flag": flag,
+                "timing_ratio": float(ratio),
+            }
+        )
+    d = Path(out_dir) / HISTORY_DIR
+    d.mkdir(parents=True, exist_ok=True)
+    table = pa.Table.from_pylist(rows, schema=_schema())
+    path = d / f"{m.get('run_id', run.dir.name)}.parquet"
+    tmp = path.with_suffix(".parquet.tmp")
+    pq.write_table(table, tmp, compression="zstd")
+    tmp.replace(path)
+    return path
+
+
+def read_history(out_dir, **where):
+    """Every history row under ``<out>/history`` as a pandas frame, oldest run first;
+    ``where``: column=value or column=[values] filters (e.g. family="synthesis")."""
+    import pandas as pd
+    import pyarrow.dataset as ds
+
+    d = Path(out_dir) / HISTORY_DIR
+    files = sorted(d.glob("*.parquet")) if d.is_dir() else []
+    if not files:
+        return pd.DataFrame(columns=_schema().names)
+    dset = ds.dataset([str(f) for f in files], format="parquet", schema=_schema())
+    flt = None
+    for col, val in where.items():
+        if val is None:
+            continue
+        vals = val if isinstance(val, (list, tuple, set)) else [val]
+        e = ds.field(col).isin(list(vals))
+        flt = e if flt is None else flt & e
+    df = dset.to_table(filter=flt).to_pandas()
+    return df.sort_values(["date", "run_id"], kind="stable").reset_index(drop=True)
+
+
+def history_of(out_dir, meta: dict, exclude: str | None = None):
+    """The rows of earlier nightlies comparable with run ``meta``: same suite, selection and
+    fingerprint (and not the run ``exclude``)."""
+    fp = (meta.get("machine") or {}).get("fingerprint", "")
+    df = read_history(out_dir, suite=meta.get("suite"), fingerprint=fp)
+    if df.empty:
+        return df
+    df = df[df["selection"] == json.dumps(selection_of(meta), sort_keys=True)]
+    if exclude is not None:
+        df = df[df["run_id"] != exclude]
+    return df
+
+
+# ---------------------------------------------------------------- noise and steps
+
+
+def _figure_column(fig: str) -> str:
+    return "cpu_median_s" if fig == "cpu" else "time_median_s"
+
+
+def corrected_series(df, fig: str) -> tuple[dict, list[str]]:
+    """{key: {run_id: drift-corrected log median}} and the run order, from history rows."""
+    col = _figure_column(fig)
+    runs = list(dict.fromkeys(df["run_id"]))
+    table: dict = {}
+    vals = df[col].to_numpy(float)
+    keys = list(zip(*(df[k] for k in KEY)))
+    for k, run, v in zip(keys, df["run_id"], vals):
+        if v > 0 and math.isfinite(v):
+            table.setdefault(k, {})[run] = math.log(v)
+    d = noise.run_drifts(table)
+    for k, rs in table.items():
+        for run in rs:
+            rs[run] -= d.get(run, 0.0)
+    return table, runs
+
+
+def _pooled(table: dict) -> dict:
+    """Per key: the robust spread of the deviations from their case medians over the
+    :data:`noise.NEIGHBOURS` cases nearest in time scale (the shrinkage target)."""
+    keys = [k for k, rs in table.items() if len(rs) >= 2]
+    if len(keys) < noise.MIN_CASES:
+        return {}
+    med = {k: float(np.median(list(table[k].values()))) for k in keys}
+    order = sorted(keys, key=lambda k: med[k])
+    w = min(noise.NEIGHBOURS, len(order))
+    out = {}
+    for rank, k in enumerate(order):
+        lo = min(max(0, rank - w // 2), len(order) - w)
+        dev = [y - med[j] for j in order[lo : lo + w] for y in table[j].values()]
+        # deviations from a median of few points understate σ: scale by n/(n-1) on average
+        n = np.mean([len(table[j]) for j in order[lo : lo + w]])
+        out[k] = noise.robust_sigma(dev) * math.sqrt(n / max(n - 1, 1))
+    return out
+
+
+def noise_for(out_dir, base, new) -> dict:
+    """{key: {figure: (σ, runs)}}: each case's spread over the earlier nightlies comparable
+    with ``new`` (compare.Run objects; the new run itself excluded)."""
+    df = history_of(out_dir, new.meta, exclude=str(new.meta.get("run_id", "")))
+    out: dict = {}
+    if df.empty:
+        return out
+    for fig in ("cpu", "wall"):
+        table, _ = corrected_series(df, fig)
+        pooled = _pooled(table)
+        for k, rs in table.items():
+            s, n = noise.history_sigma(list(rs.values()), pooled.get(k, math.nan))
+            if math.isfinite(s):
+                out.setdefault(k, {})[fig] = (s, n)
+    return out
+
+
+@dataclass(frozen=True)
+class EstablishedStep:
+    key: tuple
+    figure: str
+    step: noise.Step
+    run_id: str  # the first run after the step
+    commit: str
+    date: str
+    reported_before: bool  # an earlier nightly at or after the step already flagged it
+
+
+def steps_for(out_dir, new) -> list[EstablishedStep]:
+    """Timing steps established at the end of each case's series (history + ``new``)."""
+    df = history_of(out_dir, new.meta, exclude=str(new.meta.get("run_id", "")))
+    if df.empty:
+        return []
+    rid = str(new.meta.get("run_id", new.dir.name))
+    info = {r: (c, d) for r, c, d in zip(df["run_id"], df["commit"], df["date"])} | {
+        rid: (str(new.meta.get("commit", "")), str(new.meta.get("date", "")))
+    }
+    flags = {
+        (k, r): f
+        for k, r, f in zip(zip(*(df[c] for c in KEY)), df["run_id"], df["timing_flag"])
+        if f
+    }
+    share = noise.typical_share(c.cpu_share() for c in new.cases.values())
+    out = []
+    for fig in ("cpu", "wall"):
+        keys = [k for k, c in new.cases.items() if c.timing_figure(share) == fig]
+        if not keys:
+            continue
+        col = "cpu_times" if fig == "cpu" else "times"
+        cur = {
+            k: getattr(new.cases[k], col)
+            for k in keys
+            if math.isfinite(noise.log_median(getattr(new.cases[k], col)))
+        }
+        rows = [
+            {**dict(zip(KEY, k)), "run_id": rid, _figure_column(fig): float(np.median(t))}
+            for k, t in cur.items()
+        ]
+        import pandas as pd
+
+        both = pd.concat([df[[*KEY, "run_id", _figure_column(fig)]], pd.DataFrame(rows)])
+        table, runs = corrected_series(both, fig)
+        pooled = {k: v for k, v in _pooled(table).items()}
+        series, order = {}, {}
+        for k in keys:
+            rs = table.get(k, {})
+            if rid not in rs:
+                continue
+            seq = [r for r in runs if r in rs]
+            series[k] = [rs[r] for r in seq]
+            order[k] = seq
+        for k, st in noise.established_steps(series, pooled).items():
+            seq = order[k]
+            first = seq[st.index]
+            after = seq[st.index : -1]
+            c, d = info.get(first, ("", ""))
+            reported = any(
+                flags.get((k, r)) in ("regression", "step", "improvement") for r in after
+            )
+            out.append(EstablishedStep(k, fig, st, first, c, d, reported))
+    return out
+
+
+# ---------------------------------------------------------------- retention
+
+
+def prune(out_dir, suite: str, keep: int, current: Path | None = None) -> list[Path]:
+    """Delete the recordings (``*.rrd``) and series (``series/``) of all but the newest
+    ``keep`` run folders of ``suite`` under ``out_dir`` (the current run always kept); a
+    ``pruned.json`` in each says what went. History rows are never touched. Returns the
+    folders pruned."""
+    runs = []
+    for mp in Path(out_dir).glob("*/run.json"):
+        try:
+            meta = json.loads(mp.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(meta, dict) and meta.get("suite") == suite:
+            runs.append(RunInfo(mp.parent, meta))
+    runs.sort(key=lambda r: (r.date, r.run_id))
+    cur = Path(current).resolve() if current is not None else None
+    older = [r for r in runs if r.dir.resolve() != cur]
+    n_keep = max(0, keep - (1 if cur is not None else 0))
+    done = []
+    for r in older[: max(0, len(older) - n_keep)]:
+        gone = [p for p in r.dir.glob("*.rrd")] + (
+            [r.dir / "series"] if (r.dir / "series").is_dir() else []
+        )
+        if not gone:
+            continue
+        size = sum(
+            f.stat().st_size
+            for p in gone
+            for f in ([p] if p.is_file() else p.rglob("*"))
+            if f.is_file()
+        )
+        for p in gone:
+            shutil.rmtree(p) if p.is_dir() else p.unlink()
+        (r.dir / "pruned.json").write_text(
+            json.dumps(
+                {
+                    "removed": sorted(p.name for p in gone),
+                    "bytes": size,
+                    "why": f"--keep {keep}: recordings and series kept for the newest runs only",
+                },
+                indent=2,
+            )
+        )
+        done.append(r.dir)
+    return done
+
+
+def folder_bytes(path) -> int:
+    """Bytes of every file under ``path``."""
+    return sum(f.stat().st_size for f in Path(path).rglob("*") if f.is_file())
+
+
+# ---------------------------------------------------------------- trends
+
+
+def trend_frame(df):
+    """Per run × family × method × backend × settings: the median over its cases of the
+    median solve time (ok repeats) and the success rate, from history rows."""
     import pandas as pd
 
-    from .compare import load_run
-
-    rows = []
-    for r in runs:
-        try:
-            run = load_run(r.dir)
-        except Exception:  # a damaged old run is skipped, not fatal
-            continue
-        groups: dict[tuple, list] = {}
-        for key, c in run.cases.items():
-            fam, _inst, meth, be, st = key
-            groups.setdefault((fam, meth, be, st), []).append(c)
-        for (fam, meth, be, st), cs in groups.items():
-            meds = [float(pd.Series(c.times).median()) for c in cs if c.times]
-            rows.append(
-                {
-                    "run_id": r.run_id,
-                    "date": r.date,
-                    "family": fam,
-                    "method": meth,
-                    "backend": be,
-                    "settings": st,
-                    "solve_time_median_s": float(pd.Series(meds).median()) if meds else math.nan,
-                    "success_rate": sum(c.success_rate for c in cs) / len(cs),
-                    "cases": len(cs),
-                }
-            )
-    return pd.DataFrame(
-        rows,
-        columns=[
-            "run_id",
-            "date",
-            "family",
-            "method",
-            "backend",
-            "settings",
-            "solve_time_median_s",
-            "success_rate",
-            "cases",
-        ],
-    )
+    cols = ["run_id", "date", "commit", "family", "method", "backend", "settings"]
+    if df.empty:
+        return pd.DataFrame(columns=[*cols, "solve_time_median_s", "success_rate", "cases"])
+    g = df.groupby(cols, sort=False)
+    out = g.agg(
+        solve_time_median_s=("time_median_s", "median"),
+        success_rate=("success_rate", "mean"),
+        cases=("instance", "count"),
+    ).reset_index()
+    return out.sort_values(["date", "run_id"], kind="stable").reset_index(drop=True)
 
 
-def trend_plots(df, out_dir, max_lines: int = 10) -> list[Path]:
+def trend_plots(df, out_dir, steps: list | None = None, max_lines: int = 10) -> list[Path]:
     """One PNG per family: median solve time and success rate of each method × backend over
-    the runs. Returns the PNG paths (nothing when fewer than one run)."""
+    the runs, a dotted line where a case of it stepped (commit beside). Returns the paths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -144,6 +456,10 @@ def trend_plots(df, out_dir, max_lines: int = 10) -> list[Path]:
         return paths
     order = list(dict.fromkeys(df.sort_values(["date", "run_id"])["run_id"]))
     xs = {rid: i for i, rid in enumerate(order)}
+    marks: dict = {}
+    for st in steps or []:
+        fam, _inst, meth, be, sett = st.key
+        marks.setdefault((fam, meth, be, sett), set()).add((st.run_id, st.commit[:8]))
     for fam, g in df.groupby("family"):
         g = g.assign(
             label=g["method"]
@@ -151,7 +467,6 @@ def trend_plots(df, out_dir, max_lines: int = 10) -> list[Path]:
             + g["backend"]
             + g["settings"].map(lambda s: "" if s == "default" else f" · {s}")
         )
-        # the lines with the most runs, then the most cases, keep the figure readable
         top = (
             g.groupby("label")
             .agg(n=("run_id", "nunique"), c=("cases", "max"))
@@ -159,11 +474,28 @@ def trend_plots(df, out_dir, max_lines: int = 10) -> list[Path]:
             .index[:max_lines]
         )
         fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        for lab in top:
+        styles = ["-", "--", "-.", ":"]
+        for i, lab in enumerate(top):
             s = g[g["label"] == lab].sort_values("date")
             x = [xs[r] for r in s["run_id"]]
-            ax1.plot(x, s["solve_time_median_s"] * 1e3, marker="o", label=lab)
-            ax2.plot(x, s["success_rate"] * 100, marker="o", label=lab)
+            ls = styles[(i // 10) % len(styles)]
+            (line,) = ax1.plot(x, s["solve_time_median_s"] * 1e3, marker="o", ls=ls, label=lab)
+            ax2.plot(x, s["success_rate"] * 100, marker="o", ls=ls, label=lab)
+            r0 = s.iloc[0]
+            for rid, commit in sorted(
+                marks.get((fam, r0["method"], r0["backend"], r0["settings"]), ())
+            ):
+                if rid in xs:
+                    ax1.axvline(xs[rid] - 0.5, color=line.get_color(), ls=":", lw=1)
+                    ax1.annotate(
+                        commit,
+                        (xs[rid] - 0.5, 1),
+                        xycoords=("data", "axes fraction"),
+                        fontsize=6,
+                        rotation=90,
+                        va="top",
+                        color=line.get_color(),
+                    )
         ax1.set_yscale("log")
         ax1.set_ylabel("median solve time (ms)")
         ax2.set_ylabel("success (%)")
@@ -171,12 +503,76 @@ def trend_plots(df, out_dir, max_lines: int = 10) -> list[Path]:
         ax2.set_xticks(range(len(order)))
         ax2.set_xticklabels(order, rotation=30, ha="right", fontsize=7)
         ax1.set_title(f"{fam}: key medians over the last {len(order)} nightly runs")
-        ax1.legend(fontsize=6, loc="best")
+        ax1.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         for ax in (ax1, ax2):
             ax.grid(alpha=0.3)
         fig.tight_layout()
         p = out_dir / f"trend_{fam}.png"
-        fig.savefig(p, dpi=110)
+        fig.savefig(p, dpi=110, bbox_inches="tight")
         plt.close(fig)
         paths.append(p)
     return paths
+
+
+# ---------------------------------------------------------------- trajbench history
+
+
+def add_arguments(h, add_filters) -> None:
+    """The ``history`` subcommand's options (``add_filters``: the CLI's selection filters)."""
+    h.add_argument("--out", default="results", help="the --out of the nightlies")
+    h.add_argument("--last", type=int, default=20, help="the newest N runs (default 20)")
+    h.add_argument("--all-machines", action="store_true", help="not only this fingerprint")
+    add_filters(h)
+
+
+def cmd_history(a) -> int:
+    """Print the history of the cases matching the filters, one block per case."""
+    from .registry import InputError
+
+    def flat(v):
+        return [t.strip() for s in v for t in s.split(",") if t.strip()] if v else None
+
+    if a.last < 1:
+        raise InputError(f"--last must be a positive integer, got {a.last}")
+    if not (Path(a.out) / HISTORY_DIR).is_dir():
+        raise InputError(
+            f"no history under '{a.out}' (it is written by 'trajbench nightly --out {a.out}')"
+        )
+    where = {
+        k: flat(getattr(a, k)) for k in ("family", "instance", "method", "backend", "settings")
+    }
+    if not a.all_machines:
+        where["fingerprint"] = machine().get("fingerprint")
+    df = read_history(a.out, **where)
+    if df.empty:
+        raise InputError(
+            "no history row matches the filters"
+            + ("" if a.all_machines else " on this machine (--all-machines for every machine)")
+        )
+    runs = list(dict.fromkeys(df["run_id"]))[-a.last :]
+    df = df[df["run_id"].isin(runs)]
+    for k, g in df.groupby(list(KEY), sort=True):
+        print(" · ".join(k))
+        print(
+            f"  {'run':26s} {'date':20s} {'commit':8s} {'status':8s} {'succ':>5s} "
+            f"{'wall/call':>10s} {'cpu/call':>10s} {'batch':>6s} {'rss MB':>7s}  flag"
+        )
+        for _, r in g.iterrows():
+            flag = r["timing_flag"] or ""
+            if flag and r["timing_ratio"] == r["timing_ratio"]:
+                flag += f" × {r['timing_ratio']:.2f}"
+            print(
+                f"  {r['run_id'][:26]:26s} {r['date'][:19]:20s} {r['commit'][:8]:8s} "
+                f"{r['status'][:8]:8s} {r['success_rate']:5.0%} {_t(r['time_median_s'])} "
+                f"{_t(r['cpu_median_s'])} {r['batch']:6.0f} {r['peak_rss_mb']:7.1f}  {flag}"
+            )
+    return 0
+
+
+def _t(v: float) -> str:
+    if not (v == v):
+        return f"{'–':>10s}"
+    for unit, f in (("s", 1.0), ("ms", 1e-3), ("µs", 1e-6)):
+        if v >= f:
+            return f"{v / f:8.3g}{unit:>2s}"
+    return f"{v * 1e9:8.3g}ns"

@@ -143,6 +143,16 @@ def blas() -> str:
     return f"{name} {ver}".strip() + (f" ({arch})" if arch else "")
 
 
+def same_machine(a: dict, b: dict) -> bool:
+    """Same fingerprint; for records made before fingerprints, the same host and CPU model."""
+    if not a or not b:
+        return False
+    fa, fb = a.get("fingerprint"), b.get("fingerprint")
+    if fa or fb:
+        return fa == fb
+    return a.get("hostname") == b.get("hostname") and a.get("cpu") == b.get("cpu")
+
+
 def describe_machine(m: dict) -> str:
     """One line for reports: CPU × cores, memory, kernel, Python, BLAS, host."""
     gib = (m.get("ram_bytes") or 0) / 2**30

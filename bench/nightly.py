@@ -1,20 +1,37 @@
-"""``trajbench nightly``: run the nightly suite, compare with the last nightly here, report.
+"""``trajbench nightly``: run the nightly suite, compare with the last nightly here, confirm
+what looks slower, record the history, report — a job a team can leave in cron.
 
-1. The baseline is ``--baseline RUN_DIR`` or the latest earlier *complete* nightly run under
-   ``--out`` on the same machine (bench/history.py); it is chosen before the run starts.
+1. The baseline is ``--baseline RUN_DIR`` or the latest earlier complete nightly under
+   ``--out`` of the same selection on the same machine fingerprint (bench/history.py): a smoke
+   run (``--family``/``--repeat``/... given) only ever compares with smoke runs of the same
+   selection, and a full nightly never with a smoke run.
 2. The suite runs through the same code path as ``trajbench run`` (:func:`bench.run.start_run`).
-3. ``bench.compare`` compares the two; ``changes.md`` and ``compare.json`` go into the run folder,
-   trend plots of the key medians over the last runs into ``trends/``, and the report
-   (``report/index.md``, ``index.html``) gets a "Changes since baseline" and a "Trends" section.
+3. ``bench.compare`` compares the two, each case's noise taken from the history store.
+4. **Confirmation**: every case the timing gate flags is re-run (``--confirm-repeats``
+   repeats, same calls per sample, in one fresh worker, interleaved with a few unflagged
+   *control* cases of the same time scale that measure the drift of the moment) within
+   ``--confirm-budget`` seconds; a timing regression stands only when the re-run is also
+   beyond the case's noise (one-sided Student-t at :data:`CONFIRM_ALPHA`) and ≥ 10 % slower
+   after the drift. The others are listed as "not confirmed". All of it is in run.json.
+5. **Steps**: a slowdown too small for one night that has persisted over two nightlies is
+   reported once, when its step is established (bench/noise.py ``established_steps``).
+6. The run's rows are appended to the history store; ``changes.md``, ``compare.json``, trend
+   plots with the steps marked and the report are written; ``--keep N`` prunes the recordings
+   and series of older nightly folders (never the history).
 
-Exit code: 0 no regression (or no baseline yet), 1 regression, 2 bad input or unwritable output.
+Output: one summary line on stdout (the verdict, counts and where the report is), everything
+else on stderr. Exit code: 0 no regression (or no baseline yet), 1 regression, 2 bad input or
+unwritable output.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import sys
+import time
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .registry import InputError
@@ -22,6 +39,68 @@ from .run import RunOptions, start_run, summary_lines
 from .suites import Filters
 
 TREND_RUNS = 10  # earlier runs shown in the trend plots (plus this one)
+CONFIRM_BUDGET_S = 180.0
+CONFIRM_REPEATS = 10
+CONFIRM_ALPHA = 0.05
+MAX_CONTROLS = 12
+
+
+def log(*parts) -> None:
+    print(*parts, file=sys.stderr, flush=True)
+
+
+def add_arguments(n, add_filters) -> None:
+    """The ``nightly`` subcommand's options (``add_filters``: the CLI's selection filters)."""
+    import argparse
+
+    n.add_argument("--out", default="results", help="parent folder of the nightly runs")
+    n.add_argument("--baseline", help="run folder to compare with (default: latest nightly)")
+    n.add_argument("--executor", default="process", choices=["serial", "process", "dask"])
+    n.add_argument("--workers", type=int, help="worker processes (default: the core count)")
+    n.add_argument("--scheduler", help="Dask scheduler tcp://HOST:PORT or tls://HOST:PORT")
+    n.add_argument("--suite", default=None, help=argparse.SUPPRESS)
+    n.add_argument("--run-id", help=argparse.SUPPRESS)
+    n.add_argument("--resume", action="store_true", help="complete an interrupted nightly run")
+    n.add_argument("--no-rerun", action="store_true", help="do not write .rrd recordings")
+    n.add_argument(
+        "--keep",
+        type=int,
+        help="keep recordings and series of the newest N nightly folders only (history "
+        "rows are never pruned)",
+    )
+    n.add_argument(
+        "--confirm-budget",
+        type=float,
+        default=CONFIRM_BUDGET_S,
+        help=f"seconds for re-running the cases flagged slower (default {CONFIRM_BUDGET_S:g}; "
+        "0: no confirmation, nothing flagged for timing stands)",
+    )
+    n.add_argument(
+        "--confirm-repeats",
+        type=int,
+        default=CONFIRM_REPEATS,
+        help=f"repeats of each re-run case (default {CONFIRM_REPEATS})",
+    )
+    add_filters(n)
+
+
+def _selection(a) -> Filters:
+    def flat(v):
+        if not v:
+            return None
+        out = []
+        for s in v:
+            out += [t.strip() for t in s.split(",") if t.strip()] if "(" not in s else [s]
+        return out
+
+    return Filters(
+        *(
+            flat(getattr(a, k, None))
+            for k in ("family", "instance", "method", "backend", "settings")
+        ),
+        repeat=getattr(a, "repeat", None),
+        timeout=getattr(a, "timeout", None),
+    )
 
 
 def _resume_id(a, suite: str, here: dict) -> str:
@@ -29,27 +108,246 @@ def _resume_id(a, suite: str, here: dict) -> str:
 
     if a.run_id:
         return a.run_id
-    runs = [r for r in nightly_runs(a.out, suite, here, status=None) if r.status == "running"]
+    runs = [
+        r
+        for r in nightly_runs(a.out, suite, here, status=None)
+        if r.status in ("running", "interrupted")
+    ]
     if not runs:
         raise InputError(f"--resume: no interrupted nightly run under '{a.out}' on this machine")
     return runs[-1].dir.name
 
 
+# ---------------------------------------------------------------- confirmation
+
+
+@dataclass
+class Confirmation:
+    """The confirmation pass: what was re-run, in what time, and what it found."""
+
+    budget_s: float
+    repeats: int
+    elapsed_s: float = 0.0
+    flagged: list = field(default_factory=list)  # keys the main pass flagged slower
+    controls: list = field(default_factory=list)
+    confirmed: dict = field(default_factory=dict)  # key -> ratio after the confirm drift
+    not_confirmed: dict = field(default_factory=dict)  # key -> reason
+    drift: float = 0.0
+    folder: str = ""
+
+    def record(self) -> dict:
+        def k(key):
+            return " · ".join(key)
+
+        return {
+            "budget_s": self.budget_s,
+            "repeats": self.repeats,
+            "elapsed_s": round(self.elapsed_s, 2),
+            "flagged": [k(x) for x in self.flagged],
+            "controls": [k(x) for x in self.controls],
+            "drift": math.exp(self.drift),
+            "confirmed": {k(x): round(v, 4) for x, v in self.confirmed.items()},
+            "not_confirmed": {k(x): v for x, v in self.not_confirmed.items()},
+            "folder": self.folder,
+            "rule": (
+                f"re-run in one fresh worker, flagged and control cases interleaved; confirmed "
+                f"when the re-run's median over the base median, after the controls' drift, is "
+                f"≥ × 1.10 and beyond the case's σ (one-sided Student-t p < {CONFIRM_ALPHA:g})"
+            ),
+        }
+
+
+def _controls(cmp, flagged: list, limit: int) -> list:
+    """Unflagged timed cases nearest in base time to each flagged one (same family first),
+    at least two, at most ``limit``."""
+    cands = [k for k, (_fig, v) in cmp.timing.items() if not v.severity]
+    if not cands:
+        return []
+
+    def yb(k):
+        fig = cmp.timing[k][0]
+        return math.log(max(1e-12, _median(cmp.base.cases[k].sample(fig))))
+
+    out: list = []
+    per = max(2, limit // max(1, len(flagged)))
+    for f in flagged:
+        near = sorted(cands, key=lambda k: (k[0] != f[0], abs(yb(k) - yb(f))))
+        out += [k for k in near if k not in out][:per]
+        if len(out) >= limit:
+            break
+    return out[:limit]
+
+
+def _median(x) -> float:
+    import numpy as np
+
+    return float(np.median(x)) if len(x) else math.nan
+
+
+def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> Confirmation:
+    """Re-run the cases the timing gate flagged slower (see the module docstring)."""
+    from . import noise
+    from .compare import load_run
+    from .results import RunWriter, read_jobs, write_json
+    from .runner import run_job
+
+    conf = Confirmation(budget_s, repeats)
+    flagged = [c.key for c in cmp.changes if c.kind == "timing" and c.severity == "regression"]
+    flagged.sort(key=lambda k: -cmp.timing[k][1].ratio)
+    conf.flagged = flagged
+    if not flagged:
+        return conf
+    if budget_s <= 0:
+        conf.not_confirmed = {k: "no confirmation pass (--confirm-budget 0)" for k in flagged}
+        return conf
+    conf.controls = _controls(cmp, flagged, MAX_CONTROLS)
+    meta = json.loads((run_dir / "run.json").read_text())
+    jobs = read_jobs(run_dir / "jobs.json", meta)
+    first = {}
+    for j in jobs:
+        first.setdefault((*j.key,), j)
+    wanted = [k for k in flagged + conf.controls if k in first]
+    cdir = run_dir / "confirm"
+    conf.folder = str(cdir)
+    writer = RunWriter(cdir, resume=False)
+    cmeta = dict(meta, run_id=f"{run_id}-confirm", status="running", confirm_of=run_id)
+    cmeta.pop("recordings", None)
+    write_json(cdir / "run.json", cmeta)
+    holder = [None]
+    t0 = time.monotonic()
+    reached: set = set()
+    try:
+        for r in range(repeats):
+            for k in wanted:
+                if time.monotonic() - t0 > budget_s:
+                    break
+                b = cmp.new.cases[k].batch
+                spec = replace(
+                    first[k],
+                    repeat=r,
+                    series=False,
+                    batch=int(b) if b == b and b >= 1 else None,
+                )
+                writer.write(run_job(holder, spec, f"{run_id}-confirm"))
+                if r >= 2:
+                    reached.add(k)
+            else:
+                continue
+            break
+    finally:
+        writer.close()
+        if holder[0] is not None:
+            holder[0].close()
+    conf.elapsed_s = time.monotonic() - t0
+    cmeta.update(status="complete", finished=_dt.datetime.now(_dt.UTC).isoformat("seconds"))
+    write_json(cdir / "run.json", cmeta)
+    crun = load_run(cdir)
+
+    def y(run, k, fig):
+        return noise.log_median(run.cases[k].sample(fig)) if k in run.cases else math.nan
+
+    ds = []
+    for k in conf.controls:
+        fig = cmp.timing[k][0]
+        v = y(crun, k, fig) - y(cmp.base, k, fig)
+        if math.isfinite(v):
+            ds.append(v)
+    conf.drift = float(_median(ds)) if ds else cmp.drift
+    from scipy.stats import t
+
+    for k in flagged:
+        if k not in reached:
+            conf.not_confirmed[k] = "confirmation budget spent before its re-run"
+            continue
+        fig, v = cmp.timing[k]
+        r = y(crun, k, fig) - y(cmp.base, k, fig) - conf.drift
+        if not math.isfinite(r):
+            conf.not_confirmed[k] = "the re-run has no ok repeat"
+            continue
+        p = float(t.sf(r / v.sigma, noise.T_DF))
+        if math.exp(r) >= noise.MIN_FACTOR and p < CONFIRM_ALPHA:
+            conf.confirmed[k] = math.exp(r)
+        else:
+            conf.not_confirmed[k] = f"re-run × {math.exp(r):.2f} after the drift (p {p:.2g})"
+    return conf
+
+
+def apply_confirmation(cmp, conf: Confirmation) -> None:
+    """Turn the unconfirmed timing regressions into "not confirmed" changes."""
+    for c in cmp.changes:
+        if c.kind != "timing" or c.severity != "regression":
+            continue
+        if c.key in conf.confirmed:
+            c.detail += f"; confirmed: re-run × {conf.confirmed[c.key]:.2f}"
+        elif c.key in conf.not_confirmed:
+            c.severity = "not confirmed"
+            c.detail += f"; not confirmed: {conf.not_confirmed[c.key]}"
+
+
+def add_steps(cmp, steps: list) -> list:
+    """Established steps not reported before become changes (slower: a regression)."""
+    from .compare import Change
+
+    flagged = {c.key for c in cmp.changes if c.kind == "timing"}
+    added = []
+    for st in steps:
+        if st.reported_before or st.key in flagged:
+            continue
+        up = st.step.factor > 1
+        c = Change(
+            "step",
+            "regression" if up else "improvement",
+            st.key,
+            f"persistent {'slowdown' if up else 'speed-up'} ({st.figure} time)",
+            "",
+            f"× {st.step.factor:.2f}",
+            f"a step of × {st.step.factor:.2f} since run {st.run_id} (commit "
+            f"{st.commit[:12]}), over {st.step.n_after} nightlies against {st.step.n_before} "
+            f"before (z {st.step.z:.1f}, BH-adjusted p {st.step.p_adj:.2g})",
+        )
+        cmp.changes.append(c)
+        added.append(c)
+    return added
+
+
+# ---------------------------------------------------------------- the nightly
+
+
 def cmd_nightly(a, argv: list[str]) -> int:
     from .compare import compare_runs, load_run
-    from .history import RunInfo, latest_before, nightly_runs, trend_frame, trend_plots
-    from .metadata import machine
+    from .history import (
+        append_history,
+        folder_bytes,
+        latest_before,
+        nightly_runs,
+        noise_for,
+        prune,
+        read_history,
+        steps_for,
+        trend_frame,
+        trend_plots,
+    )
+    from .metadata import describe_machine, machine
     from .results import OutputError, write_json
     from .suites import load_suite
 
+    if a.keep is not None and a.keep < 1:
+        raise InputError(f"--keep must be a positive integer, got {a.keep}")
+    if a.confirm_budget < 0 or not math.isfinite(a.confirm_budget):
+        raise InputError(f"--confirm-budget must be seconds >= 0, got {a.confirm_budget}")
+    if a.confirm_repeats < 3:
+        raise InputError(f"--confirm-repeats must be at least 3, got {a.confirm_repeats}")
     here = machine()
-    suite = load_suite(a.suite).name  # history matches run.json "suite" (normally "nightly")
+    filters = _selection(a)
+    suite = load_suite(a.suite or "nightly").name  # history matches run.json "suite"
     if a.resume:
         run_id = _resume_id(a, suite, here)
     else:
         run_id = a.run_id or "nightly-" + _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = Path(a.out) / run_id
-    earlier = nightly_runs(a.out, suite, here)
+    selection = {k: v for k, v in filters.__dict__.items() if v is not None}
+    if a.resume and (run_dir / "run.json").is_file():
+        selection = json.loads((run_dir / "run.json").read_text()).get("selection", {})
     if a.baseline:
         load_run(a.baseline)  # bad input exits 2 before anything runs
         baseline = Path(a.baseline)
@@ -57,63 +355,197 @@ def cmd_nightly(a, argv: list[str]) -> int:
         date = None
         if a.resume and (run_dir / "run.json").is_file():
             date = json.loads((run_dir / "run.json").read_text()).get("date")
+        earlier = nightly_runs(a.out, suite, here, selection=selection)
         b = latest_before(earlier, run_dir, date)
         baseline = b.dir if b else None
-    print(
-        f"nightly {run_id}: baseline "
-        + (str(baseline) if baseline else "none (first nightly run on this machine)"),
-        file=sys.stderr,
+    smoke = bool(selection)
+    log(
+        f"nightly {run_id}{' (smoke run: ' + json.dumps(selection) + ')' if smoke else ''}: "
+        "baseline "
+        + (str(baseline) if baseline else "none (first nightly of this selection on this machine)")
     )
-
-    opts = RunOptions.from_args(a, Filters(timeout=a.timeout))
+    opts = RunOptions.from_args(a, Filters() if a.resume else filters)
+    opts.suite = None if a.resume else (a.suite or "nightly")
     opts.run_id = run_id
     start_run(opts, argv)
     for line in summary_lines(run_dir):
-        print(line, file=sys.stderr)
+        log(line)
 
-    sections = []
-    changes_md = None
+    new = load_run(run_dir)
     regression = False
+    conf = Confirmation(a.confirm_budget, a.confirm_repeats)
+    cmp = None
+    step_changes: list = []
     if baseline is not None:
-        cmp = compare_runs(baseline, run_dir)
+        base = load_run(baseline)
+        hist = noise_for(a.out, base, new)
+        cmp = compare_runs(base, new, hist)
+        conf = confirm(cmp, run_dir, run_id, a.confirm_budget, a.confirm_repeats)
+        apply_confirmation(cmp, conf)
+        steps = steps_for(a.out, new)
+        step_changes = add_steps(cmp, steps)
         regression = cmp.regression
+        if conf.flagged:
+            cmp.notes.append(
+                f"confirmation: {len(conf.flagged)} flagged slower, re-run with "
+                f"{len(conf.controls)} controls in {conf.elapsed_s:.0f} s (budget "
+                f"{conf.budget_s:g} s): {len(conf.confirmed)} confirmed, "
+                f"{len(conf.not_confirmed)} not confirmed"
+            )
+        cmp.notes.append(
+            f"history: {len(hist)} cases with a noise estimate from earlier nightlies; "
+            f"{len(steps)} steps established at the end of their series, "
+            f"{len(step_changes)} reported now (a step is reported once)"
+        )
         changes_md = cmp.to_markdown(heading="###")
         try:
             (run_dir / "changes.md").write_text(changes_md + "\n")
         except OSError as e:
             raise OutputError(f"cannot write '{run_dir / 'changes.md'}': {e.strerror}") from None
         write_json(run_dir / "compare.json", cmp.to_dict())
-        print(changes_md)
+        log(changes_md)
     else:
         changes_md = (
-            "No baseline: this is the first complete nightly run on this machine under "
-            f"`{a.out}` (or give `--baseline RUN_DIR`)."
+            "No baseline: this is the first complete nightly of this selection on this machine "
+            f"under `{a.out}` (or give `--baseline RUN_DIR`)."
         )
-        print(changes_md)
+        log(changes_md)
+    flags = {}
+    if cmp is not None:
+        for c in cmp.changes:
+            if c.kind == "timing":
+                flags[c.key] = (c.severity, cmp.timing[c.key][1].ratio)
+            elif c.kind == "step":
+                flags[c.key] = ("step", math.nan)
+    hist_file = append_history(a.out, new, flags)
+
+    # trends from the history store (one query), with the steps marked
+    df = read_history(a.out, suite=suite, fingerprint=here.get("fingerprint"))
+    if not df.empty:
+        df = df[df["selection"] == json.dumps(selection, sort_keys=True)]
+        runs = list(dict.fromkeys(df["run_id"]))[-(TREND_RUNS + 1) :]
+        df = df[df["run_id"].isin(runs)]
+    all_steps = steps_for(a.out, new) if baseline is not None else []
+    pngs = trend_plots(trend_frame(df), run_dir / "trends", all_steps)
     meta = json.loads((run_dir / "run.json").read_text())
-    trend_runs = [r for r in earlier if r.dir.resolve() != run_dir.resolve()][-TREND_RUNS:]
-    trend_runs.append(RunInfo(run_dir, meta))
-    df = trend_frame(trend_runs)
-    pngs = trend_plots(df, run_dir / "trends")
-    trend_md = (
-        f"Median solve time (over each method × backend's cases, `ok` repeats) and "
-        f"success rate over the last {len(trend_runs)} nightly runs on this machine "
-        f"({', '.join(r.run_id for r in trend_runs)})."
-    )
-    sections.append(("Trends", trend_md, [str(p) for p in pngs]))
+    sections = [
+        ("Trends", _trend_md(df, all_steps, new), [str(p) for p in pngs]),
+        ("Machine and timing", _machine_md(meta, describe_machine), []),
+    ]
+    size_before = folder_bytes(run_dir)
+    pruned = prune(a.out, suite, a.keep, current=run_dir) if a.keep else []
     meta["nightly"] = {
         "baseline": str(baseline) if baseline else "",
+        "smoke": smoke,
+        "selection": selection,
         "regression": regression,
-        "trend_runs": [r.run_id for r in trend_runs],
+        "summary": cmp.summary() if cmp is not None else "no baseline",
+        "confirmation": conf.record(),
+        "steps_reported": [" · ".join(c.key) + f" {c.new}" for c in step_changes],
+        "history": str(hist_file),
+        "trend_runs": list(dict.fromkeys(df["run_id"])) if not df.empty else [],
+        "keep": a.keep,
+        "pruned": [str(p) for p in pruned],
+        "folder_mb": round(size_before / 2**20, 2),
     }
     write_json(run_dir / "run.json", meta)
     _report(run_dir, baseline, changes_md, sections)
-    print(
-        f"nightly {run_id}: {'REGRESSION' if regression else 'no regression'}; report in "
-        f"{run_dir / 'report'}",
-        file=sys.stderr,
-    )
+    summary = cmp.summary() if cmp is not None else "no baseline yet (first nightly)"
+    print(f"trajbench nightly {run_id}: {summary}; report {run_dir / 'report' / 'index.html'}")
+    sys.stdout.flush()
     return 1 if regression else 0
+
+
+def _trend_md(df, steps: list, new) -> str:
+    n_runs = len(set(df["run_id"])) if not df.empty else 0
+    lines = [
+        f"Median solve time (median over each method × backend's cases of their median, `ok` "
+        f"repeats, wall time per call) and success rate over the last {n_runs} nightly runs "
+        "on this machine, from the history store; a dotted line marks an established step of "
+        "one of its cases (commit beside)."
+    ]
+    if steps:
+        lines += [
+            "",
+            "Steps established in each case's timing series (change points with ruptures' "
+            "PELT, then a test of their size against the case's noise):",
+            "",
+            "| family | instance | method | backend | settings | step | since run | commit |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for st in steps:
+            lines.append(
+                "| " + " | ".join(st.key) + f" | × {st.step.factor:.2f} | {st.run_id} | "
+                f"`{st.commit[:12]}` |"
+            )
+    if not df.empty:
+        qs = quality_steps(df, new.tolerances, new.directions)
+        if qs:
+            lines += [
+                "",
+                "Quality steps (a directed metric's median moved beyond its tolerance from one "
+                "nightly to the next):",
+                "",
+                "| family | instance | method | backend | settings | metric | run | commit | "
+                "before | after |",
+                "|---|---|---|---|---|---|---|---|---|---|",
+            ]
+            for q in qs[:50]:
+                lines.append(
+                    "| " + " | ".join(q["key"]) + f" | {q['metric']} | {q['run_id']} | "
+                    f"`{str(q['commit'])[:12]}` | {q['before']:.4g} | {q['after']:.4g} |"
+                )
+    return "\n".join(lines)
+
+
+def quality_steps(df, tolerances: dict, directions: dict, last: int = 10) -> list[dict]:
+    """Where a directed metric's median moved beyond its tolerance from one nightly to the
+    next, within the last ``last`` runs: [{key, metric, run_id, commit, before, after}]."""
+    from .compare import tolerance
+
+    KEY = ("family", "instance", "method", "backend", "settings")
+    runs = list(dict.fromkeys(df["run_id"]))[-last:]
+    sub = df[df["run_id"].isin(runs)]
+    out = []
+    for k, g in sub.groupby(list(KEY), sort=False):
+        dirs = directions.get(k[0], {})
+        prev = None
+        for _, row in g.iterrows():
+            mets = dict(row["metrics"]) if row["metrics"] is not None else {}
+            if prev is not None:
+                for m in dirs:
+                    a, b = prev[1].get(m, math.nan), mets.get(m, math.nan)
+                    if not (math.isfinite(a) and math.isfinite(b)):
+                        continue
+                    tol = tolerances.get(k[0], {}).get(m) or tolerance(m)
+                    if abs(b - a) > tol.abs + tol.rel * abs(a):
+                        out.append(
+                            {
+                                "key": k,
+                                "metric": m,
+                                "run_id": row["run_id"],
+                                "commit": row["commit"],
+                                "before": a,
+                                "after": b,
+                            }
+                        )
+            prev = (row["run_id"], mets)
+    return out
+
+
+def _machine_md(meta: dict, describe) -> str:
+    t = meta.get("timing", {}) or {}
+    return "\n".join(
+        [
+            f"- machine: {describe(meta.get('machine', {}) or {})}",
+            "- the baseline is the latest earlier nightly of the same selection with the same "
+            "fingerprint (CPU model, id and count, memory, kernel, Python, BLAS, host)",
+            f"- `solve_time_s`: {t.get('solve_time_s', 'wall time per call')}",
+            f"- `solve_cpu_s`: {t.get('solve_cpu_s', '–')}; the nightly's timing gate uses it "
+            "where the solve runs on the calling thread, else the wall time",
+            f"- `peak_rss_mb`: {t.get('peak_rss_mb', '–')}",
+        ]
+    )
 
 
 def _report(run_dir: Path, baseline, changes_md: str, sections: list) -> None:
@@ -128,9 +560,9 @@ def _report(run_dir: Path, baseline, changes_md: str, sections: list) -> None:
             return
         except InputError:
             raise
-        except Exception as e:  # the comparison stands even if a figure fails
+        except Exception as e:  # noqa: BLE001 - the comparison stands even if a figure fails
             err = f"report builder failed: {type(e).__name__}: {' '.join(str(e).split())[:200]}"
-    print(f"trajbench: warning: {err}; wrote a plain report/index.md", file=sys.stderr)
+    log(f"trajbench: warning: {err}; wrote a plain report/index.md")
     rep = run_dir / "report"
     rep.mkdir(exist_ok=True)
     parts = [

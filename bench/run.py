@@ -21,7 +21,7 @@ import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from .case import BATCH_STEPS, TARGET_SAMPLE_S, CaseSpec, thaw
+from .case import BATCH_STEPS, BATCHES, TARGET_SAMPLE_S, CaseSpec, thaw
 from .registry import InputError, families
 from .results import RunWriter, describe_family, read_jobs, write_jobs, write_json
 from .suites import Filters
@@ -98,9 +98,12 @@ def timing_record() -> dict:
 
     return {
         "solve_time_s": "wall time per call (perf_counter_ns); a solve shorter than "
-        f"{TARGET_SAMPLE_S * 1e3:g} ms is timed as a batch of k back-to-back calls (k in column "
-        "'batch', chosen once per case in a worker) and solve_time_s = batch time / k",
-        "solve_cpu_s": "thread CPU time per call (thread_time_ns) over the same calls",
+        f"{TARGET_SAMPLE_S * 1e3:g} ms is timed as {BATCHES} batches of k back-to-back calls (k "
+        "in column 'batch', chosen once per case in a worker) and solve_time_s = the fastest "
+        "batch's time / k",
+        "solve_cpu_s": "thread CPU time per call (thread_time_ns), the fastest of the same "
+        "batches",
+        "batches": BATCHES,
         "target_sample_s": TARGET_SAMPLE_S,
         "batch_steps": list(BATCH_STEPS),
         "single_calls": "a method with Method.single_shot, or a case whose backend keeps state "
@@ -215,6 +218,7 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
         meta["cases"] = len({j.key for j in jobs})
         meta["jobs"] = len(jobs)
         meta["selection"] = {k: v for k, v in asdict(opts.filters).items() if v is not None}
+        meta["time_limit"] = opts.filters.timeout or suite.timeout
         meta["timing"] = timing_record()
         if planted:
             meta["planted_slowdown"] = planted
