@@ -36,7 +36,7 @@ BATCH_STEPS = (1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000)
 _BATCH: dict[tuple, int] = {}  # case key -> k chosen in this worker process
 #: batches of k calls per sample when k > 1: the fastest counts (a burst of a neighbour's load
 #: during one batch only slows that batch: timeit's "best of")
-BATCHES = 3
+BATCHES = 2
 
 
 @dataclass(frozen=True)

@@ -35,10 +35,11 @@ from dataclasses import dataclass
 import numpy as np
 
 MIN_FACTOR = 1.10  # a timing change smaller than 10 % (after the drift) is never flagged
-FDR = 0.01  # Benjamini–Hochberg false-discovery rate over all timed cases
+FDR = 0.01  # Benjamini–Hochberg false-discovery rate over all timed cases (compare)
+SCREEN_FDR = 0.05  # the nightly's first pass: what it flags is re-run and must be confirmed
 T_DF = 5  # degrees of freedom of the Student-t reference distribution
 SIGMA_FLOOR = 0.01  # no case is assumed steadier than 1 % between runs
-NEIGHBOURS = 40  # cases nearest in time scale that pool their spread (no history)
+NEIGHBOURS = 100  # cases nearest in time scale that pool their spread (no history)
 MIN_CASES = 12  # fewer matched cases: the spread comes from the repeats alone
 MIN_HISTORY = 3  # earlier nightlies a case needs before its own spread is used
 PRIOR_RUNS = 4.0  # weight, in runs, of the pooled spread in a case's history spread
@@ -158,8 +159,10 @@ def bh_adjust(p) -> np.ndarray:
     return false_discovery_control(np.clip(p, 0.0, 1.0), method="bh")
 
 
-def judge(cases: dict, d: float | None = None) -> tuple[float, dict]:
-    """(drift, {key: TimingVerdict}) for the cases timed in both runs (see module doc)."""
+def judge(cases: dict, d: float | None = None, fdr: float = FDR) -> tuple[float, dict]:
+    """(drift, {key: TimingVerdict}) for the cases timed in both runs (see module doc);
+    ``fdr``: the false-discovery rate (:data:`FDR`, or :data:`SCREEN_FDR` for a first pass
+    that a confirmation follows)."""
     d = drift(cases) if d is None else d
     scale = scale_sigmas(cases, d)
     keys = [k for k, c in cases.items() if math.isfinite(c.y_new - c.y_base)]
@@ -190,7 +193,7 @@ def judge(cases: dict, d: float | None = None) -> tuple[float, dict]:
         p, pa = (p_up[i], a_up[i]) if up else (p_down[i], a_down[i])
         ratio = math.exp(r[i])
         big = ratio >= MIN_FACTOR if up else ratio <= 1.0 / MIN_FACTOR
-        sev = ("regression" if up else "improvement") if big and pa <= FDR else ""
+        sev = ("regression" if up else "improvement") if big and pa <= fdr else ""
         raw = math.exp(cases[k].y_new - cases[k].y_base)
         out[k] = TimingVerdict(ratio, raw, float(sig[i]), src[i], float(p), float(pa), sev)
     return d, out
@@ -221,7 +224,7 @@ class Step:
 
     index: int  # position of the first point after the step
     factor: float  # exp(median after − median before)
-    z: float  # step / (σ √(1/n_before + 1/n_after))
+    z: float  # the weakest nightly after the step, in σ beyond the level before it
     p_adj: float
     n_before: int
     n_after: int
@@ -230,10 +233,11 @@ class Step:
 def established_steps(series: dict, pooled: dict | None = None) -> dict:
     """The upward or downward steps established at the end of each series: ``series``
     {key: drift-corrected log medians, oldest first, the current run last}. A step is the
-    last change point (bench/changepoints.py) with at least :data:`STEP_MIN_AFTER` points
-    after it and :data:`MIN_HISTORY` before, whose size is ≥ :data:`MIN_FACTOR` and significant
-    against the pre-step spread (t-test, Benjamini–Hochberg over the keys at :data:`FDR`)."""
-    from .changepoints import last_change_point
+    last change point (bench/changepoints.py) that has at least :data:`STEP_MIN_AFTER` points
+    after it (and :data:`MIN_HISTORY` before), whose size is ≥ :data:`MIN_FACTOR` and significant
+    for every nightly after it against the pre-step spread (the weakest one decides; the
+    p-value is that of all of them; Benjamini–Hochberg over the keys at :data:`FDR`)."""
+    from .changepoints import change_points
 
     pooled = pooled or {}
     cand = {}
@@ -242,30 +246,36 @@ def established_steps(series: dict, pooled: dict | None = None) -> dict:
         y = y[np.isfinite(y)]
         if len(y) < MIN_HISTORY + STEP_MIN_AFTER:
             continue
-        s0, _ = history_sigma(y, pooled.get(k, math.nan))
+        # the spread for locating change points: from successive differences, which a step
+        # barely moves (a spread around one median would count the step as noise)
+        s0 = robust_sigma(np.diff(y)) / math.sqrt(2.0)
         if not math.isfinite(s0):
             continue
-        cp = last_change_point(y, max(s0, SIGMA_FLOOR))
-        if cp is None:
+        cps = [c for c in change_points(y, max(s0, SIGMA_FLOOR)) if len(y) - c >= STEP_MIN_AFTER]
+        if not cps:
             continue
+        cp = cps[-1]  # the last change with enough nightlies after it
         nb, na = cp, len(y) - cp
         if nb < MIN_HISTORY or na < STEP_MIN_AFTER:
             continue
         sb, _ = history_sigma(y[:cp], pooled.get(k, math.nan))
         s = max(sb if math.isfinite(sb) else s0, SIGMA_FLOOR)
-        step = float(np.median(y[cp:]) - np.median(y[:cp]))
-        # medians: their variance is π/2 that of means for normal data
-        z = step / (s * math.sqrt(math.pi / 2 * (1 / nb + 1 / na)))
+        before = float(np.median(y[:cp]))
+        step = float(np.median(y[cp:]) - before)
+        # every nightly after the step must be beyond the level before it: the weakest one
+        # decides, and the p-value is that of all of them (independent runs)
+        dev = (y[cp:] - before) / s
+        z = float(dev.min()) if step > 0 else float(-dev.max())
         cand[k] = (cp, step, z, nb, na)
     if not cand:
         return {}
     keys = list(cand)
-    zs = np.array([abs(cand[k][2]) for k in keys])
-    adj = bh_adjust(_t_sf(zs))
+    p = np.array([float(_t_sf(np.array([cand[k][2]]))[0]) ** cand[k][4] for k in keys])
+    adj = bh_adjust(p)
     out = {}
     for k, pa in zip(keys, adj):
         cp, step, z, nb, na = cand[k]
         factor = math.exp(step)
-        if pa <= FDR and (factor >= MIN_FACTOR or factor <= 1 / MIN_FACTOR):
+        if z > 0 and pa <= FDR and (factor >= MIN_FACTOR or factor <= 1 / MIN_FACTOR):
             out[k] = Step(cp, factor, z, float(pa), nb, na)
     return out
