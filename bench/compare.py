@@ -514,9 +514,13 @@ def _time_limit(meta: dict) -> float | None:
     return float(v) if isinstance(v, (int, float)) and v > 0 else None
 
 
-def compare_runs(base_dir, new_dir, history: dict | None = None) -> Comparison:
+def compare_runs(
+    base_dir, new_dir, history: dict | None = None, fdr: float = noise.FDR
+) -> Comparison:
     """Compare two run folders (or loaded Runs). ``history``: {key: {figure: (σ, runs)}}, each
-    case's spread over earlier nightlies on this machine (bench/history.py ``noise_for``)."""
+    case's spread over earlier nightlies on this machine (bench/history.py ``noise_for``);
+    ``fdr``: the timing gate's false-discovery rate (the nightly screens at a higher one and
+    confirms what it flags)."""
     base, new = (
         base_dir if isinstance(base_dir, Run) else load_run(base_dir),
         new_dir if isinstance(new_dir, Run) else load_run(new_dir),
@@ -544,7 +548,7 @@ def compare_runs(base_dir, new_dir, history: dict | None = None) -> Comparison:
         ti = timing_input(b, n, history.get(k), shares)
         if ti is not None and (k[0], k[1]) not in defs:
             figure[k], timed[k] = ti
-    d, verdicts = noise.judge(timed)
+    d, verdicts = noise.judge(timed, fdr=fdr)
     for k, v in verdicts.items():
         if not v.severity:
             continue
@@ -604,14 +608,14 @@ def compare_runs(base_dir, new_dir, history: dict | None = None) -> Comparison:
                 else "was not successful",
             )
         )
-    notes += _notes(base, new, d, verdicts, figure, directions)
+    notes += _notes(base, new, d, verdicts, figure, directions, fdr)
     return Comparison(
         base, new, changes, notes, len(matched), d, {k: (figure[k], v) for k, v in verdicts.items()}
     )
 
 
 def _notes(
-    base: Run, new: Run, d: float, verdicts: dict, figure: dict, directions: dict
+    base: Run, new: Run, d: float, verdicts: dict, figure: dict, directions: dict, fdr: float
 ) -> list[str]:
     from .metadata import same_machine
 
@@ -650,7 +654,7 @@ def _notes(
         f"(median ratio over them); noise from "
         + ", ".join(f"{s} ({v})" for s, v in src.most_common())
         + f"; flagged when ≥ × {noise.MIN_FACTOR:g} after the drift and significant with the "
-        f"false-discovery rate controlled at {noise.FDR:g} over all timed cases "
+        f"false-discovery rate controlled at {fdr:g} over all timed cases "
         f"(Benjamini–Hochberg, Student-t with {noise.T_DF} degrees of freedom)"
     )
     undeclared = sorted(f for f, dd in directions.items() if not dd)

@@ -34,6 +34,7 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from . import noise
 from .registry import InputError
 from .run import RunOptions, start_run, summary_lines
 from .suites import Filters
@@ -186,7 +187,6 @@ def _median(x) -> float:
 
 def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> Confirmation:
     """Re-run the cases the timing gate flagged slower (see the module docstring)."""
-    from . import noise
     from .compare import load_run
     from .results import RunWriter, read_jobs, write_json
     from .runner import run_job
@@ -239,7 +239,9 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
         if holder[0] is not None:
             holder[0].close()
     conf.elapsed_s = time.monotonic() - t0
-    cmeta.update(status="complete", finished=_dt.datetime.now(_dt.UTC).isoformat("seconds"))
+    cmeta.update(
+        status="complete", finished=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    )
     write_json(cdir / "run.json", cmeta)
     crun = load_run(cdir)
 
@@ -379,7 +381,7 @@ def cmd_nightly(a, argv: list[str]) -> int:
     if baseline is not None:
         base = load_run(baseline)
         hist = noise_for(a.out, base, new)
-        cmp = compare_runs(base, new, hist)
+        cmp = compare_runs(base, new, hist, fdr=noise.SCREEN_FDR)
         conf = confirm(cmp, run_dir, run_id, a.confirm_budget, a.confirm_repeats)
         apply_confirmation(cmp, conf)
         steps = steps_for(a.out, new)

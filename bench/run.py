@@ -101,8 +101,7 @@ def timing_record() -> dict:
         f"{TARGET_SAMPLE_S * 1e3:g} ms is timed as {BATCHES} batches of k back-to-back calls (k "
         "in column 'batch', chosen once per case in a worker) and solve_time_s = the fastest "
         "batch's time / k",
-        "solve_cpu_s": "thread CPU time per call (thread_time_ns), the fastest of the same "
-        "batches",
+        "solve_cpu_s": "thread CPU time per call (thread_time_ns), the fastest of the same batches",
         "batches": BATCHES,
         "target_sample_s": TARGET_SAMPLE_S,
         "batch_steps": list(BATCH_STEPS),

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.compare import min_pvalue, timing_change, tolerance
+from bench.compare import tolerance
 from tests.helpers import bench_run
 
 
@@ -69,7 +69,8 @@ def test_planted_failure_and_slowdown(base, tmp_path):
         failing = (df["instance"] == "box") & (df["backend"] == "direct:daqp")
         df.loc[failing, ["status", "success", "message"]] = ["failed", "False", "planted"]
         slow = (df["instance"] == "equality") & (df["backend"] == "qpsolvers:quadprog")
-        df.loc[slow, "solve_time_s"] = df.loc[slow, "solve_time_s"].astype(float) * 2.0
+        for col in ("solve_time_s", "solve_cpu_s"):  # wall and CPU time both, as a real one
+            df.loc[slow, col] = df.loc[slow, col].astype(float) * 10.0
         return df
 
     new = edited(base, tmp_path, plant)
@@ -87,7 +88,8 @@ def test_planted_failure_and_slowdown(base, tmp_path):
     assert ("timing", "equality", "qpsolvers:quadprog") in got
     assert len(got) == 3, got  # nothing else flagged
     t = next(c for c in js["changes"] if c["kind"] == "timing")
-    assert "Mann–Whitney p = " in t["detail"] and "threshold" in t["detail"]
+    assert "× 10.00 after the drift" in t["detail"] and "BH-adjusted p" in t["detail"]
+    assert "(repeats)" in t["detail"]  # six cases: too few to pool a spread, repeats decide
 
 
 def test_quality_gone_and_added(base, tmp_path):
@@ -107,18 +109,19 @@ def test_quality_gone_and_added(base, tmp_path):
     assert by[("added", "equality2")] == "change"
 
 
-def test_timing_rule():
-    fast = [1.0, 1.01, 0.99, 1.02, 0.98]
-    assert timing_change(fast, fast) is None
-    assert timing_change(fast, [x * 1.05 for x in fast]) is None  # below the 10 % factor
-    sev, ratio, _thr, p, _ = timing_change(fast, [x * 2 for x in fast])
-    assert sev == "regression" and ratio == pytest.approx(2.0) and p < 0.05
-    assert timing_change(fast, [x / 2 for x in fast])[0] == "improvement"
-    noisy = [1.0, 2.0, 0.5, 1.5, 0.7]  # IQR/median 0.8: a 1.5× shift is within the noise
-    assert timing_change(noisy, [x * 1.5 for x in noisy]) is None
-    sev, *_, note = timing_change([1.0, 1.0, 1.0], [2.0, 2.0, 2.0])
-    assert sev == "untested" and "cannot be significant" in note
-    assert min_pvalue(3, 3) == pytest.approx(0.05) and min_pvalue(5, 5) == pytest.approx(1 / 252)
+def test_memory_and_the_verdict_rates_are_watched(base, tmp_path):
+    def plant(df):
+        big = (df["instance"] == "box") & (df["backend"] == "qpsolvers:quadprog")
+        df.loc[big, "peak_rss_mb"] = 500.0  # far beyond 32 MiB + 50 %
+        unsolved = (df["instance"] == "inequality") & (df["backend"] == "direct:daqp")
+        df.loc[unsolved, "solved"] = False
+        return df
+
+    code, js = changes(base, edited(base, tmp_path, plant))
+    assert code == 1
+    got = {(c["kind"], c["key"]["instance"], c["severity"]) for c in js["changes"]}
+    assert ("memory", "box", "regression") in got
+    assert ("solved", "inequality", "regression") in got
 
 
 def test_directions_come_from_run_json(base, tmp_path):
@@ -159,25 +162,15 @@ def test_directions_come_from_run_json(base, tmp_path):
     assert any("no metric directions recorded" in n for n in js["notes"])
 
 
-def test_run_to_run_spread_raises_the_timing_threshold():
-    """Cases that all wobble between runs (±30 %, as two workers sharing 2 cores do) are not
-    regressions; one case 3× slower still is."""
-    from bench.compare import run_noise, timing_change
+def test_a_uniformly_slower_run_is_drift_not_regression(base, tmp_path):
+    """Every case 40 % slower (a busier night): the drift is removed and said, nothing flagged."""
 
-    rng = np.random.default_rng(0)
-    pairs = []
-    for _ in range(200):
-        t = rng.uniform(1e-3, 1.0)
-        shift = np.exp(rng.normal(0.0, 0.2))  # the case's run-to-run factor
-        base = list(t * (1 + 0.01 * rng.standard_normal(5)))
-        new = list(t * shift * (1 + 0.01 * rng.standard_normal(5)))
-        pairs.append((base, new))
-    drift, sigma = run_noise(pairs)
-    assert abs(drift) < 0.05 and 0.15 < sigma < 0.25
-    flagged = [timing_change(b, n, sigma) for b, n in pairs]
-    assert sum(f is not None and f[0] == "regression" for f in flagged) <= 2  # ~0.1 % tail
-    # without the run-level spread, the within-run repeats alone flag about a third of them
-    naive = [timing_change(b, n) for b, n in pairs]
-    assert sum(f is not None and f[0] == "regression" for f in naive) > 40
-    b, n = pairs[0][0], [3.0 * x for x in pairs[0][0]]
-    assert timing_change(b, n, sigma)[0] == "regression"
+    def slower(df):
+        for col in ("solve_time_s", "solve_cpu_s"):
+            df[col] = df[col].astype(float) * 1.4
+        return df
+
+    code, js = changes(base, edited(base, tmp_path, slower))
+    assert code == 0 and js["counts"]["regression"] == 0
+    assert js["drift"] == pytest.approx(1.4, rel=1e-6)
+    assert any("run-wide drift × 1.400 removed" in n for n in js["notes"])

@@ -109,9 +109,7 @@ def test_run_drifts_are_recovered_from_a_history():
     rng = np.random.default_rng(3)
     mu = rng.uniform(-12, 0, 200)
     d_true = {f"r{i}": rng.normal(0, 0.2) for i in range(8)}
-    table = {
-        k: {r: mu[k] + d + rng.normal(0, 0.03) for r, d in d_true.items()} for k in range(200)
-    }
+    table = {k: {r: mu[k] + d + rng.normal(0, 0.03) for r, d in d_true.items()} for k in range(200)}
     d = noise.run_drifts(table)
     centre = np.median(list(d_true.values()))
     for r in d_true:

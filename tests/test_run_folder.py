@@ -81,8 +81,18 @@ def test_resume_keeps_the_metadata_and_lists_the_resume(interrupted):
     out = interrupted["out"]
     before = json.loads((out / "cut" / "run.json").read_text())
     p = bench_run(
-        "run", "--resume", "--out", str(out), "--run-id", "cut", "--executor", "process",
-        "--workers", "1", "--no-rerun", timeout=300,
+        "run",
+        "--resume",
+        "--out",
+        str(out),
+        "--run-id",
+        "cut",
+        "--executor",
+        "process",
+        "--workers",
+        "1",
+        "--no-rerun",
+        timeout=300,
     )
     assert p.returncode == 0, p.stderr
     meta = json.loads((out / "cut" / "run.json").read_text())
@@ -187,7 +197,13 @@ def test_scheduler_schemes():
     pytest.importorskip("distributed")
     env = {k: v for k, v in ENV.items() if not k.startswith("DASK_DISTRIBUTED__COMM__TLS")}
     p = bench_run(
-        "run", "--family", "testqp", "--executor", "dask", "--scheduler", "tls://127.0.0.1:1",
+        "run",
+        "--family",
+        "testqp",
+        "--executor",
+        "dask",
+        "--scheduler",
+        "tls://127.0.0.1:1",
         env=env,
     )
     one_error_line(p, "needs Dask's TLS configuration", "distributed.comm.tls.ca-file")

@@ -1,0 +1,150 @@
+"""``trajbench nightly`` end to end on a small suite (the harness's testqp family): unchanged
+code compared with itself exits 0, a planted slowdown is flagged and confirmed, smoke runs
+never become the full suite's baseline, the history store grows and ``--keep`` prunes
+recordings but never history rows. Nothing here asserts on a measured time: the planted
+slowdown is ×20, far beyond any machine's noise, and the rest is verdicts and files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import ENV, bench_run
+
+BACKENDS = ["direct:daqp", "direct:quadprog", "direct:osqp", "qpsolvers:daqp", "qpsolvers:quadprog"]
+SUITE = f"""
+name = "testqp-nightly"
+repeat = 3
+timeout = 60
+
+[[case]]
+family = "testqp"
+instances = ["box", "equality", "inequality"]
+methods = ["qp"]
+backends = {json.dumps(BACKENDS)}
+"""
+
+
+def nightly(out: Path, suite: Path, run_id: str, *extra, env=None):
+    p = bench_run(
+        "nightly", "--suite", str(suite), "--out", str(out), "--run-id", run_id,
+        "--workers", "2", "--confirm-budget", "60", *extra, env=env or ENV, timeout=600,
+    )  # fmt: skip
+    lines = [ln for ln in p.stdout.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"trajbench nightly {run_id}:"), p.stdout
+    return p
+
+
+@pytest.fixture(scope="module")
+def nightlies(tmp_path_factory):
+    out = tmp_path_factory.mktemp("nightly")
+    suite = out.parent / f"{out.name}-suite.toml"
+    suite.write_text(SUITE)
+    runs = {"n1": nightly(out, suite, "n1"), "n2": nightly(out, suite, "n2")}
+    runs["smoke"] = nightly(out, suite, "smoke", "--repeat", "2")
+    runs["n3"] = nightly(
+        out,
+        suite,
+        "n3",
+        "--keep",
+        "1",
+        env={**ENV, "TRAJBENCH_SLOWDOWN": "direct:osqp=20"},
+    )
+    return out, runs
+
+
+def meta(out: Path, rid: str) -> dict:
+    return json.loads((out / rid / "run.json").read_text())
+
+
+def test_unchanged_code_compared_with_itself_exits_0(nightlies):
+    out, runs = nightlies
+    assert runs["n1"].returncode == 0 and "no baseline yet" in runs["n1"].stdout
+    p = runs["n2"]
+    assert p.returncode == 0, p.stdout + p.stderr[-3000:]
+    assert "no regression: 15 cases matched, 0 regressions" in p.stdout
+    m = meta(out, "n2")["nightly"]
+    assert m["baseline"].endswith("n1") and not m["regression"] and not m["smoke"]
+    assert "### Comparison `n1` → `n2`" in p.stderr  # the details go to stderr (the log)
+    assert (out / "n2" / "changes.md").is_file() and (out / "n2" / "compare.json").is_file()
+    assert (out / "n2" / "report" / "index.md").is_file()
+    assert m["confirmation"]["budget_s"] == 60
+
+
+def test_a_smoke_run_is_never_the_full_suites_baseline(nightlies):
+    out, runs = nightlies
+    assert runs["smoke"].returncode == 0
+    sm = meta(out, "smoke")
+    assert sm["nightly"]["smoke"] and sm["nightly"]["selection"] == {"repeat": 2}
+    assert sm["nightly"]["baseline"] == ""  # no earlier smoke run of that selection
+    assert meta(out, "n3")["nightly"]["baseline"].endswith("n2")  # not the smoke run
+
+
+def test_a_planted_slowdown_is_flagged_confirmed_and_nothing_else(nightlies):
+    out, runs = nightlies
+    p = runs["n3"]
+    assert p.returncode == 1, p.stdout + p.stderr[-3000:]
+    assert "REGRESSION" in p.stdout
+    cmp = json.loads((out / "n3" / "compare.json").read_text())
+    regs = [c for c in cmp["changes"] if c["severity"] == "regression"]
+    assert {(c["kind"], c["key"]["backend"]) for c in regs} == {("timing", "direct:osqp")}
+    assert {c["key"]["instance"] for c in regs} == {"box", "equality", "inequality"}
+    assert all("confirmed: re-run ×" in c["detail"] for c in regs)
+    conf = meta(out, "n3")["nightly"]["confirmation"]
+    assert len(conf["confirmed"]) == 3 and conf["controls"] and conf["elapsed_s"] > 0
+    assert meta(out, "n3")["planted_slowdown"] == {"direct:osqp": 20.0}
+    assert any("planted slowdown" in n for n in cmp["notes"])
+
+
+def test_history_store_and_keep(nightlies):
+    out, _ = nightlies
+    import pandas as pd
+
+    from bench.history import read_history
+
+    df = read_history(out)
+    assert sorted(set(df["run_id"])) == ["n1", "n2", "n3", "smoke"]
+    assert len(df[df["run_id"] == "n2"]) == 15
+    flags = df[(df["run_id"] == "n3") & (df["backend"] == "direct:osqp")]["timing_flag"]
+    assert set(flags) == {"regression"}
+    row = df[(df["run_id"] == "n2") & (df["instance"] == "box")].iloc[0]
+    assert len(row["times"]) == 3 and json.loads(row["params"]) == {"problem": "box"}
+    assert isinstance(df, pd.DataFrame)
+    # --keep 1 on n3: the older folders lost recordings and series, never their CSVs
+    for rid in ("n1", "n2", "smoke"):
+        d = out / rid
+        assert not list(d.glob("*.rrd")) and not (d / "series").exists(), rid
+        assert json.loads((d / "pruned.json").read_text())["removed"]
+        assert (d / "testqp.csv").is_file()
+    assert list((out / "n3").glob("*.rrd")) and (out / "n3" / "series").is_dir()
+
+
+def test_history_command_prints_a_case(nightlies):
+    out, _ = nightlies
+    p = bench_run(
+        "history", "--out", str(out), "--family", "testqp", "--instance", "box",
+        "--backend", "direct:osqp",
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.splitlines()
+    assert lines[0] == "testqp · box · qp · direct:osqp · default"
+    body = [ln for ln in lines[2:] if ln.strip()]
+    assert [ln.split()[0] for ln in body] == ["n1", "n2", "smoke", "n3"]
+    assert "regression ×" in body[-1]
+    bad = bench_run("history", "--out", str(out), "--family", "testqp", "--instance", "nope")
+    assert bad.returncode == 2 and "no history row matches" in bad.stderr
+
+
+def test_bad_nightly_options_exit_2(tmp_path):
+    for args, words in (
+        (["--keep", "0"], "--keep must be a positive integer"),
+        (["--confirm-budget", "-1"], "--confirm-budget must be seconds"),
+    ):
+        p = bench_run("nightly", "--out", str(tmp_path), *args)
+        assert p.returncode == 2 and words in p.stderr and "Traceback" not in p.stderr
+    p = bench_run(
+        "nightly", "--out", str(tmp_path), env={**ENV, "TRAJBENCH_SLOWDOWN": "direct:osqp=x"}
+    )
+    assert p.returncode == 2 and "is not <backend>=<factor>" in p.stderr
