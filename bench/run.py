@@ -23,7 +23,7 @@ from pathlib import Path
 
 from .case import BATCH_STEPS, BATCHES, TARGET_SAMPLE_S, CaseSpec, thaw
 from .registry import InputError, families
-from .results import RunWriter, describe_family, read_jobs, write_jobs, write_json
+from .results import OutputError, RunWriter, describe_family, read_jobs, write_jobs, write_json
 from .suites import Filters
 
 JOBS_FILE = "jobs.json"
@@ -41,7 +41,9 @@ class Interrupted(KeyboardInterrupt):
 class RunOptions:
     """What to run and where: the suite, the filters on it, the executor and the output."""
 
-    suite: str | None = None  # None: "quick" (a resume: the run's own)
+    suite: str | None = (
+        None  # None: "all" when a filter selects, else "quick" (a resume: the run's own)
+    )
     filters: Filters = field(default_factory=Filters)
     executor: str = "process"
     workers: int | None = None
@@ -187,7 +189,7 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
                 f"run folder '{run_dir}' already exists; use --resume to complete "
                 "it or choose another --run-id"
             )
-        suite = load_suite(opts.suite or "quick")
+        suite = load_suite(opts.suite, opts.filters)  # no --suite: quick, or all if filtered
         jobs = expand(suite, opts.filters)
     if opts.executor in ("serial", "process"):  # workers import while the folder is prepared
         from .runner import prestart_workers
@@ -209,7 +211,10 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
         )
         meta["status"] = "running"
     else:
-        write_jobs(jobs_file, jobs)
+        try:
+            write_jobs(jobs_file, jobs)
+        except OSError as e:
+            raise OutputError(f"cannot write to output folder '{run_dir}': {e.strerror}") from None
         meta = run_metadata(
             run_id, suite.name, argv, opts.executor, n_workers, opts.scheduler or ""
         )
@@ -218,6 +223,9 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
         meta["jobs"] = len(jobs)
         meta["selection"] = {k: v for k, v in asdict(opts.filters).items() if v is not None}
         meta["time_limit"] = opts.filters.timeout or suite.timeout
+        meta["timeout"] = (
+            max((j.time_limit or 0.0 for j in jobs), default=0.0) or None
+        )  # per job, s
         meta["timing"] = timing_record()
         if planted:
             meta["planted_slowdown"] = planted

@@ -122,7 +122,7 @@ def _resume(d: Path, *extra):
 
 def test_resume_with_another_suite_or_a_filter_is_refused(interrupted):
     d = _copy(interrupted, "suite")
-    one_error_line(_resume(d, "--suite", "nightly"), "suite 'quick'", "not 'nightly'")
+    one_error_line(_resume(d, "--suite", "nightly"), "suite 'all'", "not 'nightly'")
     one_error_line(_resume(d, "--family", "testqp"), "--family is not accepted")
     assert json.loads((d / "run.json").read_text())["status"] == "interrupted"  # untouched
 
