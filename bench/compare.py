@@ -18,8 +18,8 @@ timings are gated separately:
   ``|new − base| > abs + rel·|base|`` in the worse direction is a regression. ``peak_rss_mb``
   is watched the same way (lower is better, :data:`MEMORY_TOL`).
 - **timing**: the thread CPU time per call (``solve_cpu_s``) where the case's solve runs on
-  the calling thread (CPU ≥ half the wall time in the base run), else the wall time
-  (``solve_time_s``), median over the ``ok`` repeats. The run-wide drift is removed, each
+  the calling thread (CPU ≥ half the wall time in the least disturbed repeat of either run),
+  else the wall time (``solve_time_s``), median over the ``ok`` repeats. The run-wide drift is removed, each
   case's noise is taken from its own history when there is one (else from cases of the same
   time scale), and the false-discovery rate is controlled over all timed cases
   (Benjamini–Hochberg): bench/noise.py. A change counts only when it is ≥ 10 % after the drift.
@@ -131,6 +131,7 @@ class CaseStats:
     peak_rss_mb: float = math.nan  # median over the ok repeats
     batch: float = math.nan  # median calls per sample
     failure: str = ""  # the most common message of the repeats that are not ok
+    best_share: float = math.nan  # largest solve_cpu_s / solve_time_s over the ok repeats
 
     def rate(self, what: str) -> float:
         return {
@@ -147,15 +148,15 @@ class CaseStats:
                 return float(c / w)
         return math.nan
 
-    def timing_figure(self, typical_share: float = 1.0) -> str:
-        """The figure the timing gate uses: "cpu" when the solve runs on the calling thread,
-        its CPU share at least CPU_SHARE of the run's typical share (a loaded machine lowers
-        every case's share alike), else "wall" (a solver working in other threads, or
-        waiting)."""
-        share = self.cpu_share()
-        if math.isfinite(share) and share >= CPU_SHARE * min(1.0, typical_share):
-            return "cpu"
-        return "wall"
+    def timing_figure(self, other: CaseStats | None = None) -> str:
+        """The figure the timing gate uses: "cpu" when the solve runs on the calling thread —
+        the best repeat's CPU share (of this run, or of ``other``, the same case in the run
+        it is compared with) is at least CPU_SHARE: being descheduled only lowers a share, so
+        the least disturbed repeat shows what the solve is — else "wall" (a solver working in
+        other threads, or waiting)."""
+        shares = [self.best_share, other.best_share if other is not None else math.nan]
+        best = max((x for x in shares if math.isfinite(x)), default=math.nan)
+        return "cpu" if best >= CPU_SHARE else "wall"
 
     def sample(self, figure: str) -> list:
         return self.cpu_times if figure == "cpu" else self.times
@@ -176,6 +177,12 @@ class Run:
 
 def _rate(col) -> float:
     return float(col.eq("True").mean()) if len(col) else math.nan
+
+
+def _best_share(cpu, wall) -> float:
+    """The largest CPU / wall share over paired repeats (NaN without one)."""
+    r = (cpu / wall)[(wall > 0) & cpu.notna()]
+    return float(r.max()) if len(r) else math.nan
 
 
 def load_run(run_dir) -> Run:
@@ -235,6 +242,7 @@ def load_run(run_dir) -> Run:
                 peak_rss_mb=float(num["peak_rss_mb"][idx][okm].median()),
                 batch=float(num["batch"][idx][okm].median()),
                 failure=Counter(bad).most_common(1)[0][0] if len(bad) else "",
+                best_share=_best_share(num["solve_cpu_s"][idx][okm], num["solve_time_s"][idx][okm]),
             )
     return Run(d, meta, cases, directions, tolerances, instances)
 
@@ -363,17 +371,10 @@ def compare_cases(
     return out
 
 
-def typical_share(run: "Run") -> float:
-    """The median CPU share (``CaseStats.cpu_share``) over a run's cases."""
-    return noise.typical_share(c.cpu_share() for c in run.cases.values())
-
-
-def timing_input(b: CaseStats, n: CaseStats, hist: dict | None = None, shares: tuple = (1.0, 1.0)):
+def timing_input(b: CaseStats, n: CaseStats, hist: dict | None = None):
     """The timing gate's view of one case: (figure, noise.CaseTiming) or None when it is not
-    timed in both runs. ``hist``: {figure: (σ, runs)} of its history; ``shares``: the typical
-    CPU shares of the base and new runs."""
-    fb, fn = b.timing_figure(shares[0]), n.timing_figure(shares[1])
-    fig = fb if fb == fn else "wall"
+    timed in both runs. ``hist``: {figure: (σ, runs)} of its history."""
+    fig = b.timing_figure(n)
     tb, tn = b.sample(fig), n.sample(fig)
     yb, yn = noise.log_median(tb), noise.log_median(tn)
     if not (math.isfinite(yb) and math.isfinite(yn)):
@@ -382,7 +383,7 @@ def timing_input(b: CaseStats, n: CaseStats, hist: dict | None = None, shares: t
     return fig, noise.CaseTiming(yb, yn, noise.median_se(tb), noise.median_se(tn), hs, hn)
 
 
-def definition_changes(base: "Run", new: "Run") -> dict:
+def definition_changes(base: Run, new: Run) -> dict:
     """{(family, instance): "param a → b, ..."} for instances whose resolved parameters differ
     between the two run.json records (both must record them)."""
     out = {}
@@ -534,7 +535,6 @@ def compare_runs(
         f: new.directions.get(f) or base.directions.get(f) or {} for f in {k[0] for k in matched}
     }
     limit = _time_limit(new.meta)
-    shares = (typical_share(base), typical_share(new))
     timed, figure = {}, {}
     for k in matched:
         b, n = base.cases[k], new.cases[k]
@@ -545,7 +545,7 @@ def compare_runs(
                 if c.severity == "regression":
                     c.severity, c.detail = "change", (c.detail + "; instance definition changed")
         changes += cs
-        ti = timing_input(b, n, history.get(k), shares)
+        ti = timing_input(b, n, history.get(k))
         if ti is not None and (k[0], k[1]) not in defs:
             figure[k], timed[k] = ti
     d, verdicts = noise.judge(timed, fdr=fdr)

@@ -326,10 +326,9 @@ def steps_for(out_dir, new) -> list[EstablishedStep]:
         for k, r, f in zip(zip(*(df[c] for c in KEY)), df["run_id"], df["timing_flag"])
         if f
     }
-    share = noise.typical_share(c.cpu_share() for c in new.cases.values())
     out = []
     for fig in ("cpu", "wall"):
-        keys = [k for k, c in new.cases.items() if c.timing_figure(share) == fig]
+        keys = [k for k, c in new.cases.items() if c.timing_figure() == fig]
         if not keys:
             continue
         col = "cpu_times" if fig == "cpu" else "times"

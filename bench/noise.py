@@ -97,12 +97,6 @@ class TimingVerdict:
     severity: str  # "regression" | "improvement" | ""
 
 
-def typical_share(shares) -> float:
-    """Median of the finite CPU-time shares of a run's cases (1 when there is none)."""
-    v = [x for x in shares if math.isfinite(x)]
-    return float(np.median(v)) if v else 1.0
-
-
 def drift(cases: dict) -> float:
     """Run-wide drift: median of y_new − y_base over the cases timed in both (0 if none)."""
     d = [c.y_new - c.y_base for c in cases.values() if math.isfinite(c.y_new - c.y_base)]
