@@ -170,6 +170,7 @@ class Run:
     directions: dict = field(default_factory=dict)  # family -> {metric: "lower" | "higher"}
     tolerances: dict = field(default_factory=dict)  # family -> {metric: Tol} recorded
     instances: dict = field(default_factory=dict)  # family -> {instance: resolved params}
+    time_limits: dict = field(default_factory=dict)  # key tuple -> its time limit, s (jobs.json)
 
 
 # ---------------------------------------------------------------- loading
@@ -183,6 +184,20 @@ def _best_share(cpu, wall) -> float:
     """The largest CPU / wall share over paired repeats (NaN without one)."""
     r = (cpu / wall)[(wall > 0) & cpu.notna()]
     return float(r.max()) if len(r) else math.nan
+
+
+def _time_limits(d: Path) -> dict:
+    """{case key: time limit in s} from the run's jobs.json (plain JSON; {} when absent or
+    unreadable: the run-wide limit of run.json applies)."""
+    try:
+        cases = json.loads((d / "jobs.json").read_text()).get("cases", [])
+        return {
+            tuple(str(c[x]) for x in KEY): float(c["time_limit"])
+            for c in cases
+            if isinstance(c.get("time_limit"), (int, float)) and c["time_limit"] > 0
+        }
+    except (OSError, ValueError, AttributeError, KeyError, TypeError):
+        return {}
 
 
 def load_run(run_dir) -> Run:
@@ -244,7 +259,7 @@ def load_run(run_dir) -> Run:
                 failure=Counter(bad).most_common(1)[0][0] if len(bad) else "",
                 best_share=_best_share(num["solve_cpu_s"][idx][okm], num["solve_time_s"][idx][okm]),
             )
-    return Run(d, meta, cases, directions, tolerances, instances)
+    return Run(d, meta, cases, directions, tolerances, instances, _time_limits(Path(d)))
 
 
 # ---------------------------------------------------------------- comparing
@@ -539,7 +554,7 @@ def compare_runs(
     for k in matched:
         b, n = base.cases[k], new.cases[k]
         tols = new.tolerances.get(k[0]) or base.tolerances.get(k[0]) or {}
-        cs = compare_cases(k, b, n, directions[k[0]], tols, limit)
+        cs = compare_cases(k, b, n, directions[k[0]], tols, new.time_limits.get(k, limit))
         if (k[0], k[1]) in defs:  # a changed definition: said so, never the algorithm's fault
             for c in cs:
                 if c.severity == "regression":

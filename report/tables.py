@@ -188,6 +188,8 @@ def case_medians(df: pd.DataFrame, cols: list[str]) -> pd.DataFrame:
         lambda s: ", ".join(f"{k} {v}" if len(s) > 1 else k for k, v in s.value_counts().items()),
     )
     agg["_solve"] = ("solve_time_s", "median")
+    if "peak_rss_mb" in d:  # issue 17 §8: memory beside time
+        agg["_rss"] = ("peak_rss_mb", "median")
     return d.groupby(KEY, sort=False).agg(**agg).reset_index()
 
 
@@ -205,7 +207,9 @@ def case_table(
     if sort:
         cm = cm.sort_values([s for s in sort if s in cm], kind="stable")
     hdr = ["instance", "method", "backend", "settings", "status", "solved", "meets task"]
+    rss = include_time and "_rss" in cm and cm["_rss"].notna().any()
     hdr += [h for _, h, _ in cols] + (["median solve time"] if include_time else [])
+    hdr += ["peak RSS [MiB]"] if rss else []
     rows = []
     for _, r in cm.iterrows():
         row = [
@@ -221,12 +225,25 @@ def case_table(
             row.append((f or fmt_num)(r[c]))
         if include_time:
             row.append(fmt_time(r["_solve"]))
+        if rss:
+            row.append(fmt_num(r["_rss"]))
         rows.append(row)
     align = ["l"] * 5 + ["r"] * (len(hdr) - 5)
     if "Verdict" not in caption:
         caption += (
             " Verdicts: `solved` and `meets_task` as the share of repeats (columns 6–7); the "
             "other columns are shown whatever the verdicts."
+        )
+    if include_time:
+        caption += (
+            " Median solve time: wall time per call (`solve_time_s`; a short solve is timed as "
+            "batches of back-to-back calls)"
+            + (
+                "; peak RSS: the worker's peak resident memory growth over prepare + solve "
+                "(`peak_rss_mb`)."
+                if rss
+                else "."
+            )
         )
     return Table(hdr, rows, caption, align=align)
 

@@ -115,6 +115,8 @@ def test_memory_and_the_verdict_rates_are_watched(base, tmp_path):
         df.loc[big, "peak_rss_mb"] = 500.0  # far beyond 32 MiB + 50 %
         unsolved = (df["instance"] == "inequality") & (df["backend"] == "direct:daqp")
         df.loc[unsolved, "solved"] = False
+        short = (df["instance"] == "equality") & (df["backend"] == "direct:daqp")
+        df.loc[short, "meets_task"] = False
         return df
 
     code, js = changes(base, edited(base, tmp_path, plant))
@@ -122,6 +124,46 @@ def test_memory_and_the_verdict_rates_are_watched(base, tmp_path):
     got = {(c["kind"], c["key"]["instance"], c["severity"]) for c in js["changes"]}
     assert ("memory", "box", "regression") in got
     assert ("solved", "inequality", "regression") in got
+    assert ("meets_task", "equality", "regression") in got
+
+
+def _stats(status: str, wall: float, message: str = ""):
+    from bench.compare import CaseStats
+
+    ok = status == "ok"
+    return CaseStats(
+        n=5,
+        status=status,
+        statuses={status: 5},
+        success_rate=float(ok),
+        times=[wall] * 5 if ok else [],
+        wall_median=wall,
+        failure="" if ok else message,
+    )
+
+
+def test_a_timeout_near_the_limit_is_not_a_regression_of_the_algorithm():
+    """Issue 17 §7: base median above half the limit, then a timeout → "near the time limit";
+    a fast case that times out, or a failure with another message, is a regression."""
+    from bench.compare import compare_cases
+
+    k = ("f", "i", "m", "b", "default")
+    timeout = _stats("timeout", 60.0, "no result after 60 s")
+    near = compare_cases(k, _stats("ok", 40.0), timeout, time_limit=60.0)
+    assert [(c.kind, c.severity) for c in near] == [("near_limit", "change")]
+    far = compare_cases(k, _stats("ok", 10.0), timeout, time_limit=60.0)
+    assert ("status", "regression") in {(c.kind, c.severity) for c in far}
+    other = compare_cases(
+        k,
+        _stats("failed", 1.0, "max iterations"),
+        _stats("failed", 1.0, "infeasible"),
+        None,
+        None,
+        60.0,
+    )
+    assert [(c.kind, c.severity, c.what) for c in other] == [
+        ("status", "regression", "failure message")
+    ]
 
 
 def test_directions_come_from_run_json(base, tmp_path):

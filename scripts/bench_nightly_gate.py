@@ -1,0 +1,222 @@
+"""Measure issue 17's targets for ``trajbench nightly`` with the suite itself.
+
+    .venv/bin/python scripts/bench_nightly_gate.py --out /tmp/gate            # full nightly
+    .venv/bin/python scripts/bench_nightly_gate.py --out /tmp/gate-syn --family synthesis
+
+In ``--out``, in this order, with ``--workers`` worker processes (default 2):
+
+1. ``--unchanged`` nightlies (default 3) of the unchanged code, ``--keep 1``: the exit code,
+   the timing regressions, the "not confirmed" count, the elapsed time of each (confirmation
+   pass included) and the size of a run folder (the latest with recordings, older ones
+   pruned);
+2. from a copy of that folder, one nightly with ``TRAJBENCH_SLOWDOWN=<--slow>=1.5``: which
+   cases were flagged against the cases of that backend whose base solve is ≥ 20 µs;
+3. from another copy, two nightlies with ``×1.2`` (``--persist``): whether the second flags a
+   step (or a confirmed regression) on that backend;
+4. from the last two unchanged nightlies, a replay: each QP backend's cases shifted by a
+   factor in the comparison's own drift-corrected residuals, judged by the nightly's first
+   pass (bench/noise.py); the smallest factor that flags ≥ 90 % of a backend's cases ≥ 20 µs,
+   median over the backends (the confirmation pass is not replayed: it re-runs cases).
+
+Prints one table and writes ``gate.json`` in ``--out``. Nothing is asserted: these are
+measurements (timings on a shared machine vary; say so beside them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+MIN_SOLVE_S = 20e-6  # the issue's "every case of that backend with a solve ≥ 20 µs"
+
+
+def nightly(out: Path, run_id: str, args, env_extra: dict | None = None) -> dict:
+    """One ``trajbench nightly`` in ``out``: exit code, elapsed s, the comparison's figures."""
+    cmd = [sys.executable, "-m", "bench", "nightly", "--out", str(out), "--run-id", run_id]
+    cmd += ["--workers", str(args.workers), "--keep", "1"]
+    for f in args.family or []:
+        cmd += ["--family", f]
+    if args.repeat:
+        cmd += ["--repeat", str(args.repeat)]
+    env = {**os.environ, **(env_extra or {})}
+    t0 = time.monotonic()
+    p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, check=False)
+    elapsed = time.monotonic() - t0
+    (out / f"{run_id}.log").write_text(p.stderr)
+    rec = {"run_id": run_id, "exit": p.returncode, "elapsed_s": round(elapsed, 1)}
+    rec["summary"] = p.stdout.strip()
+    meta_p = out / run_id / "run.json"
+    if meta_p.is_file():
+        m = json.loads(meta_p.read_text()).get("nightly", {})
+        conf = m.get("confirmation", {})
+        rec["confirm_s"] = conf.get("elapsed_s", 0.0)
+        rec["confirmed"] = list(conf.get("confirmed", {}))
+        rec["folder_mb"] = m.get("folder_mb")
+    cmp_p = out / run_id / "compare.json"
+    if cmp_p.is_file():
+        cmp = json.loads(cmp_p.read_text())
+        ch = cmp["changes"]
+        rec["regressions"] = [
+            (c["kind"], " · ".join(c["key"].values())) for c in ch if c["severity"] == "regression"
+        ]
+        rec["timing_regressions"] = sum(
+            1 for c in ch if c["severity"] == "regression" and c["kind"] in ("timing", "step")
+        )
+        rec["not_confirmed"] = sum(1 for c in ch if c["severity"] == "not confirmed")
+        rec["matched"] = cmp["matched_cases"]
+    print(
+        f"  {run_id}: exit {p.returncode}, {elapsed / 60:.1f} min "
+        f"(confirmation {rec.get('confirm_s', 0):.0f} s), "
+        f"{rec.get('timing_regressions', '–')} timing regressions, "
+        f"{rec.get('not_confirmed', '–')} not confirmed",
+        flush=True,
+    )
+    return rec
+
+
+def folder_sizes(out: Path) -> dict:
+    from bench.history import folder_bytes
+
+    return {
+        d.name: round(folder_bytes(d) / 2**20, 1) for d in sorted(out.iterdir()) if d.is_dir()
+    }
+
+
+def planted_check(out: Path, base_id: str, run_id: str, backend: str) -> dict:
+    """Which cases the planted run flagged (regression, confirmed) against those it should."""
+    from bench.compare import load_run
+
+    base = load_run(out / base_id)
+    cmp = json.loads((out / run_id / "compare.json").read_text())
+    flagged = {
+        tuple(c["key"].values())
+        for c in cmp["changes"]
+        if c["severity"] == "regression" and c["kind"] in ("timing", "step")
+    }
+    should = set()
+    for k, c in base.cases.items():
+        if k[3] == backend and c.status == "ok" and len(c.times):
+            if float(sorted(c.times)[len(c.times) // 2]) >= MIN_SOLVE_S:
+                should.add(k)
+    return {
+        "should": len(should),
+        "flagged_of_those": len(should & flagged),
+        "missed": sorted(" · ".join(k) for k in should - flagged),
+        "flagged_elsewhere": sorted(" · ".join(k) for k in flagged - should),
+    }
+
+
+def replay(out: Path, base_id: str, new_id: str, factors) -> dict:
+    """The smallest factor detected in ≥ 90 % of a QP backend's cases (see the module doc)."""
+    from dataclasses import replace
+
+    from bench import noise
+    from bench.compare import load_run, timing_input
+    from bench.history import noise_for
+
+    base, new = load_run(out / base_id), load_run(out / new_id)
+    hist = noise_for(out, base, new)
+    timed = {}
+    for k in sorted(set(base.cases) & set(new.cases)):
+        ti = timing_input(base.cases[k], new.cases[k], hist.get(k))
+        if ti is not None:
+            timed[k] = ti[1]
+    backends = sorted({k[3] for k in timed if k[3].split(":")[0] in ("direct", "qpsolvers")})
+    d0 = noise.drift(timed)
+    per_backend = {}
+    for b in backends:
+        mine = [k for k in timed if k[3] == b and math.exp(timed[k].y_base) >= MIN_SOLVE_S]
+        if not mine:
+            continue
+        found = None
+        for f in factors:
+            cases = {
+                k: replace(c, y_new=c.y_new + math.log(f)) if k in mine else c
+                for k, c in timed.items()
+            }
+            _, v = noise.judge(cases, d=d0, fdr=noise.SCREEN_FDR)
+            share = sum(v[k].severity == "regression" for k in mine) / len(mine)
+            if share >= 0.9:
+                found = f
+                break
+        per_backend[b] = found
+    got = sorted(f for f in per_backend.values() if f is not None)
+    return {
+        "per_backend": per_backend,
+        "median": got[len(got) // 2] if got else None,
+        "worst": got[-1] if got else None,
+        "not_reached": [b for b, f in per_backend.items() if f is None],
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", required=True, help="an empty folder for the nightlies")
+    ap.add_argument("--family", action="append", help="only these families (a smoke selection)")
+    ap.add_argument("--repeat", type=int)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--unchanged", type=int, default=3)
+    ap.add_argument("--slow", default="direct:daqp", help="the QP backend slowed down")
+    ap.add_argument("--factor", type=float, default=1.5)
+    ap.add_argument("--persist", type=float, default=1.2)
+    ap.add_argument("--skip-planted", action="store_true")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    res: dict = {"args": vars(args), "unchanged": []}
+    print(f"unchanged code, {args.unchanged} nightlies in {out}", flush=True)
+    for i in range(1, args.unchanged + 1):
+        res["unchanged"].append(nightly(out, f"u{i}", args))
+    res["sizes_mb"] = folder_sizes(out)
+    last, prev = f"u{args.unchanged}", f"u{args.unchanged - 1}"
+    if args.unchanged >= 2:
+        res["replay"] = replay(out, prev, last, [1.05, 1.1, 1.15, 1.2, 1.3, 1.5, 2, 3, 5])
+    if not args.skip_planted:
+        env = {"TRAJBENCH_TEST_BACKENDS": "1"}
+        p_out = out.parent / f"{out.name}-planted"
+        shutil.rmtree(p_out, ignore_errors=True)
+        shutil.copytree(out, p_out)
+        print(f"planted × {args.factor:g} on {args.slow} in {p_out}", flush=True)
+        rec = nightly(p_out, "p1", args, {**env, "TRAJBENCH_SLOWDOWN": f"{args.slow}={args.factor}"})
+        rec["check"] = planted_check(p_out, last, "p1", args.slow)
+        res["planted"] = rec
+        q_out = out.parent / f"{out.name}-persist"
+        shutil.rmtree(q_out, ignore_errors=True)
+        shutil.copytree(out, q_out)
+        print(f"planted × {args.persist:g} on {args.slow}, two nightlies, in {q_out}", flush=True)
+        slow = {**env, "TRAJBENCH_SLOWDOWN": f"{args.slow}={args.persist}"}
+        q1 = nightly(q_out, "q1", args, slow)
+        q1["check"] = planted_check(q_out, last, "q1", args.slow)
+        q2 = nightly(q_out, "q2", args, slow)
+        q2["check"] = planted_check(q_out, "q1", "q2", args.slow)  # flagged: steps over q1, q2
+        res["persist"] = [q1, q2]
+    (out / "gate.json").write_text(json.dumps(res, indent=2, default=str))
+    print("\nsummary")
+    for r in res["unchanged"]:
+        print(
+            f"  {r['run_id']}: exit {r['exit']}, {r['elapsed_s'] / 60:.1f} min, "
+            f"{r.get('timing_regressions', '–')} timing regressions, regressions "
+            f"{r.get('regressions', '–')}"
+        )
+    print(f"  folder sizes (MiB; the latest keeps its recordings): {res['sizes_mb']}")
+    if "replay" in res:
+        print(f"  replay, smallest factor flagged in ≥ 90 % of a backend's cases: {res['replay']}")
+    for r in [res.get("planted"), *res.get("persist", [])]:
+        if r:
+            print(f"  {r['run_id']}: exit {r['exit']}, {r['check']}")
+    print(f"written: {out / 'gate.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
