@@ -85,6 +85,14 @@ def header(run: Run) -> Section:
         ],
         ["Python", f"{mach.get('python', '–')} {mach.get('python_implementation', '')}".strip()],
         [
+            "machine fingerprint",
+            (
+                f"`{mach.get('fingerprint') or 'none'}` (CPU {mach.get('cpu_id') or '–'}; kernel "
+                f"{mach.get('kernel', '–')}; BLAS {mach.get('blas') or '–'}): the nightly "
+                "compares timings only with runs of the same fingerprint"
+            ),
+        ],
+        [
             "executor",
             f"{m.get('executor', '–')}, {m.get('workers', '–')} worker(s)"
             + (f", scheduler {m.get('scheduler')}" if m.get("scheduler") else ""),
