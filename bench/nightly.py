@@ -104,18 +104,18 @@ def _selection(a) -> Filters:
     )
 
 
-def _resume_id(a, suite: str, here: dict) -> str:
+def _resume_id(out: str, run_id: str | None, suite: str, here: dict) -> str:
     from .history import nightly_runs
 
-    if a.run_id:
-        return a.run_id
+    if run_id:
+        return run_id
     runs = [
         r
-        for r in nightly_runs(a.out, suite, here, status=None)
+        for r in nightly_runs(out, suite, here, status=None)
         if r.status in ("running", "interrupted")
     ]
     if not runs:
-        raise InputError(f"--resume: no interrupted nightly run under '{a.out}' on this machine")
+        raise InputError(f"--resume: no interrupted nightly run under '{out}' on this machine")
     return runs[-1].dir.name
 
 
@@ -315,7 +315,63 @@ def add_steps(cmp, steps: list) -> list:
 # ---------------------------------------------------------------- the nightly
 
 
+@dataclass
+class NightlyOptions:
+    """What a nightly runs (``run``: suite, filters, executor, output) and how it judges it."""
+
+    run: RunOptions = field(default_factory=RunOptions)
+    baseline: str | None = None  # a run folder; None: the latest earlier nightly here
+    keep: int | None = None  # keep recordings and series of the newest N nightly folders
+    confirm_budget: float = CONFIRM_BUDGET_S
+    confirm_repeats: int = CONFIRM_REPEATS
+
+    @classmethod
+    def from_args(cls, a) -> NightlyOptions:
+        """From parsed ``nightly`` arguments (argparse attribute names)."""
+        return cls(
+            run=RunOptions.from_args(a, _selection(a)),
+            baseline=a.baseline,
+            keep=a.keep,
+            confirm_budget=a.confirm_budget,
+            confirm_repeats=a.confirm_repeats,
+        )
+
+
+@dataclass
+class NightlyResult:
+    """A finished nightly: its folder, baseline, comparison (None without a baseline), the
+    confirmation pass and the one-line summary."""
+
+    run_dir: Path
+    baseline: Path | None
+    regression: bool
+    summary: str
+    comparison: object | None = None  # bench.compare.Comparison
+    confirmation: Confirmation | None = None
+
+    @property
+    def exit_code(self) -> int:
+        return 1 if self.regression else 0
+
+    @property
+    def line(self) -> str:
+        """The line cron mails: run id, verdict and counts, where the report is."""
+        return (
+            f"trajbench nightly {self.run_dir.name}: {self.summary}; report "
+            f"{self.run_dir / 'report' / 'index.html'}"
+        )
+
+
 def cmd_nightly(a, argv: list[str]) -> int:
+    """The ``nightly`` subcommand: :func:`run_nightly`, then its one line on stdout."""
+    res = run_nightly(NightlyOptions.from_args(a), argv)
+    print(res.line)
+    sys.stdout.flush()
+    return res.exit_code
+
+
+def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
+    """Run one nightly (module docstring); InputError on bad input before anything runs."""
     from .compare import compare_runs, load_run
     from .history import (
         append_history,
@@ -333,31 +389,32 @@ def cmd_nightly(a, argv: list[str]) -> int:
     from .results import OutputError, write_json
     from .suites import load_suite
 
-    if a.keep is not None and a.keep < 1:
-        raise InputError(f"--keep must be a positive integer, got {a.keep}")
-    if a.confirm_budget < 0 or not math.isfinite(a.confirm_budget):
-        raise InputError(f"--confirm-budget must be seconds >= 0, got {a.confirm_budget}")
-    if a.confirm_repeats < 3:
-        raise InputError(f"--confirm-repeats must be at least 3, got {a.confirm_repeats}")
+    ro = o.run
+    if o.keep is not None and o.keep < 1:
+        raise InputError(f"--keep must be a positive integer, got {o.keep}")
+    if o.confirm_budget < 0 or not math.isfinite(o.confirm_budget):
+        raise InputError(f"--confirm-budget must be seconds >= 0, got {o.confirm_budget}")
+    if o.confirm_repeats < 3:
+        raise InputError(f"--confirm-repeats must be at least 3, got {o.confirm_repeats}")
     here = machine()
-    filters = _selection(a)
-    suite = load_suite(a.suite or "nightly").name  # history matches run.json "suite"
-    if a.resume:
-        run_id = _resume_id(a, suite, here)
+    filters = ro.filters
+    suite = load_suite(ro.suite or "nightly").name  # history matches run.json "suite"
+    if ro.resume:
+        run_id = _resume_id(ro.out, ro.run_id, suite, here)
     else:
-        run_id = a.run_id or "nightly-" + _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_dir = Path(a.out) / run_id
+        run_id = ro.run_id or "nightly-" + _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_dir = Path(ro.out) / run_id
     selection = {k: v for k, v in filters.__dict__.items() if v is not None}
-    if a.resume and (run_dir / "run.json").is_file():
+    if ro.resume and (run_dir / "run.json").is_file():
         selection = json.loads((run_dir / "run.json").read_text()).get("selection", {})
-    if a.baseline:
-        load_run(a.baseline)  # bad input exits 2 before anything runs
-        baseline = Path(a.baseline)
+    if o.baseline:
+        load_run(o.baseline)  # bad input exits 2 before anything runs
+        baseline = Path(o.baseline)
     else:
         date = None
-        if a.resume and (run_dir / "run.json").is_file():
+        if ro.resume and (run_dir / "run.json").is_file():
             date = json.loads((run_dir / "run.json").read_text()).get("date")
-        earlier = nightly_runs(a.out, suite, here, selection=selection)
+        earlier = nightly_runs(ro.out, suite, here, selection=selection)
         b = latest_before(earlier, run_dir, date)
         baseline = b.dir if b else None
     smoke = bool(selection)
@@ -366,25 +423,28 @@ def cmd_nightly(a, argv: list[str]) -> int:
         "baseline "
         + (str(baseline) if baseline else "none (first nightly of this selection on this machine)")
     )
-    opts = RunOptions.from_args(a, Filters() if a.resume else filters)
-    opts.suite = None if a.resume else (a.suite or "nightly")
-    opts.run_id = run_id
+    opts = replace(
+        ro,
+        filters=Filters() if ro.resume else filters,
+        suite=None if ro.resume else (ro.suite or "nightly"),
+        run_id=run_id,
+    )
     start_run(opts, argv)
     for line in summary_lines(run_dir):
         log(line)
 
     new = load_run(run_dir)
     regression = False
-    conf = Confirmation(a.confirm_budget, a.confirm_repeats)
+    conf = Confirmation(o.confirm_budget, o.confirm_repeats)
     cmp = None
     step_changes: list = []
     if baseline is not None:
         base = load_run(baseline)
-        hist = noise_for(a.out, base, new)
+        hist = noise_for(ro.out, base, new)
         cmp = compare_runs(base, new, hist, fdr=noise.SCREEN_FDR)
-        conf = confirm(cmp, run_dir, run_id, a.confirm_budget, a.confirm_repeats)
+        conf = confirm(cmp, run_dir, run_id, o.confirm_budget, o.confirm_repeats)
         apply_confirmation(cmp, conf)
-        steps = steps_for(a.out, new)
+        steps = steps_for(ro.out, new)
         step_changes = add_steps(cmp, steps)
         regression = cmp.regression
         if conf.flagged:
@@ -409,7 +469,7 @@ def cmd_nightly(a, argv: list[str]) -> int:
     else:
         changes_md = (
             "No baseline: this is the first complete nightly of this selection on this machine "
-            f"under `{a.out}` (or give `--baseline RUN_DIR`)."
+            f"under `{ro.out}` (or give `--baseline RUN_DIR`)."
         )
         log(changes_md)
     flags = {}
@@ -419,15 +479,15 @@ def cmd_nightly(a, argv: list[str]) -> int:
                 flags[c.key] = (c.severity, cmp.timing[c.key][1].ratio)
             elif c.kind == "step":
                 flags[c.key] = ("step", math.nan)
-    hist_file = append_history(a.out, new, flags)
+    hist_file = append_history(ro.out, new, flags)
 
     # trends from the history store (one query), with the steps marked
-    df = read_history(a.out, suite=suite, fingerprint=here.get("fingerprint"))
+    df = read_history(ro.out, suite=suite, fingerprint=here.get("fingerprint"))
     if not df.empty:
         df = df[df["selection"] == json.dumps(selection, sort_keys=True)]
         runs = list(dict.fromkeys(df["run_id"]))[-(TREND_RUNS + 1) :]
         df = df[df["run_id"].isin(runs)]
-    all_steps = steps_for(a.out, new) if baseline is not None else []
+    all_steps = steps_for(ro.out, new) if baseline is not None else []
     pngs = trend_plots(trend_frame(df), run_dir / "trends", all_steps)
     meta = json.loads((run_dir / "run.json").read_text())
     sections = [
@@ -435,7 +495,7 @@ def cmd_nightly(a, argv: list[str]) -> int:
         ("Machine and timing", _machine_md(meta, describe_machine), []),
     ]
     size_before = folder_bytes(run_dir)
-    pruned = prune(a.out, suite, a.keep, current=run_dir) if a.keep else []
+    pruned = prune(ro.out, suite, o.keep, current=run_dir) if o.keep else []
     meta["nightly"] = {
         "baseline": str(baseline) if baseline else "",
         "smoke": smoke,
@@ -446,16 +506,14 @@ def cmd_nightly(a, argv: list[str]) -> int:
         "steps_reported": [" · ".join(c.key) + f" {c.new}" for c in step_changes],
         "history": str(hist_file),
         "trend_runs": list(dict.fromkeys(df["run_id"])) if not df.empty else [],
-        "keep": a.keep,
+        "keep": o.keep,
         "pruned": [str(p) for p in pruned],
         "folder_mb": round(size_before / 2**20, 2),
     }
     write_json(run_dir / "run.json", meta)
     _report(run_dir, baseline, changes_md, sections)
     summary = cmp.summary() if cmp is not None else "no baseline yet (first nightly)"
-    print(f"trajbench nightly {run_id}: {summary}; report {run_dir / 'report' / 'index.html'}")
-    sys.stdout.flush()
-    return 1 if regression else 0
+    return NightlyResult(run_dir, baseline, regression, summary, cmp, conf)
 
 
 def _trend_md(df, steps: list, new) -> str:

@@ -41,9 +41,7 @@ class Interrupted(KeyboardInterrupt):
 class RunOptions:
     """What to run and where: the suite, the filters on it, the executor and the output."""
 
-    suite: str | None = (
-        None  # None: "all" when a filter selects, else "quick" (a resume: the run's own)
-    )
+    suite: str | None = None  # None: "all" if a filter selects, else "quick"; resume: its own
     filters: Filters = field(default_factory=Filters)
     executor: str = "process"
     workers: int | None = None

@@ -7,8 +7,9 @@ In ``--out``, in this order, with ``--workers`` worker processes (default 2):
 
 1. ``--unchanged`` nightlies (default 3) of the unchanged code, ``--keep 1``: the exit code,
    the timing regressions, the "not confirmed" count, the elapsed time of each (confirmation
-   pass included) and the size of a run folder (the latest with recordings, older ones
-   pruned);
+   pass included) beside the CPU time of the nightly and its workers over ``--workers`` (what
+   it would take on idle cores: on a shared machine the elapsed time is not the nightly's),
+   and the size of a run folder (the latest with recordings, older ones pruned);
 2. from a copy of that folder, one nightly with ``TRAJBENCH_SLOWDOWN=<--slow>=1.5``: which
    cases were flagged against the cases of that backend whose base solve is ≥ 20 µs;
 3. from another copy, two nightlies with ``×1.2`` (``--persist``): whether the second flags a
@@ -28,6 +29,7 @@ import argparse
 import json
 import math
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -49,11 +51,19 @@ def nightly(out: Path, run_id: str, args, env_extra: dict | None = None) -> dict
     if args.repeat:
         cmd += ["--repeat", str(args.repeat)]
     env = {**os.environ, **(env_extra or {})}
+    load0, r0 = os.getloadavg()[0], resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.monotonic()
     p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, check=False)
     elapsed = time.monotonic() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     (out / f"{run_id}.log").write_text(p.stderr)
     rec = {"run_id": run_id, "exit": p.returncode, "elapsed_s": round(elapsed, 1)}
+    # CPU seconds of the nightly and all its workers: on a shared machine, cpu_s / workers is
+    # what the nightly would take on that many idle cores (a lower bound: waits not counted)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    rec["cpu_s"] = round(cpu, 1)
+    rec["cpu_s_per_worker"] = round(cpu / args.workers, 1)
+    rec["load_avg_1min"] = [round(load0, 2), round(os.getloadavg()[0], 2)]
     rec["summary"] = p.stdout.strip()
     meta_p = out / run_id / "run.json"
     if meta_p.is_file():
@@ -76,6 +86,8 @@ def nightly(out: Path, run_id: str, args, env_extra: dict | None = None) -> dict
         rec["matched"] = cmp["matched_cases"]
     print(
         f"  {run_id}: exit {p.returncode}, {elapsed / 60:.1f} min "
+        f"(CPU {cpu / 60:.1f} min = {cpu / args.workers / 60:.1f} min per worker, load "
+        f"{load0:.1f}) "
         f"(confirmation {rec.get('confirm_s', 0):.0f} s), "
         f"{rec.get('timing_regressions', '–')} timing regressions, "
         f"{rec.get('not_confirmed', '–')} not confirmed",
@@ -87,9 +99,7 @@ def nightly(out: Path, run_id: str, args, env_extra: dict | None = None) -> dict
 def folder_sizes(out: Path) -> dict:
     from bench.history import folder_bytes
 
-    return {
-        d.name: round(folder_bytes(d) / 2**20, 1) for d in sorted(out.iterdir()) if d.is_dir()
-    }
+    return {d.name: round(folder_bytes(d) / 2**20, 1) for d in sorted(out.iterdir()) if d.is_dir()}
 
 
 def planted_check(out: Path, base_id: str, run_id: str, backend: str) -> dict:
@@ -187,7 +197,9 @@ def main() -> int:
         shutil.rmtree(p_out, ignore_errors=True)
         shutil.copytree(out, p_out)
         print(f"planted × {args.factor:g} on {args.slow} in {p_out}", flush=True)
-        rec = nightly(p_out, "p1", args, {**env, "TRAJBENCH_SLOWDOWN": f"{args.slow}={args.factor}"})
+        rec = nightly(
+            p_out, "p1", args, {**env, "TRAJBENCH_SLOWDOWN": f"{args.slow}={args.factor}"}
+        )
         rec["check"] = planted_check(p_out, last, "p1", args.slow)
         res["planted"] = rec
         q_out = out.parent / f"{out.name}-persist"
@@ -204,7 +216,8 @@ def main() -> int:
     print("\nsummary")
     for r in res["unchanged"]:
         print(
-            f"  {r['run_id']}: exit {r['exit']}, {r['elapsed_s'] / 60:.1f} min, "
+            f"  {r['run_id']}: exit {r['exit']}, {r['elapsed_s'] / 60:.1f} min "
+            f"({r['cpu_s_per_worker'] / 60:.1f} CPU min per worker), "
             f"{r.get('timing_regressions', '–')} timing regressions, regressions "
             f"{r.get('regressions', '–')}"
         )

@@ -89,7 +89,9 @@ def test_a_planted_slowdown_is_flagged_confirmed_and_nothing_else(nightlies):
     assert "REGRESSION" in p.stdout
     cmp = json.loads((out / "n3" / "compare.json").read_text())
     regs = [c for c in cmp["changes"] if c["severity"] == "regression"]
-    assert {(c["kind"], c["key"]["backend"]) for c in regs} == {("timing", "direct:osqp")}
+    assert {(c["kind"], c["key"]["backend"]) for c in regs} == {("timing", "direct:osqp")}, [
+        (c["key"]["instance"], c["key"]["backend"], c["detail"]) for c in regs
+    ]
     assert {c["key"]["instance"] for c in regs} == {"box", "equality", "inequality"}
     assert all("confirmed: re-run ×" in c["detail"] for c in regs)
     conf = meta(out, "n3")["nightly"]["confirmation"]

@@ -401,8 +401,11 @@ def test_run_json_describes_every_family(full):
         cols = pd.read_csv(run / f"{name}.csv", nrows=0).columns[len(COMMON_COLUMNS) :]
         assert [m["name"] for m in rec["metrics"]] == list(cols)
         for m in rec["metrics"]:
-            assert set(m) == {"name", "unit", "direction", "caption"} and m["caption"]
+            keys = {"name", "unit", "direction", "caption"}
+            assert set(m) - keys <= {"tolerance"} and keys <= set(m) and m["caption"]
             assert m["direction"] in ("lower", "higher", "")
+            if "tolerance" in m:  # compare's (rel, abs) for a directed metric
+                assert m["direction"] and len(m["tolerance"]) == 2
         assert set(rec["instances"]) == set(pd.read_csv(run / f"{name}.csv")["instance"])
     assert recs["redundancy"]["peers"] == ["pink"] and recs["ik_targets"]["peers"] == ["rtb_ik_lm"]
     assert recs["redundancy"]["report"] == "problems.redundancy.report"
