@@ -113,7 +113,16 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("new_dir")
     c.add_argument("--json", action="store_true", help="print JSON instead of Markdown")
     c.add_argument("--history", help="--out of the nightlies: take each case's noise from them")
-    n = sub.add_parser("nightly", help="run the nightly suite, compare with the last, report")
+    n = sub.add_parser(
+        "nightly",
+        help="run the nightly suite, compare with the last, report",
+        description="Run the nightly suite, compare it with the latest earlier nightly of the "
+        "same selection on this machine, re-run what looks slower to confirm it, append it to "
+        "the history store and write the report. One summary line on stdout, the details on "
+        "stderr; exit 0 no regression, 1 regression, 2 bad input. The selection filters "
+        "(--family, --repeat, ...) make a smoke run: it is compared only with smoke runs of "
+        "the same selection and is never the full suite's baseline.",
+    )
     from .nightly import add_arguments as nightly_arguments  # the nightly's options live there
 
     nightly_arguments(n, _add_filters)
