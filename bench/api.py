@@ -22,10 +22,21 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .export import ExportResult, export_qp_testset  # noqa: E402 - re-exported
 from .registry import COMMON_COLUMNS, InputError, TrajbenchError
 from .results import KEY_COLUMNS, case_id, family_records, open_run_folder
 
-__all__ = ["Comparison", "Run", "TrajbenchError", "compare", "load", "reload_plugins", "run"]
+__all__ = [
+    "Comparison",
+    "ExportResult",
+    "Run",
+    "TrajbenchError",
+    "compare",
+    "export_qp_testset",
+    "load",
+    "reload_plugins",
+    "run",
+]
 
 #: the common columns' types (the family's metric columns take theirs from run.json)
 _STR = ("run_id", *KEY_COLUMNS, "status", "solver_status", "message")

@@ -12,9 +12,8 @@ import re
 import sys
 
 from .names import did_you_mean
-from .registry import InputError
-from .run import RunOptions, start_run, summary_lines
-from .suites import Filters
+from .registry import InputError, TrajbenchError
+from .run import summary_lines
 
 RUN_HELP = """\
 Without --suite, the filters select from every built-in instance, method and available
@@ -152,7 +151,8 @@ def _add_export(sub) -> None:
 
 
 def cmd_export(a, argv: list[str]) -> int:
-    from .export import QP_FAMILIES, export_qp_testset
+    from .api import export_qp_testset
+    from .export import QP_FAMILIES
 
     res = export_qp_testset(
         _flat(a.family) or list(QP_FAMILIES),
@@ -405,19 +405,58 @@ def cmd_list(a) -> int:
 
 
 def cmd_run(a, argv: list[str]) -> int:
-    filters = Filters(
-        *(_flat(getattr(a, k)) for k in ("family", "instance", "method", "backend", "settings")),
+    """``run``: :func:`bench.api.run` with the parsed arguments, then its summary lines."""
+    from . import api
+
+    run = api.run(
+        a.suite,
+        **{
+            k: _flat(getattr(a, k)) for k in ("family", "instance", "method", "backend", "settings")
+        },
         repeat=a.repeat,
         timeout=a.timeout,
+        executor=a.executor,
+        workers=a.workers,
+        scheduler=a.scheduler,
+        out=a.out,
+        run_id=a.run_id,
+        resume=a.resume,
+        rerun=not a.no_rerun,
+        argv=argv,
     )
-    run_dir = start_run(RunOptions.from_args(a, filters), argv)
-    for line in summary_lines(run_dir):
+    for line in summary_lines(run.path):
         print(line, file=sys.stderr)
-    if a.report:  # the same builder `trajbench report` calls
-        from report.build import cmd_report
+    return cmd_report(run.path, None) if a.report else 0
 
-        return cmd_report(argparse.Namespace(run_dir=str(run_dir), baseline=None))
+
+def cmd_report(run_dir, baseline) -> int:
+    """``report`` (and ``run --report``): :meth:`bench.api.Run.report`, then one line."""
+    import time
+    from pathlib import Path
+
+    from . import api
+
+    t0 = time.perf_counter()
+    md = api.Run(Path(run_dir)).report(baseline)
+    print(
+        f"report: {md} and {md.with_suffix('.html')} "
+        f"({len(list(md.parent.glob('*.png')))} figures, {time.perf_counter() - t0:.1f} s)"
+    )
     return 0
+
+
+def cmd_compare(a) -> int:
+    """``compare``: :func:`bench.api.compare`; Markdown or JSON on stdout, exit 1 on a
+    regression."""
+    from . import api
+
+    cmp = api.compare(a.base_dir, a.new_dir, history=getattr(a, "history", None))
+    if a.json:
+        print(json.dumps(cmp.to_dict(), indent=2, default=str))
+    else:
+        print(cmp.markdown())
+    sys.stdout.flush()
+    return 1 if cmp.regression else 0
 
 
 # ---------------------------------------------------------------- entry
@@ -435,12 +474,8 @@ def main(argv: list[str] | None = None) -> int:
         if a.cmd == "run":
             return cmd_run(a, argv)
         if a.cmd == "report":
-            from report.build import cmd_report
-
-            return cmd_report(a)
+            return cmd_report(a.run_dir, a.baseline)
         if a.cmd == "compare":
-            from .compare import cmd_compare
-
             return cmd_compare(a)
         if a.cmd == "export":
             return cmd_export(a, argv)
@@ -452,7 +487,7 @@ def main(argv: list[str] | None = None) -> int:
             from .history import cmd_history
 
             return cmd_history(a)
-    except InputError as e:
+    except TrajbenchError as e:  # bad input, an unwritable folder: one line, exit 2
         print(f"trajbench: error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # `trajbench list ... | head`: the reader has gone, so stop quietly
@@ -462,13 +497,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("trajbench: interrupted; complete the run with --resume", file=sys.stderr)
         return 130
-    except Exception as e:  # OutputError and friends: still one line
-        from .results import OutputError
-
-        if isinstance(e, OutputError):
-            print(f"trajbench: error: {e}", file=sys.stderr)
-            return 2
-        raise
     finally:
         if "bench.runner" in sys.modules:
             sys.modules["bench.runner"].discard_prestarted()
