@@ -36,6 +36,7 @@ __all__ = [
     "load",
     "reload_plugins",
     "run",
+    "start",
 ]
 
 #: the common columns' types (the family's metric columns take theirs from run.json)
@@ -108,8 +109,9 @@ def run(
 ) -> Run:
     """Run a suite (``quick``, ``nightly``, ``all`` or a TOML path; None: ``all`` when a filter
     selects, else ``quick``) narrowed by the filters, exactly as ``trajbench run`` does, and
-    return the finished run. ``argv``: the command line to record (the CLI passes its own)."""
-    from .run import RunOptions, start_run
+    return the finished run. ``argv``: the command line to record (default: the equivalent
+    ``trajbench run``)."""
+    from .run import RunOptions
     from .suites import Filters
 
     if executor not in ("serial", "process", "dask"):
@@ -126,17 +128,25 @@ def run(
         resume=resume,
         rerun=rerun,
     )
-    try:
-        run_dir = start_run(RunOptions(filters=Filters(**flt), **opts), argv or _argv(flt, opts))
-    finally:
-        import sys
-
-        if "bench.runner" in sys.modules:  # workers started for this run end with it
-            sys.modules["bench.runner"].discard_prestarted()
-    result = Run(Path(run_dir))
+    result = start(RunOptions(filters=Filters(**flt), **opts), argv or _argv(flt, opts))
     if report:
         result.report()
     return result
+
+
+def start(opts, argv: list[str]) -> Run:
+    """Run ``opts`` (a :class:`bench.run.RunOptions`) to completion, recording ``argv`` as the
+    command line: the one path both :func:`run` and the CLI's ``run`` take."""
+    import sys
+
+    from .run import start_run
+
+    try:
+        run_dir = start_run(opts, argv)
+    finally:
+        if "bench.runner" in sys.modules:  # workers started for this run end with it
+            sys.modules["bench.runner"].discard_prestarted()
+    return Run(Path(run_dir))
 
 
 def reload_plugins() -> None:

@@ -13,7 +13,8 @@ import sys
 
 from .names import did_you_mean
 from .registry import InputError, TrajbenchError
-from .run import summary_lines
+from .run import RunOptions, summary_lines
+from .suites import Filters
 
 RUN_HELP = """\
 Without --suite, the filters select from every built-in instance, method and available
@@ -405,25 +406,16 @@ def cmd_list(a) -> int:
 
 
 def cmd_run(a, argv: list[str]) -> int:
-    """``run``: :func:`bench.api.run` with the parsed arguments, then its summary lines."""
+    """``run``: :func:`bench.api.start` (what :func:`bench.api.run` calls) with the parsed
+    arguments, then its summary lines."""
     from . import api
 
-    run = api.run(
-        a.suite,
-        **{
-            k: _flat(getattr(a, k)) for k in ("family", "instance", "method", "backend", "settings")
-        },
+    filters = Filters(
+        *(_flat(getattr(a, k)) for k in ("family", "instance", "method", "backend", "settings")),
         repeat=a.repeat,
         timeout=a.timeout,
-        executor=a.executor,
-        workers=a.workers,
-        scheduler=a.scheduler,
-        out=a.out,
-        run_id=a.run_id,
-        resume=a.resume,
-        rerun=not a.no_rerun,
-        argv=argv,
     )
+    run = api.start(RunOptions.from_args(a, filters), argv)
     for line in summary_lines(run.path):
         print(line, file=sys.stderr)
     return cmd_report(run.path, None) if a.report else 0
