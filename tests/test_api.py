@@ -169,3 +169,16 @@ def test_readme_own_solver_snippet_makes_a_backend(monkeypatch):
         res = backend.solve(qp)
         assert res.found and np.abs(res.x - x_star).max() < 1e-9
         assert max(res.primal_residual, res.dual_residual, res.duality_gap) < 1e-9
+
+
+def test_detail_reads_an_extra_table_typed(tmp_path):
+    run = api.run(family="ik_targets", instance="planar3r_100", method="dls", backend="numpy",
+                  executor="serial", out=tmp_path, rerun=False)  # fmt: skip
+    assert run.tables == ["ik_targets_detail"]
+    d = run.detail("ik_targets_detail")
+    row = run.frame("ik_targets").iloc[0]
+    assert len(d) == 100 and d["target"].nunique() == 100
+    assert d["success"].dtype == bool and d["time_s"].dtype == float
+    assert d["success"].mean() == pytest.approx(row["success_rate"])
+    with pytest.raises(api.TrajbenchError, match="no table 'nope'; it has ik_targets_detail"):
+        run.detail("nope")
