@@ -48,7 +48,6 @@ class BackendInfo:
             "available": self.available,
             "version": self.version,
             "reason": self.reason,
-            "package": self.package,
         }
 
 
