@@ -18,7 +18,8 @@ timings are gated separately:
   ``|new − base| > abs + rel·|base|`` in the worse direction is a regression. ``peak_rss_mb``
   is watched the same way (lower is better, :data:`MEMORY_TOL`).
 - **timing**: the thread CPU time per call (``solve_cpu_s``) where the case's solve runs on
-  the calling thread (CPU ≥ half the wall time in the least disturbed repeat of either run),
+  the calling thread (in the least disturbed repeat of either run, CPU ≥ half the wall time,
+  or half the share of the cases of its time scale, which a loaded machine lowers alike),
   else the wall time (``solve_time_s``), median over the ``ok`` repeats. The run-wide drift is removed, each
   case's noise is taken from its own history when there is one (else from cases of the same
   time scale), and the false-discovery rate is controlled over all timed cases
@@ -47,7 +48,8 @@ from .results import family_records, open_run_folder
 
 KEY = ("family", "instance", "method", "backend", "settings")
 RATES = ("success", "solved", "meets_task")  # the verdicts, compared as rates over the repeats
-CPU_SHARE = 0.5  # the CPU time is gated when it is at least this share of the wall time
+CPU_SHARE = 0.5  # the CPU time is gated when its share of the wall time is ≥ half its peers'
+PEERS = 50  # cases of the nearest time scale whose CPU shares are a case's peers
 
 
 @dataclass(frozen=True)
@@ -132,6 +134,7 @@ class CaseStats:
     batch: float = math.nan  # median calls per sample
     failure: str = ""  # the most common message of the repeats that are not ok
     best_share: float = math.nan  # largest solve_cpu_s / solve_time_s over the ok repeats
+    peer_share: float = 1.0  # median best_share of the run's cases of its time scale
 
     def rate(self, what: str) -> float:
         return {
@@ -149,14 +152,18 @@ class CaseStats:
         return math.nan
 
     def timing_figure(self, other: CaseStats | None = None) -> str:
-        """The figure the timing gate uses: "cpu" when the solve runs on the calling thread —
-        the best repeat's CPU share (of this run, or of ``other``, the same case in the run
-        it is compared with) is at least CPU_SHARE: being descheduled only lowers a share, so
-        the least disturbed repeat shows what the solve is — else "wall" (a solver working in
-        other threads, or waiting)."""
-        shares = [self.best_share, other.best_share if other is not None else math.nan]
-        best = max((x for x in shares if math.isfinite(x)), default=math.nan)
-        return "cpu" if best >= CPU_SHARE else "wall"
+        """The figure the timing gate uses: "cpu" when the solve runs on the calling thread,
+        else "wall" (a solver working in other threads, or waiting). The best repeat's CPU
+        share (being descheduled only lowers a share) is judged against the best shares of
+        the cases of its time scale in the same run (``peer_share``: a loaded machine lowers
+        every long solve's share alike): "cpu" when it is at least CPU_SHARE of theirs in
+        this run or in ``other``, the same case in the run it is compared with."""
+        rel = [
+            c.best_share / min(1.0, max(c.peer_share, 1e-3))
+            for c in (self, other)
+            if c is not None and math.isfinite(c.best_share) and math.isfinite(c.peer_share)
+        ]
+        return "cpu" if rel and max(rel) >= CPU_SHARE else "wall"
 
     def sample(self, figure: str) -> list:
         return self.cpu_times if figure == "cpu" else self.times
@@ -259,7 +266,23 @@ def load_run(run_dir) -> Run:
                 failure=Counter(bad).most_common(1)[0][0] if len(bad) else "",
                 best_share=_best_share(num["solve_cpu_s"][idx][okm], num["solve_time_s"][idx][okm]),
             )
+    _peer_shares(cases)
     return Run(d, meta, cases, directions, tolerances, instances, _time_limits(Path(d)))
+
+
+def _peer_shares(cases: dict, near: int = PEERS) -> None:
+    """Set each case's ``peer_share``: the median ``best_share`` of the ``near`` cases nearest
+    in median wall time per call (itself included)."""
+    keys = [k for k, c in cases.items() if math.isfinite(c.best_share) and len(c.times)]
+    if not keys:
+        return
+    y = np.array([math.log(max(float(np.median(cases[k].times)), 1e-12)) for k in keys])
+    share = np.array([cases[k].best_share for k in keys])
+    order = np.argsort(y)
+    w = min(near, len(keys))
+    for rank, i in enumerate(order):
+        lo = min(max(0, rank - w // 2), len(keys) - w)
+        cases[keys[i]].peer_share = float(np.median(share[order[lo : lo + w]]))
 
 
 # ---------------------------------------------------------------- comparing
