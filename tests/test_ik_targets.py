@@ -233,15 +233,13 @@ def test_codegen_cholesky_failure_falls_back_to_numpy(monkeypatch):
 
 
 def test_codegen_unavailable_without_compiler(monkeypatch):
-    monkeypatch.setattr(codegen, "_PROBE", None)
+    # the probe is cached per (TRAJBENCH_NO_CODEGEN, CC, PATH): a changed environment is probed
     monkeypatch.setenv("PATH", "/nonexistent")
     monkeypatch.delenv("CC", raising=False)
     ok, _, reason = codegen.probe()
     assert not ok and "no C compiler" in reason
-    monkeypatch.setattr(codegen, "_PROBE", None)
     monkeypatch.setenv("TRAJBENCH_NO_CODEGEN", "1")
     assert not codegen.probe()[0]
-    monkeypatch.setattr(codegen, "_PROBE", None)  # the next probe sees the real machine
 
 
 def test_codegen_backend_skipped_when_unavailable(monkeypatch):

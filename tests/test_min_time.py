@@ -21,7 +21,6 @@ from problems.min_time.trajectory import (
     PEAKS,
     NaturalSpline,
     cycloidal,
-    min_duration_straight,
     poly345,
 )
 
@@ -136,14 +135,19 @@ def test_collocation_close_to_toppra():
 
 @pytest.mark.parametrize(
     "instance",
-    [i for i in mt.INSTANCES if not i.startswith("panda_grid") and "infeasible" not in i],
+    [
+        i
+        for i in mt.INSTANCES
+        if not i.startswith("panda_grid") and "infeasible" not in i and i not in mt.JERK_INSTANCES
+    ],
 )
 def test_baselines_never_faster_than_toppra(instance):
     t = row(instance, "toppra")
     assert t["status"] == "ok"
     for m in ("poly345", "cycloidal"):
         r = row(instance, m)
-        assert r["status"] == "ok" and r["success"], (m, r["message"])
+        # solved: feasible at the minimal T of its shape; never the task (≥ 20 % too slow)
+        assert r["status"] == "ok" and r["solved"], (m, r["message"])
         assert r["duration_s"] >= t["duration_s"]
 
 
@@ -155,7 +159,10 @@ def test_poly345_is_20_1_percent_slower_on_acceleration_limited_line():
     t = row("panda_line_accel", "toppra", gridpoints=1000)
     assert t["duration_s"] == pytest.approx(T_opt, rel=1e-3)
     r = row("panda_line_accel", "poly345")
-    assert r["duration_s"] == pytest.approx(min_duration_straight(dq, None, acc), rel=1e-12)
+    # seed 5.4: q̈ peak = (10/√3) Δq / T², independent of the suite's min_duration_straight
+    assert r["duration_s"] == pytest.approx(
+        math.sqrt(np.max(10.0 / math.sqrt(3.0) * np.abs(dq) / acc)), rel=1e-12
+    )
     slow = 100.0 * (r["duration_s"] / t["duration_s"] - 1.0)
     assert slow == pytest.approx(20.1, abs=0.5)
     c = row("panda_line_accel", "cycloidal")
@@ -222,7 +229,8 @@ def test_resampled_checks_catch_a_too_fast_trajectory(vscale, key):
             "ok", duration=scale * T, sample=lambda t, law=law: joint_motion(inst.path, law, t)
         )
         o = fam.evaluate(ctx, out)
-        assert o.success is ok, o.message
+        assert o.solved is ok, o.message  # feasible (and minimal for its shape) or not
+        assert o.meets_task is False  # a 3-4-5 profile is far from the optimum
         if not ok:
             assert o.metrics[key] > 1e-2
     # a trajectory off the path is caught too
@@ -233,7 +241,7 @@ def test_resampled_checks_catch_a_too_fast_trajectory(vscale, key):
         return q + 1e-3 * np.sin(np.pi * t / T)[:, None], qd, qdd
 
     o = fam.evaluate(ctx, mt.MinTimeOutput("ok", duration=T, sample=off))
-    assert not o.success and o.metrics["path_deviation"] > 1e-4
+    assert not o.solved and o.metrics["path_deviation"] > 1e-4
 
 
 def test_torque_recomputation_matches_closed_form_planar2r():

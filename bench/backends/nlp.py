@@ -75,9 +75,12 @@ class NLPBackend:
     def __repr__(self) -> str:
         return f"<NLPBackend {self.name} settings={self.settings}>"
 
-    def build(self, nlp: dict[str, Any]):
-        """casadi nlpsol for ``nlp`` = dict(x=..., f=..., g=..., p=...) (call once per instance)."""
-        nlp = {k: v for k, v in nlp.items() if v is not None}
+    def build(self, nlp: dict[str, Any] | str):
+        """casadi nlpsol for ``nlp`` = dict(x=..., f=..., g=..., p=...), or the path of a
+        compiled library of the NLP's functions (casadi's generate_dependencies, compiled);
+        call once per instance."""
+        if not isinstance(nlp, str):
+            nlp = {k: v for k, v in nlp.items() if v is not None}
         with quiet_output():
             return self._ca.nlpsol(f"nlp_{self.plugin}", self.plugin, nlp, self.options)
 

@@ -155,14 +155,37 @@ class ToppraProblem:
         tau_max=None,
         inv_dyn=None,
         backend: str = "toppra:seidel",
+        output_path=None,
+        output_waypoints=None,
+        time_unit: float = 1.0,
+        discretisation: str = "interpolation",
     ) -> None:
+        """``path_fn`` and the limits are what toppra sees; when they are a normalised copy
+        of the problem (joints rescaled, time in units of ``time_unit`` s), the result is
+        scaled back (ṡ = ṡ_toppra / time_unit) and parametrised on ``output_path``.
+        ``discretisation``: 'interpolation' (toppra's default for the suite: both ends of
+        every interval) or 'collocation' (the constraints at the grid points only)."""
         import toppra as ta
         import toppra.algorithm as algo
         from toppra import constraint
 
         logging.getLogger("toppra").setLevel(logging.ERROR)
-        interp = constraint.DiscretizationType.Interpolation
+        if discretisation not in ("interpolation", "collocation"):
+            raise ValueError(
+                f"unknown discretisation {discretisation!r}; accepted: interpolation, collocation"
+            )
+        interp = (
+            constraint.DiscretizationType.Interpolation
+            if discretisation == "interpolation"
+            else constraint.DiscretizationType.Collocation
+        )
         self.path = _path_class()(path_fn, dof, np.asarray(waypoints, float))
+        self.out_path = (
+            self.path
+            if output_path is None
+            else _path_class()(output_path, dof, np.asarray(output_waypoints, float))
+        )
+        self.time_unit = float(time_unit)
         cons = []
         if qd_max is not None:
             v = np.asarray(qd_max, float)
@@ -203,10 +226,11 @@ class ToppraProblem:
                 None,
                 code == RC.FailUncontrollable,
             )
-        traj = self._ta.ParametrizeConstAccel(self.path, self.gridpoints, sd)
-        return ToppraResult(True, code.name, self.gridpoints, np.asarray(sd), traj, False)
+        sd = np.asarray(sd) / self.time_unit
+        traj = self._ta.ParametrizeConstAccel(self.out_path, self.gridpoints, sd)
+        return ToppraResult(True, code.name, self.gridpoints, sd, traj, False)
 
     def feasible_sets(self) -> np.ndarray:
-        """(N, 2) bounds on ṡ² at each grid point from the constraints alone (the
+        """(N, 2) bounds on ṡ² (1/s²) at each grid point from the constraints alone (the
         maximum-velocity curve is the square root of the upper bound)."""
-        return np.asarray(self.alg.compute_feasible_sets(), float)
+        return np.asarray(self.alg.compute_feasible_sets(), float) / self.time_unit**2

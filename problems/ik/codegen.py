@@ -17,26 +17,20 @@ Levenberg–Marquardt algorithm as the numpy path (problems/ik/targets/newton.py
   Cholesky factorisation fails the numpy path would take a least-squares step; the C code
   then hands the whole target back to the numpy path (same iterates up to there), so the
   algorithm is identical in every case.
-* The C file is compiled once per machine with ``$CC`` (default gcc, then cc)
-  ``-O2 -shared -fPIC`` into ``$XDG_CACHE_HOME/trajbench/codegen/<sha256 of source + compiler
-  + flags>.so`` (``TRAJBENCH_CODEGEN_DIR`` overrides the folder; written under a temporary
-  name, then renamed, so parallel workers never see a partial file), loaded with ctypes and
-  called once per target with preallocated arrays (no casadi call in the timed solve).
-
-``TRAJBENCH_NO_CODEGEN=1`` makes the backend unavailable (for tests of that path).
+* The C file is compiled once per machine ``-O2 -shared -fPIC`` into the suite's codegen
+  cache (the engine's compiler, probe and cache, problems/codegen.py; ``TRAJBENCH_NO_CODEGEN=1``
+  makes the backend unavailable), loaded with ctypes and called once per target with
+  preallocated arrays (no casadi call in the timed solve).
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from problems import codegen as _cg
 
 BACKEND = "casadi:codegen"
 CFLAGS = ("-O2", "-shared", "-fPIC")
@@ -45,81 +39,14 @@ VERSION = 1
 _EPS = float(np.finfo(float).eps)
 _PREC2 = _EPS ** (1.0 / 3.0)  # pinocchio TaylorSeriesExpansion<double>::precision<2>()
 
-_PROBE: tuple[bool, str, str] | None = None
 _LIBS: dict[str, "CompiledLM"] = {}
 
 
 # ============================================================================ compiler
 
-
-def compiler() -> str | None:
-    """Path of the C compiler: ``$CC`` if set, else gcc, else cc (None when none is found)."""
-    cands = [os.environ["CC"]] if os.environ.get("CC") else ["gcc", "cc"]
-    for c in cands:
-        p = shutil.which(c)
-        if p:
-            return p
-    return None
-
-
-def probe() -> tuple[bool, str, str]:
-    """(available, version, reason): a C compiler that builds a shared library with libm."""
-    global _PROBE
-    if _PROBE is not None:
-        return _PROBE
-    if os.environ.get("TRAJBENCH_NO_CODEGEN", "") not in ("", "0"):
-        _PROBE = (False, "", "disabled by TRAJBENCH_NO_CODEGEN")
-        return _PROBE
-    cc = compiler()
-    if cc is None:
-        _PROBE = (False, "", "no C compiler found ($CC, gcc or cc on PATH)")
-        return _PROBE
-    try:
-        import casadi as ca
-
-        ver = (
-            subprocess.run(
-                [cc, "-dumpfullversion", "-dumpversion"], capture_output=True, text=True, timeout=20
-            )
-            .stdout.strip()
-            .splitlines()
-        )
-        with tempfile.TemporaryDirectory() as d:
-            src = Path(d, "t.c")
-            src.write_text(
-                "#include <math.h>\ndouble tb_t(double x){return sqrt(x)+atan2(x,1.0);}\n"
-            )
-            r = subprocess.run(
-                [cc, *CFLAGS, "-o", str(Path(d, "t.so")), str(src), "-lm"],
-                capture_output=True,
-                text=True,
-                timeout=60,
-            )
-            if r.returncode != 0:
-                _PROBE = (
-                    False,
-                    "",
-                    f"C compiler {cc} cannot build a shared library: "
-                    + (r.stderr.strip().splitlines() or ["?"])[-1],
-                )
-                return _PROBE
-            ctypes.CDLL(str(Path(d, "t.so")))
-        _PROBE = (
-            True,
-            f"casadi {ca.__version__}, {Path(cc).name} {ver[0] if ver else ''}".strip(),
-            "",
-        )
-    except Exception as e:  # noqa: BLE001 — any failure makes the backend unavailable
-        _PROBE = (False, "", f"C compiler check failed ({type(e).__name__}: {e})")
-    return _PROBE
-
-
-def cache_dir() -> Path:
-    d = os.environ.get("TRAJBENCH_CODEGEN_DIR")
-    if d:
-        return Path(d)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "trajbench" / "codegen"
+#: the compiler, its probe and the cache are the engine's (problems/codegen.py), shared with
+#: the min_time collocation
+compiler, cache_dir, probe = _cg.compiler, _cg.cache_dir, _cg.probe
 
 
 # ============================================================================ symbolic step
@@ -330,27 +257,7 @@ def generate_source(robot, planar: bool) -> str:
 
 def compile_library(src: str) -> Path:
     """Path of the compiled .so for this source (compiled now unless already cached)."""
-    cc = compiler()
-    if cc is None:
-        raise RuntimeError("casadi:codegen: no C compiler found ($CC, gcc or cc)")
-    ver = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
-    h = hashlib.sha256("\0".join([src, cc, ver, *CFLAGS]).encode()).hexdigest()[:24]
-    d = cache_dir()
-    so = d / f"{h}.so"
-    if so.exists():
-        return so
-    d.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=d, prefix=".build-") as tmp:
-        c_file = Path(tmp, f"{h}.c")
-        c_file.write_text(src)
-        tmp_so = Path(tmp, f"{h}.so")
-        r = subprocess.run(
-            [cc, *CFLAGS, "-o", str(tmp_so), str(c_file), "-lm"], capture_output=True, text=True
-        )
-        if r.returncode != 0:
-            raise RuntimeError(f"casadi:codegen: {Path(cc).name} failed: {r.stderr[-2000:]}")
-        os.replace(tmp_so, so)  # atomic: other workers see the whole file or none
-    return so
+    return _cg.compile_library(src, CFLAGS)
 
 
 class CompiledLM:

@@ -1,7 +1,15 @@
 """Method ``collocation`` of the ``min_time`` family: time-domain direct transcription in the
-path coordinate with free final time T — states (s, ṡ) at K uniform time nodes, control s̈
-piecewise constant (integrated exactly), limits at both ends of every interval, symbolic RNEA
-(robot.casadi_rnea()), casadi:ipopt; started from the 3-4-5 baseline."""
+path coordinate with free final time (problems/min_time/collocation_nlp.py: states (s, ṡ) and
+control s̈, or with a jerk limit states (s, ṡ, s̈) and control s⃛, exact integration, normalised
+units), built once per instance and grid size (cached on the instance; the setup of the first
+call), its functions compiled to C (``codegen``, the engine's compile cache), casadi:ipopt.
+
+Rows: the NLP carries the rows that can bind (velocity joints that set the velocity bound,
+acceleration / torque joints whose rows survive the path-domain pruning); the others are
+checked on the solution and, if violated, added back and the problem re-solved from the
+solution, inside the timed solve (an NLP built then, without codegen, every call alike).
+Guess: the 3-4-5 baseline, or with ``warm_start=path`` the toppra solution (computed inside
+the timed solve) and, without a jerk limit, Ipopt's warm-start options."""
 
 from __future__ import annotations
 
@@ -10,90 +18,104 @@ from collections.abc import Callable
 
 import numpy as np
 
-from bench.backends.nlp import nlp_backend
-from bench.registry import Ctx
-from problems.min_time.instance import MinTimeInstance, MinTimeOutput, on_path
+from bench.registry import Ctx, Param
+from problems import codegen as cg
+from problems.min_time import collocation_nlp as mc
+from problems.min_time.instance import MinTimeInstance, MinTimeOutput, on_path, toppra_problem
+from problems.min_time.path_domain import convex_rows
 from problems.min_time.scaled import scaled_duration
-from problems.min_time.trajectory import NORMAL_FORMS, PiecewiseQuadraticTimeLaw
+from problems.min_time.trajectory import ConstAccelTimeLaw, IntegratorTimeLaw, ScaledTimeLaw
+
+PARAMS = (
+    Param(
+        "warm_start",
+        "str",
+        "none",
+        "initial guess: 'none' (the 3-4-5 baseline) or 'path' (the toppra solution, "
+        "computed in the timed solve, and Ipopt's warm-start options)",
+        choices=("none", "path"),
+    ),
+    Param(
+        "codegen",
+        "bool",
+        True,
+        "compile the NLP's functions to C (cached per machine) when a C compiler is found",
+    ),
+)
+
+#: Ipopt options of a warm start from a good initial point (a small initial barrier
+#: parameter, the start not pushed away from its bounds)
+WARM_IPOPT = {"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9}
+MAX_SOLVES = 4  # 1 + re-solves with rows added back
 
 
 def prepare_collocation(ctx: Ctx) -> Callable[[], MinTimeOutput]:
-    """States (s_k, ṡ_k) at K uniform time nodes t_k = k T/(K−1), control u_k = s̈ constant on
-    each interval (exact: s_{k+1} = s_k + h ṡ_k + h² u_k/2, ṡ_{k+1} = ṡ_k + h u_k), free T;
-    limits at both ends of every interval; symbolic RNEA; minimise T."""
-    import casadi as ca
-
     inst: MinTimeInstance = ctx.instance
     K = len(inst.grid)
-    n = inst.n
-    ssym = ca.SX.sym("s")
-    q_, qs_, qss_ = inst.path.casadi(ssym)
-    pathf = ca.Function("path", [ssym], [q_, qs_, qss_]).map(K)
-    x = ca.MX.sym("x", 1 + 2 * K + (K - 1))
-    T, S, SD, U = x[0], x[1 : 1 + K], x[1 + K : 1 + 2 * K], x[1 + 2 * K :]
-    h = T / (K - 1)
-    Q, QS, QSS = pathf(S.T)
-    dyn = ca.vertcat(S[1:] - S[:-1] - h * SD[:-1] - 0.5 * h**2 * U, SD[1:] - SD[:-1] - h * U)
-    g_list, lo, hi = [dyn], [np.zeros(2 * (K - 1))], [np.zeros(2 * (K - 1))]
-    rep = lambda v: ca.repmat(v.T, n, 1)
-    if inst.qd_max is not None:
-        V = QS * rep(SD)
-        g_list.append(ca.vec(V))
-        lo.append(-np.tile(inst.qd_max, K)), hi.append(np.tile(inst.qd_max, K))
-    # q̈ at the left end (node k) and right end (node k+1) of interval k, with u_k
-    QDD_L = QSS[:, :-1] * rep(SD[:-1] ** 2) + QS[:, :-1] * rep(U)
-    QDD_R = QSS[:, 1:] * rep(SD[1:] ** 2) + QS[:, 1:] * rep(U)
-    if inst.qdd_max is not None:
-        for M in (QDD_L, QDD_R):
-            g_list.append(ca.vec(M))
-            lo.append(-np.tile(inst.qdd_max, K - 1)), hi.append(np.tile(inst.qdd_max, K - 1))
-    if inst.tau_max is not None:
-        rnea = inst.robot.casadi_rnea().map(2 * (K - 1))
-        QD = QS * rep(SD)
-        tau = rnea(
-            ca.horzcat(Q[:, :-1], Q[:, 1:]),
-            ca.horzcat(QD[:, :-1], QD[:, 1:]),
-            ca.horzcat(QDD_L, QDD_R),
+    mp = ctx.method_params
+    warm = mp.get("warm_start", "none") == "path"
+    codegen = bool(mp.get("codegen", True)) and cg.probe()[0]
+    _, _, tp = convex_rows(inst, inst.grid)
+    cache = inst.__dict__.setdefault("_colloc_cache", {})
+    # with a jerk limit the toppra profile (piecewise-constant s̈) is no jerk-feasible start:
+    # Ipopt's warm-start options then cost iterations (measured: 130 against 47), so only
+    # the guess changes
+    ipopt = WARM_IPOPT if warm and inst.qddd_max is None else {}
+
+    def make(select, compiled: bool) -> mc.CollocationNLP:
+        return mc.CollocationNLP(
+            inst, K, select, ctx.backend, ctx.settings, ctx.time_limit, compiled, ipopt
         )
-        g_list.append(ca.vec(tau))
-        lo.append(-np.tile(inst.tau_max, 2 * (K - 1)))
-        hi.append(np.tile(inst.tau_max, 2 * (K - 1)))
-    nlp = nlp_backend(ctx.backend, ctx.settings, ctx.time_limit)
-    hdl = nlp.build({"x": x, "f": T, "g": ca.vertcat(*g_list)})
-    lbx = np.concatenate([[1e-3], np.zeros(K), np.zeros(K), np.full(K - 1, -np.inf)])
-    ubx = np.concatenate([[np.inf], np.ones(K), np.full(K, np.inf), np.full(K - 1, np.inf)])
-    lbx[1], ubx[1], lbx[K], ubx[K] = 0.0, 0.0, 1.0, 1.0  # s_0 = 0, s_{K-1} = 1
-    lbx[1 + K], ubx[1 + K], lbx[2 * K], ubx[2 * K] = 0.0, 0.0, 0.0, 0.0  # rest to rest
-    # initial guess: the 3-4-5 baseline (feasible when the instance is)
+
+    select = mc.binding_rows(inst, tp.sources)
+    key = (K, tuple(sorted(select.items())), ctx.backend, ctx.settings, codegen, warm)
+    if key not in cache:
+        cache[key] = make(select, codegen)
+    nlp = cache[key]
     st, T0, _, _ = scaled_duration(inst, "poly345", 2001)
     T0 = T0 if st == "ok" and math.isfinite(T0) and T0 > 0 else 1.0
-    tn = np.linspace(0.0, 1.0, K)
-    s0, ds0, dds0 = NORMAL_FORMS["poly345"](tn)
-    x0 = np.concatenate([[T0], s0, ds0 / T0, 0.5 * (dds0[:-1] + dds0[1:]) / T0**2])
-    lbg, ubg = np.concatenate(lo), np.concatenate(hi)
+    x_base = nlp.guess_from_law(ScaledTimeLaw("poly345", T0))
+    second_order = any(x is not None for x in (inst.qd_max, inst.qdd_max, inst.tau_max))
+    prob = toppra_problem(inst, inst.grid, "toppra:seidel") if warm and second_order else None
 
     def solve():
-        r = nlp.solve(hdl, x0, lbx, ubx, lbg, ubg)
-        if r.x is None or not r.found:
+        x0 = x_base
+        cur = nlp
+        if prob is not None:
+            pr = prob.solve()
+            if pr.ok:
+                x0 = cur.guess_from_law(ConstAccelTimeLaw(pr.gridpoints, pr.sd))
+        r = cur.solve_once(x0)
+        spent, solves, timings = r.solver_time_s, 1, dict(r.timings)
+        while r.ok and solves < MAX_SOLVES:  # rows left out but violated: add, re-solve from r
+            bad = cur.violated(r)
+            if not bad:
+                break
+            sel = {k: tuple(sorted(set(cur.select[k]) | set(bad.get(k, ())))) for k in cur.select}
+            cur = make(sel, False)
+            r = cur.solve_once(np.clip(r.x, cur.lbx, cur.ubx))
+            spent += r.solver_time_s
+            solves += 1
+            for k_, v_ in r.timings.items():
+                timings[k_] = timings.get(k_, 0.0) + v_
+        if not r.ok:
             stt = "infeasible" if "nfeasib" in r.status else "failed"
-            return MinTimeOutput(stt, r.status, f"ipopt: {r.status}", iterations=r.iterations)
-        X = r.x
-        Tn = float(X[0])
-        law = PiecewiseQuadraticTimeLaw(
-            np.linspace(0.0, Tn, K),
-            X[1 : 1 + K],
-            np.maximum(X[1 + K : 1 + 2 * K], 0.0),
-            X[1 + 2 * K :],
-        )
+            return MinTimeOutput(
+                stt, r.status, f"ipopt: {r.status}", iterations=r.iterations, solver_time=spent
+            )
+        law = IntegratorTimeLaw(r.t, r.s, np.maximum(r.sd, 0.0), r.u, r.sdd)
+        msg = "" if solves == 1 else f"{solves} solves (rows added back after a check)"
         return MinTimeOutput(
             "ok",
             r.status,
-            "",
-            Tn,
+            msg,
+            r.T,
             on_path(inst, law),
-            np.column_stack([X[1 : 1 + K], X[1 + K : 1 + 2 * K]]),
+            np.column_stack([r.s, r.sd]),
             r.iterations,
-            r.f,
+            r.T,
+            solver_time=spent,
+            timings=timings,
         )
 
     return solve

@@ -1,9 +1,28 @@
 """Evaluation of the ``min_time`` family: every method returns a rest-to-rest motion q(t) on
-the path; the suite re-samples it at 1 ms, recomputes τ with the numeric RNEA (pinocchio) and
-judges it — limit excesses against the settings' tolerance, distance from the path and the
-end points; ``gap_vs_best_pct`` is measured against the instance's high-resolution toppra
-reference. (``solve_time_s`` is the harness's common column: a metric of that name would
-overwrite it, so the duration found is ``duration_s``.)"""
+the path; the suite re-samples it (problems/min_time/checks.py: 1 ms, or T/1000 below 1 s),
+recomputes τ with the numeric RNEA (pinocchio), differentiates q̈ for the jerk and judges it —
+limit excesses against the settings' tolerance, distance from the path and the end points —
+then gives its two verdicts:
+
+* **solved** — feasible after re-sampling and within a stated gap of the reference optimum of
+  the same discretisation: path-domain methods (toppra, convex, drake_toppra) within
+  ``GRID_GAP_PCT`` of the path-domain problem on the instance's own grid solved by a trusted
+  solver at high accuracy (the Verscheure SOCP on Clarabel, high_accuracy preset, for the
+  Interpolation discretisation; toppra for the Collocation one); ``collocation`` (its own time
+  grid, no path-grid reference) within ``COLLOC_GAP_PCT`` of the continuous reference (closed
+  form, else the verified high-resolution toppra solve; on a jerk-limited curve, which has
+  neither, no longer than the verified baselines and no shorter than the second-order
+  optimum, a lower bound); ``ruckig`` within ``GRID_GAP_PCT`` of the closed-form optimum;
+  the baselines (poly345, cycloidal): their T is the minimal T of their shape, re-checked —
+  the suite's check passes at T and fails at (1 − ``SHAPE_EPS``) T.
+* **meets_task** — feasible, and the duration gap to the best verified duration (the closed-form
+  optimum where one exists, else the high-resolution toppra solve if it passes the checks,
+  else the best baseline that passes them) ≤ the instance's ``duration_tolerance`` (%).
+
+An ``infeasible`` answer on an instance for which the suite holds a verified feasible
+trajectory (a scaled baseline passing the checks) is a failed claim: status ``failed``.
+(``solve_time_s`` is the harness's common column: a metric of that name would overwrite it,
+so the duration found is ``duration_s``.)"""
 
 from __future__ import annotations
 
@@ -13,123 +32,235 @@ from typing import Any
 import numpy as np
 
 from bench.registry import Ctx, Metric, Outcome
-from problems.min_time.instance import MinTimeInstance, MinTimeOutput
-
-VIOLATION_TOL = {"default": 1e-3, "low_accuracy": 1e-2, "high_accuracy": 1e-4}
-#: largest joint-space distance (rad) from the path, and end-point error, that count as "on it"
-PATH_TOL = 1e-6
-SAMPLE_DT = 1e-3  # re-sampling step of the output trajectory (s)
+from bench.settings import solver_options
+from problems.min_time import socp
+from problems.min_time.checks import VIOLATION_TOL, check_trajectory
+from problems.min_time.instance import MinTimeInstance, MinTimeOutput, on_path, toppra_problem
+from problems.min_time.path_domain import convex_rows
+from problems.min_time.scaled import scaled_duration
+from problems.min_time.trajectory import ConstAccelTimeLaw, ScaledTimeLaw
 
 METRICS = (
     Metric("gridpoints", "", "", "grid N"),
     Metric("duration_s", "s", "lower", "duration"),
     Metric("gap_vs_best_pct", "%", "lower", "gap vs best"),
+    Metric("gap_vs_ref_pct", "%", "lower", "gap vs own ref."),
     Metric("vel_violation", "", "lower", "vel. viol."),
     Metric("acc_violation", "", "lower", "acc. viol."),
     Metric("torque_violation", "", "lower", "torque viol."),
     Metric("path_deviation", "rad", "lower", "path deviation"),
     Metric("endpoint_error", "rad", "lower", "endpoint error"),
+    Metric("jerk_violation", "", "lower", "jerk viol."),
+    Metric("jerk_peak", "rad/s³", "", "peak jerk"),
+    Metric("solver_time_s", "s", "", "solver's own time"),
+)
+
+PRIMARY = "gap_vs_best_pct"
+GRID_GAP_PCT = 0.1  # path-domain methods and ruckig vs the reference of the same problem
+COLLOC_GAP_PCT = 1.0  # collocation (its own discretisation) vs the continuous reference
+SHAPE_EPS = 5e-3  # baselines: (1 − SHAPE_EPS) T must fail the check
+PATH_DOMAIN = ("toppra", "convex", "drake_toppra")
+BASELINES = ("poly345", "cycloidal")
+CLAIM_FAILED = "claimed infeasible, but a verified feasible trajectory exists"
+
+SOLVED_DOC = (
+    "feasible after re-sampling and within a stated gap of the reference optimum of the same "
+    f"discretisation: path-domain methods within {GRID_GAP_PCT:g} % of the same-grid problem "
+    "solved at high accuracy (Verscheure SOCP on Clarabel; toppra for the Collocation "
+    f"discretisation), collocation within {COLLOC_GAP_PCT:g} % of the continuous reference, "
+    f"ruckig within {GRID_GAP_PCT:g} % of the closed form, baselines at the minimal T of their "
+    f"shape (the check fails at {1 - SHAPE_EPS:g} T)"
+)
+MEETS_TASK_DOC = (
+    "feasible after re-sampling, and the duration gap to the best verified duration (the "
+    "closed-form optimum where one exists) within the instance's duration_tolerance (%)"
 )
 
 
-def project_on_path(inst: MinTimeInstance, q: np.ndarray) -> np.ndarray:
-    """Joint-space distance (inf-norm over joints after a Gauss–Newton projection on s) of each
-    sample q from the path."""
-    P = inst.dense_q
-    idx = np.empty(len(q), dtype=int)
-    for i0 in range(0, len(q), 256):
-        blk = q[i0 : i0 + 256]
-        d2 = ((blk[:, None, :] - P[None, :, :]) ** 2).sum(axis=2)
-        idx[i0 : i0 + 256] = np.argmin(d2, axis=1)
-    s = inst.dense_s[idx]
-    for _ in range(4):
-        r = inst.path(s) - q
-        t = inst.path(s, 1)
-        s = np.clip(s - (r * t).sum(1) / np.maximum((t * t).sum(1), 1e-300), 0.0, 1.0)
-    return np.max(np.abs(inst.path(s) - q), axis=1)
+# ---------------------------------------------------------------- references (cached per instance)
 
 
-def _excess(x: np.ndarray, lim: np.ndarray | None) -> tuple[float, np.ndarray | None]:
-    if lim is None:
-        return 0.0, None
-    ratio = x / lim
-    return max(0.0, float(np.max(np.abs(ratio))) - 1.0), ratio
+def _cached(inst: MinTimeInstance, key, make):
+    cache = inst.__dict__.setdefault("_eval_cache", {})
+    if key not in cache:
+        cache[key] = make()
+    return cache[key]
+
+
+def verified_baselines(inst: MinTimeInstance) -> dict[str, float]:
+    """form -> T of the scaled baselines whose trajectory passes the suite's checks."""
+
+    def make():
+        out = {}
+        if inst.rest_infeasible:
+            return out
+        for form in BASELINES:
+            st, T, _, _ = scaled_duration(inst, form)
+            if st != "ok" or not (math.isfinite(T) and T > 0):
+                continue
+            if not check_trajectory(inst, T, on_path(inst, ScaledTimeLaw(form, T))).fails:
+                out[form] = T
+        return out
+
+    return _cached(inst, "baselines", make)
+
+
+def best_verified(inst: MinTimeInstance) -> tuple[float, str]:
+    """(T, what it is) of the best verified duration of the instance."""
+    if math.isfinite(inst.known_optimum):
+        return inst.known_optimum, inst.known_source
+    if inst.qddd_max is None and inst.ref_verified and math.isfinite(inst.ref_duration):
+        return inst.ref_duration, f"toppra at {inst.ref_gridpoints} points, verified"
+    vb = verified_baselines(inst)
+    if vb:
+        form = min(vb, key=vb.get)
+        return vb[form], f"{form}, verified"
+    return math.nan, ""
+
+
+def grid_reference(inst: MinTimeInstance, discretisation: str = "interpolation"):
+    """(T, source) of the path-domain problem on the instance's own grid, solved by a trusted
+    solver at high accuracy: the Verscheure SOCP on Clarabel (high_accuracy preset) for the
+    Interpolation discretisation (toppra normalised if Clarabel fails), toppra for the
+    Collocation one; (nan, why) if neither solves it."""
+
+    def make():
+        s = inst.grid
+        if discretisation == "interpolation":
+            opts = solver_options("clarabel", "high_accuracy")
+            for loose in (True, False):
+                _, B, tp = convex_rows(inst, s, loose=loose)
+                d = socp.assemble(tp, s, B)
+                r = socp.solve_clarabel(d, opts)
+                if not r.ok:
+                    break
+                if loose and tp.loose_violated(r.x[: d.nb]):
+                    continue
+                T = ConstAccelTimeLaw(s, d.sd(r.x)).duration
+                return T, "Clarabel SOCP, high accuracy, same grid"
+        p = toppra_problem(inst, s, "toppra:seidel", discretisation=discretisation)
+        r = p.solve()
+        if r.ok:
+            return r.duration, f"toppra, {discretisation}, same grid"
+        return math.nan, f"no reference: toppra {r.return_code}"
+
+    return _cached(inst, ("grid", discretisation), make)
+
+
+def _minimal_for_shape(inst: MinTimeInstance, form: str, T: float) -> bool:
+    """Does the suite's check fail (any excess > 0) at (1 − SHAPE_EPS) T?"""
+    Ts = (1.0 - SHAPE_EPS) * T
+    chk = check_trajectory(inst, Ts, on_path(inst, ScaledTimeLaw(form, Ts)), tol=0.0)
+    return any("violation" in f for f in chk.fails)
+
+
+def _pct(T: float, ref: float) -> float:
+    return 100.0 * (T / ref - 1.0) if math.isfinite(ref) and ref > 0 else math.nan
+
+
+def _solved(ctx: Ctx, inst: MinTimeInstance, T: float) -> tuple[bool, float, str]:
+    """(solved, gap to the method's own reference (%), why not) for a feasible answer."""
+    name = ctx.method.name
+    if name in PATH_DOMAIN:
+        disc = ctx.method_params.get("discretisation", "interpolation")
+        ref, src = grid_reference(inst, disc)
+        gap = _pct(T, ref)
+        ok = math.isfinite(gap) and abs(gap) <= GRID_GAP_PCT
+        return ok, gap, "" if ok else f"gap {gap:.3g} % to the {src} (allowed ±{GRID_GAP_PCT:g} %)"
+    if name == "ruckig":
+        gap = _pct(T, inst.known_optimum)
+        ok = math.isfinite(gap) and abs(gap) <= GRID_GAP_PCT
+        return ok, gap, "" if ok else f"gap {gap:.3g} % to the closed form (±{GRID_GAP_PCT:g} %)"
+    if name in BASELINES:
+        ok = _minimal_for_shape(inst, name, T)
+        return ok, math.nan, "" if ok else f"{1 - SHAPE_EPS:g} T also passes: T is not minimal"
+    # collocation (and any other time-domain method): the continuous reference
+    ref = inst.reference
+    if math.isfinite(ref):
+        gap = _pct(T, ref)
+        ok = abs(gap) <= COLLOC_GAP_PCT
+        return ok, gap, "" if ok else f"gap {gap:.3g} % to the reference (±{COLLOC_GAP_PCT:g} %)"
+    vb = verified_baselines(inst)
+    lower = inst.ref_duration  # second-order optimum: a lower bound under a jerk limit
+    hi = min(vb.values()) if vb else math.inf
+    ok = T <= hi * (1 + 1e-9) and not (math.isfinite(lower) and T < lower * (1 - 1e-3))
+    why = "" if ok else f"T {T:.6g} s outside [second-order bound {lower:.6g}, baseline {hi:.6g}]"
+    return ok, math.nan, why
+
+
+# ---------------------------------------------------------------- evaluate
 
 
 def evaluate(ctx: Ctx, out: MinTimeOutput) -> Outcome:
-    """The suite's verdict: every re-measured limit excess below the settings' tolerance, the
-    motion on the path and at its end points."""
+    """The suite's checks and its two verdicts (module docstring)."""
     inst: MinTimeInstance = ctx.instance
     N = len(inst.grid)
-    metrics: dict[str, Any] = {"gridpoints": N}
+    metrics: dict[str, Any] = {"gridpoints": N, "solver_time_s": out.solver_time}
     if out.status != "ok":
         status = out.status
         msg = out.message
-        if inst.rest_infeasible:
+        if status == "skipped":
+            pass
+        elif inst.rest_infeasible:
             status = "infeasible"
             msg = (msg + "; " if msg else "") + "instance infeasible: " + inst.rest_infeasible
+        elif status == "infeasible" and verified_baselines(inst):
+            form, T = min(verified_baselines(inst).items(), key=lambda kv: kv[1])
+            status = "failed"  # a false claim: the suite holds a verified trajectory
+            msg = f"{CLAIM_FAILED} ({form}, T = {T:.6g} s, passes the suite's checks)" + (
+                f"; {msg}" if msg else ""
+            )
         elif status == "infeasible":
             msg = msg or "the solver reports the instance infeasible"
-        return Outcome(status, False, out.solver_status, out.iterations, None, msg, metrics)
-    tol = VIOLATION_TOL.get(ctx.settings, 1e-3)
+        return Outcome(
+            status, False, out.solver_status, out.iterations, None, msg, metrics, solved=False
+        )
+    chk = check_trajectory(inst, out.duration, out.sample, VIOLATION_TOL.get(ctx.settings, 1e-3))
+    metrics.update(chk.metrics)
     T = out.duration
-    t = np.arange(0.0, T, SAMPLE_DT)
-    t = np.append(t, T) if len(t) == 0 or t[-1] < T - 1e-12 else t
-    q, qd, qdd = (np.asarray(a, float) for a in out.sample(t))
-    v_exc, _ = _excess(qd, inst.qd_max)
-    a_exc, _ = _excess(qdd, inst.qdd_max)
-    tau = None
-    t_exc = 0.0
-    if inst.tau_max is not None:
-        tau = np.array([inst.inv_dyn(a, b, c) for a, b, c in zip(q, qd, qdd)])
-        t_exc, _ = _excess(tau, inst.tau_max)
-    dev = float(np.max(project_on_path(inst, q)))
-    q0, q1 = inst.path(np.array([0.0, 1.0]))
-    end = float(max(np.max(np.abs(q[0] - q0)), np.max(np.abs(q[-1] - q1))))
-    gap = 100.0 * (T / inst.ref_duration - 1.0) if math.isfinite(inst.ref_duration) else math.nan
-    metrics.update(
-        duration_s=T,
-        gap_vs_best_pct=gap,
-        vel_violation=v_exc,
-        acc_violation=a_exc,
-        torque_violation=t_exc,
-        path_deviation=dev,
-        endpoint_error=end,
-    )
-    fails = [
-        f"{k} {metrics[k]:.3g} > {tol:g}"
-        for k in ("vel_violation", "acc_violation", "torque_violation")
-        if metrics[k] > tol
-    ]
-    fails += [
-        f"{k} {metrics[k]:.3g} rad > {PATH_TOL:g}"
-        for k in ("path_deviation", "endpoint_error")
-        if metrics[k] > PATH_TOL
-    ]
-    if not (math.isfinite(T) and T > 0):
-        fails.append(f"duration {T}")
+    best, best_src = best_verified(inst)
+    metrics["gap_vs_best_pct"] = _pct(T, best)
+    feasible = not chk.fails
+    notes = list(chk.fails)
+    solved = meets = False
+    metrics["gap_vs_ref_pct"] = math.nan
+    if feasible:
+        solved, metrics["gap_vs_ref_pct"], why = _solved(ctx, inst, T)
+        if why:
+            notes.append("not solved: " + why)
+        gap = metrics["gap_vs_best_pct"]
+        meets = math.isfinite(gap) and gap <= inst.duration_tolerance
+        if not meets:
+            notes.append(
+                f"task not met: gap {gap:.3g} % to the best verified duration ({best_src}) > "
+                f"{inst.duration_tolerance:g} %"
+                if math.isfinite(gap)
+                else "task not met: no verified duration to compare with"
+            )
+    t, q, qd, tau = chk.t, chk.q, chk.qd, chk.tau
     series = {}
-    if True:  # series for rerun/report (subsampled)
-        step = max(1, len(t) // 1500)
-        sl = slice(None, None, step)
-        series["t"] = t[sl]
-        series["ts/q"] = q[sl]
-        series["ts/qd_ratio"] = (qd / inst.qd_max)[sl] if inst.qd_max is not None else qd[sl]
-        if tau is not None:
-            series["ts/tau_ratio"] = (tau / inst.tau_max)[sl]
-        if out.phase is not None:
-            series["curve2d/phase"] = np.asarray(out.phase, float)
-        if len(inst.mvc):
-            series["curve2d/mvc"] = inst.mvc
-        fr = np.unique(np.linspace(0, len(t) - 1, min(200, len(t))).astype(int))
-        series["skeleton3d"] = np.array([inst.robot.link_positions(q[i]) for i in fr])
+    step = max(1, len(t) // 1500)
+    sl = slice(None, None, step)
+    series["t"] = t[sl]
+    series["ts/q"] = q[sl]
+    series["ts/qd_ratio"] = (qd / inst.qd_max)[sl] if inst.qd_max is not None else qd[sl]
+    if tau is not None:
+        series["ts/tau_ratio"] = (tau / inst.tau_max)[sl]
+    if out.phase is not None:
+        series["curve2d/phase"] = np.asarray(out.phase, float)
+    if len(inst.mvc):
+        series["curve2d/mvc"] = inst.mvc
+    fr = np.unique(np.linspace(0, len(t) - 1, min(200, len(t))).astype(int))
+    series["skeleton3d"] = np.array([inst.robot.link_positions(q[i]) for i in fr])
     return Outcome(
         "ok",
-        not fails,
+        solved and meets,
         out.solver_status,
         out.iterations,
         out.objective,
-        "; ".join(fails),
+        "; ".join([m for m in [out.message] if m] + notes),
         metrics,
         series,
+        solved=solved,
+        meets_task=meets,
     )

@@ -9,17 +9,34 @@ sample converged to 1e-10. Every method returns a rest-to-rest motion q(t) on th
 suite re-samples it at 1 ms, recomputes τ with the numeric RNEA (pinocchio) and judges it.
 
 Methods: ``toppra`` (TOPP-RA), ``convex`` (the path-domain problem of Verscheure et al. 2009,
-NLP or SOCP), ``collocation`` (time-domain transcription, free final time), and the seed's
-normal forms ``poly345`` / ``cycloidal`` scaled to the smallest feasible T — one module each.
-``gap_vs_best_pct`` is measured against a high-resolution toppra solve
-(max(4000, 2 × gridpoints) points) of the same instance, computed in ``build``.
+NLP or SOCP), ``collocation`` (time-domain transcription, free final time; with a jerk limit a
+triple integrator), and the seed's normal forms ``poly345`` / ``cycloidal`` scaled to the
+smallest feasible T — one module each. ``gap_vs_best_pct`` is measured against the best
+verified duration (the closed-form optimum where one exists, else a high-resolution toppra
+solve, max(4000, 2 × gridpoints) points, that passes the suite's checks); the verdicts are
+defined in problems/min_time/evaluate.py.
 """
 
 from bench.backends import toppra_backend
 from bench.registry import ExtraBackend, Family, Method
+from problems.min_time import collocation, toppra_method
 from problems.min_time.collocation import prepare_collocation
-from problems.min_time.evaluate import METRICS, evaluate
-from problems.min_time.instance import INSTANCES, PARAMS, build, validate
+from problems.min_time.evaluate import (
+    MEETS_TASK_DOC,
+    METRICS,
+    PRIMARY,
+    SOLVED_DOC,
+    evaluate,
+)
+from problems.min_time.instance import (
+    INSTANCES,
+    JERK_INSTANCES,
+    PARAMS,
+    ROBUSTNESS_INSTANCES,
+    build,
+    limits_summary,
+    validate,
+)
 from problems.min_time.path_domain import SOCP_BACKENDS, prepare_convex, socp_probe
 from problems.min_time.scaled import prepare_cycloidal, prepare_poly345
 from problems.min_time.toppra_method import TOPPRA_BACKENDS, prepare_toppra
@@ -31,6 +48,7 @@ METHODS = (
         backends=TOPPRA_BACKENDS,
         default_backend="toppra:seidel",
         doc="TOPP-RA (toppra 0.6.10), Interpolation discretisation, ParametrizeConstAccel output",
+        params=toppra_method.PARAMS,
     ),
     Method(
         name="convex",
@@ -45,7 +63,9 @@ METHODS = (
         prepare=prepare_collocation,
         backends=("casadi:ipopt",),
         default_backend="casadi:ipopt",
-        doc="time-domain transcription, states (s, ṡ), control s̈, free T",
+        doc="time-domain transcription, states (s, ṡ), control s̈ (with a jerk limit: states "
+        "(s, ṡ, s̈), control s⃛), free T",
+        params=collocation.PARAMS,
     ),
     Method(
         name="poly345",
@@ -109,6 +129,9 @@ FAMILY = Family(
     suites=SUITES,
     validate=validate,
     report="problems.min_time.report",
+    primary=PRIMARY,
+    solved_doc=SOLVED_DOC,
+    meets_task_doc=MEETS_TASK_DOC,
     extra_backends=tuple(
         ExtraBackend(name, "toppra", probe) for name, probe in toppra_backend.backend_probes()
     )

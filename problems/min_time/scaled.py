@@ -1,7 +1,8 @@
 """Methods ``poly345`` and ``cycloidal`` of the ``min_time`` family: the seed's normal forms
 (§5.2–§5.3), the path scaled uniformly in time; T from the peak-ratio formulas (5.3–5.6, exact
-for a straight line, peaks sampled for a curved path) for the kinematic limits, then a
-bisection on T for torque."""
+for a straight line, peaks sampled for a curved path) for the kinematic limits (jerk: q⃛ T³ =
+q' σ‴ + 3 q'' σ' σ'' + q‴ σ'³, the seed's σ‴ of §5.2.1 / §5.3), then a bisection on T for
+torque."""
 
 from __future__ import annotations
 
@@ -12,7 +13,12 @@ import numpy as np
 
 from bench.registry import Ctx
 from problems.min_time.instance import MinTimeInstance, MinTimeOutput, on_path
-from problems.min_time.trajectory import NORMAL_FORMS, ScaledTimeLaw, min_duration_straight
+from problems.min_time.trajectory import (
+    JERKS,
+    NORMAL_FORMS,
+    ScaledTimeLaw,
+    min_duration_straight,
+)
 
 
 def scaled_duration(inst: MinTimeInstance, form: str, samples: int = 2001):
@@ -24,7 +30,7 @@ def scaled_duration(inst: MinTimeInstance, form: str, samples: int = 2001):
     qs, qss = inst.path(s, 1), inst.path(s, 2)
     if inst.straight:
         dq = inst.path(np.array([1.0]))[0] - inst.path(np.array([0.0]))[0]
-        T = min_duration_straight(dq, inst.qd_max, inst.qdd_max, form)
+        T = min_duration_straight(dq, inst.qd_max, inst.qdd_max, form, inst.qddd_max)
     else:
         T = 0.0
         if inst.qd_max is not None:
@@ -32,6 +38,14 @@ def scaled_duration(inst: MinTimeInstance, form: str, samples: int = 2001):
         if inst.qdd_max is not None:
             acc = np.abs(qss * (ds**2)[:, None] + qs * dds[:, None])
             T = max(T, math.sqrt(float(np.max(acc / inst.qdd_max))))
+        if inst.qddd_max is not None:  # q⃛ T³ = q' σ‴ + 3 q'' σ' σ'' + q‴ σ'³ (sampled)
+            d3 = JERKS[form](tau_)
+            jk = np.abs(
+                qs * d3[:, None]
+                + 3 * qss * (ds * dds)[:, None]
+                + inst.path(s, 3) * (ds**3)[:, None]
+            )
+            T = max(T, float(np.cbrt(np.max(jk / inst.qddd_max))))
     if inst.tau_max is None:
         return "ok", T, "", 0
     m, c, g = inst.path_dynamics(s)

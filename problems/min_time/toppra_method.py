@@ -1,6 +1,8 @@
 """Method ``toppra`` of the ``min_time`` family: TOPP-RA (toppra 0.6.10, behind
 bench/backends/toppra_backend.py), Interpolation discretisation, ParametrizeConstAccel output;
-the constraints are evaluated on the grid in ``prepare`` (inside toppra's solver wrapper)."""
+the constraints are evaluated on the grid in ``prepare`` (inside toppra's solver wrapper).
+With ``normalise`` (default) toppra sees the problem in O(1) units (instance.toppra_problem)
+and the result is scaled back; ``normalise=false`` is the raw call toppra's users make."""
 
 from __future__ import annotations
 
@@ -9,15 +11,33 @@ from collections.abc import Callable
 import numpy as np
 
 from bench.backends import toppra_backend
-from bench.registry import Ctx
-from problems.min_time.instance import MinTimeInstance, MinTimeOutput, toppra_problem
+from bench.registry import Ctx, Param
+from problems.min_time.instance import (
+    MinTimeInstance,
+    MinTimeOutput,
+    cannot_honour,
+    toppra_problem,
+)
 
 TOPPRA_BACKENDS = tuple(f"toppra:{w}" for w in toppra_backend.WRAPPERS)
+
+PARAMS = (
+    Param(
+        "normalise",
+        "bool",
+        True,
+        "give toppra the problem in O(1) units (time unit 1/√B, joints by their extent) and "
+        "scale the result back; false: the raw problem",
+    ),
+)
 
 
 def prepare_toppra(ctx: Ctx) -> Callable[[], MinTimeOutput]:
     inst: MinTimeInstance = ctx.instance
-    prob = toppra_problem(inst, inst.grid, ctx.backend)
+    skip = cannot_honour(inst, "toppra")
+    if skip:
+        return skip
+    prob = toppra_problem(inst, inst.grid, ctx.backend, ctx.method_params.get("normalise", True))
 
     def solve():
         r = prob.solve()

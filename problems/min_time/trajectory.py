@@ -44,10 +44,21 @@ def cycloidal(tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 NORMAL_FORMS = {"poly345": poly345, "cycloidal": cycloidal}
 
+#: σ‴ of each normal form (the seed writes them in §5.2.1 and §5.3: 360τ² − 360τ + 60 and
+#: 4π² cos 2πτ) and its peak |σ‴| (60 at τ = 0 and 1; 4π² at τ = 0, ½, 1)
+JERKS = {
+    "poly345": lambda t: 60.0 * (1.0 + np.clip(t, 0, 1) * (-6.0 + 6.0 * np.clip(t, 0, 1))),
+    "cycloidal": lambda t: 4.0 * np.pi**2 * np.cos(2.0 * np.pi * np.clip(t, 0, 1)),
+}
+JERK_PEAKS = {"poly345": 60.0, "cycloidal": 4.0 * np.pi**2}
 
-def min_duration_straight(dq, qd_max=None, qdd_max=None, form: str = "poly345") -> float:
+
+def min_duration_straight(
+    dq, qd_max=None, qdd_max=None, form: str = "poly345", qddd_max=None
+) -> float:
     """Smallest T for a straight joint-space move dq under |q̇| ≤ qd_max, |q̈| ≤ qdd_max
-    (seed eqs 5.3–5.4 for the 3-4-5 polynomial, 5.5–5.6 for the cycloidal motion)."""
+    (seed eqs 5.3–5.4 for the 3-4-5 polynomial, 5.5–5.6 for the cycloidal motion) and
+    |q⃛| ≤ qddd_max (q⃛ = dq σ‴/T³, so T ≥ (peak |σ‴| |dq| / q⃛max)^(1/3))."""
     vpk, apk = PEAKS[form]
     dq = np.abs(np.asarray(dq, dtype=float))
     T = 0.0
@@ -55,6 +66,8 @@ def min_duration_straight(dq, qd_max=None, qdd_max=None, form: str = "poly345") 
         T = max(T, float(np.max(vpk * dq / np.asarray(qd_max, float))))
     if qdd_max is not None:
         T = max(T, float(np.sqrt(np.max(apk * dq / np.asarray(qdd_max, float)))))
+    if qddd_max is not None:
+        T = max(T, float(np.cbrt(np.max(JERK_PEAKS[form] * dq / np.asarray(qddd_max, float)))))
     return T
 
 
@@ -210,15 +223,17 @@ class ScaledTimeLaw:
         return s, ds / self.T, dds / self.T**2
 
 
-class PiecewiseQuadraticTimeLaw:
-    """s(t) from time nodes t_k with states (s_k, ṡ_k) and constant s̈ = u_k on each interval
-    (the collocation method's exact integration of its piecewise-constant control)."""
+class IntegratorTimeLaw:
+    """s(t) from time nodes t_k with states (s_k, ṡ_k) and constant s̈ = u_k on each interval,
+    or, given ``sdd_nodes``, states (s_k, ṡ_k, s̈_k) and constant s⃛ = u_k (the collocation
+    method's exact integration of its piecewise-constant control, second or third order)."""
 
-    def __init__(self, t_nodes, s_nodes, sd_nodes, u) -> None:
+    def __init__(self, t_nodes, s_nodes, sd_nodes, u, sdd_nodes=None) -> None:
         self.t = np.asarray(t_nodes, dtype=float)
         self.s = np.asarray(s_nodes, dtype=float)
         self.sd = np.asarray(sd_nodes, dtype=float)
         self.u = np.asarray(u, dtype=float)
+        self.sdd = None if sdd_nodes is None else np.asarray(sdd_nodes, dtype=float)
 
     @property
     def duration(self) -> float:
@@ -228,8 +243,13 @@ class PiecewiseQuadraticTimeLaw:
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         k = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.u) - 1)
         dt = t - self.t[k]
-        s = self.s[k] + self.sd[k] * dt + 0.5 * self.u[k] * dt**2
-        return np.clip(s, 0.0, 1.0), self.sd[k] + self.u[k] * dt, self.u[k]
+        u = self.u[k]
+        if self.sdd is None:
+            s = self.s[k] + self.sd[k] * dt + 0.5 * u * dt**2
+            return np.clip(s, 0.0, 1.0), self.sd[k] + u * dt, u
+        a = self.sdd[k]
+        s = self.s[k] + self.sd[k] * dt + 0.5 * a * dt**2 + u * dt**3 / 6.0
+        return np.clip(s, 0.0, 1.0), self.sd[k] + a * dt + 0.5 * u * dt**2, a + u * dt
 
 
 def joint_motion(path, law, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
