@@ -116,6 +116,8 @@ def cmd_list(a) -> int:
             print("  built-in instances:")
             for name, over in f.instances.items():
                 print(f"    {name:28s} {json.dumps(over)[:110]}")
+                if f.describe is not None:
+                    print(f"    {'':28s} {f.describe(f.resolve_params(over, name))}")
     elif a.what == "methods":
         for f in fams:
             print(f"# {f.name}")

@@ -318,6 +318,9 @@ class Family:
     solved_doc: str = ""
     meets_task_doc: str = ""
     extra_backends: tuple[ExtraBackend, ...] = ()
+    # one line of what a resolved instance applies beyond its parameters (min_time: the
+    # limits in force), printed by ``trajbench list instances``
+    describe: Callable[[dict], str] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.methods, dict):

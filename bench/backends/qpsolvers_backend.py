@@ -22,6 +22,7 @@ DIST = {
     "daqp": "daqp",
     "ecos": "ecos",
     "highs": "highspy",
+    "mosek": "Mosek",
     "osqp": "osqp",
     "piqp": "piqp",
     "proxqp": "proxsuite",
@@ -115,8 +116,25 @@ class QpsolversBackend(QPBackend):
         return x, bool(sol.found), status, iters, float(t_solve), sol.y, sol.z, sol.z_box
 
 
+def _mosek_unlicensed() -> str:
+    """'' if MOSEK can check out a licence, else why not (drake's wheel pulls in the mosek
+    package, which qpsolvers then lists, although every solve fails without a licence)."""
+    try:
+        import mosek
+
+        with mosek.Env() as env:
+            env.checkoutlicense(mosek.feature.pts)
+        return ""
+    except Exception as exc:  # noqa: BLE001 - any failure makes the backend unavailable
+        return "installed but unusable: no MOSEK licence (" + " ".join(str(exc).split())[:120] + ")"
+
+
+#: solvers that qpsolvers lists as soon as their package imports, probed further here
+UNUSABLE = {"mosek": _mosek_unlicensed}
+
+
 def register() -> list[BackendInfo]:
-    """One entry per solver qpsolvers found at import."""
+    """One entry per solver qpsolvers found at import (unavailable if its probe says so)."""
     try:
         import qpsolvers
     except Exception as exc:  # noqa: BLE001 - a failing solver is a result
@@ -129,14 +147,15 @@ def register() -> list[BackendInfo]:
         def factory(settings="default", time_limit=None, _s=solver):
             return QpsolversBackend(_s, settings, time_limit)
 
+        why = UNUSABLE[solver]() if solver in UNUSABLE else ""
         out.append(
             BackendInfo(
                 f"qpsolvers:{solver}",
                 "qp",
-                True,
+                not why,
                 f"qpsolvers {qv}, {solver} {ver}".strip(),
-                "",
-                factory,
+                why,
+                factory if not why else None,
             )
         )
     return out

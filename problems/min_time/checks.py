@@ -40,13 +40,14 @@ def sample_times(T: float) -> np.ndarray:
 
 def project_on_path(inst, q: np.ndarray) -> np.ndarray:
     """Joint-space distance (inf-norm over joints after a Gauss–Newton projection on s) of each
-    sample q from the path."""
-    P = inst.dense_q
-    idx = np.empty(len(q), dtype=int)
-    for i0 in range(0, len(q), 256):
-        blk = q[i0 : i0 + 256]
-        d2 = ((blk[:, None, :] - P[None, :, :]) ** 2).sum(axis=2)
-        idx[i0 : i0 + 256] = np.argmin(d2, axis=1)
+    sample q from the path: the nearest of the instance's dense path samples (a k-d tree,
+    scipy, built once per instance), then four Gauss–Newton steps on s."""
+    from scipy.spatial import cKDTree
+
+    tree = inst.__dict__.get("_dense_tree")
+    if tree is None:
+        tree = inst.__dict__["_dense_tree"] = cKDTree(inst.dense_q)
+    _, idx = tree.query(q)
     s = inst.dense_s[idx]
     for _ in range(4):
         r = inst.path(s) - q

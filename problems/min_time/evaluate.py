@@ -118,14 +118,14 @@ def best_verified(inst: MinTimeInstance) -> tuple[float, str]:
     return math.nan, ""
 
 
-def grid_reference(inst: MinTimeInstance, discretisation: str = "interpolation"):
-    """(T, source) of the path-domain problem on the instance's own grid, solved by a trusted
-    solver at high accuracy: the Verscheure SOCP on Clarabel (high_accuracy preset) for the
-    Interpolation discretisation (toppra normalised if Clarabel fails), toppra for the
-    Collocation one; (nan, why) if neither solves it."""
+def grid_reference(inst: MinTimeInstance, discretisation: str = "interpolation", N: int = 0):
+    """(T, source) of the path-domain problem on a uniform grid of ``N`` points (0: the
+    instance's grid), solved by a trusted solver at high accuracy: the Verscheure SOCP on
+    Clarabel (high_accuracy preset) for the Interpolation discretisation (toppra normalised if
+    Clarabel fails), toppra for the Collocation one; (nan, why) if neither solves it."""
+    s = inst.grid if not N or N == len(inst.grid) else np.linspace(0.0, 1.0, N)
 
     def make():
-        s = inst.grid
         if discretisation == "interpolation":
             opts = solver_options("clarabel", "high_accuracy")
             for loose in (True, False):
@@ -144,7 +144,13 @@ def grid_reference(inst: MinTimeInstance, discretisation: str = "interpolation")
             return r.duration, f"toppra, {discretisation}, same grid"
         return math.nan, f"no reference: toppra {r.return_code}"
 
-    return _cached(inst, ("grid", discretisation), make)
+    return _cached(inst, ("grid", discretisation, len(s)), make)
+
+
+def method_gridpoints(ctx: Ctx) -> int:
+    """The grid size a case's method used (a method parameter ``gridpoints`` > 0 overrides
+    the instance's)."""
+    return int(ctx.method_params.get("gridpoints") or len(ctx.instance.grid))
 
 
 def _minimal_for_shape(inst: MinTimeInstance, form: str, T: float) -> bool:
@@ -163,7 +169,7 @@ def _solved(ctx: Ctx, inst: MinTimeInstance, T: float) -> tuple[bool, float, str
     name = ctx.method.name
     if name in PATH_DOMAIN:
         disc = ctx.method_params.get("discretisation", "interpolation")
-        ref, src = grid_reference(inst, disc)
+        ref, src = grid_reference(inst, disc, method_gridpoints(ctx))
         gap = _pct(T, ref)
         ok = math.isfinite(gap) and abs(gap) <= GRID_GAP_PCT
         return ok, gap, "" if ok else f"gap {gap:.3g} % to the {src} (allowed ±{GRID_GAP_PCT:g} %)"
@@ -194,8 +200,10 @@ def _solved(ctx: Ctx, inst: MinTimeInstance, T: float) -> tuple[bool, float, str
 def evaluate(ctx: Ctx, out: MinTimeOutput) -> Outcome:
     """The suite's checks and its two verdicts (module docstring)."""
     inst: MinTimeInstance = ctx.instance
-    N = len(inst.grid)
-    metrics: dict[str, Any] = {"gridpoints": N, "solver_time_s": out.solver_time}
+    metrics: dict[str, Any] = {
+        "gridpoints": method_gridpoints(ctx),
+        "solver_time_s": out.solver_time,
+    }
     if out.status != "ok":
         status = out.status
         msg = out.message

@@ -19,8 +19,9 @@ defined in problems/min_time/evaluate.py.
 
 from bench.backends import toppra_backend
 from bench.registry import ExtraBackend, Family, Method
-from problems.min_time import collocation, toppra_method
+from problems.min_time import collocation, drake_method, ruckig_method, toppra_method
 from problems.min_time.collocation import prepare_collocation
+from problems.min_time.drake_method import prepare_drake_toppra
 from problems.min_time.evaluate import (
     MEETS_TASK_DOC,
     METRICS,
@@ -38,6 +39,7 @@ from problems.min_time.instance import (
     validate,
 )
 from problems.min_time.path_domain import SOCP_BACKENDS, prepare_convex, socp_probe
+from problems.min_time.ruckig_method import prepare_ruckig
 from problems.min_time.scaled import prepare_cycloidal, prepare_poly345
 from problems.min_time.toppra_method import TOPPRA_BACKENDS, prepare_toppra
 
@@ -76,6 +78,25 @@ METHODS = (
         name="cycloidal",
         prepare=prepare_cycloidal,
         doc="cycloidal motion (seed §5.3) scaled to the smallest feasible T",
+    ),
+    Method(
+        name="drake_toppra",
+        prepare=prepare_drake_toppra,
+        backends=("drake",),
+        doc=f"Drake's TOPP-RA (drake {drake_method.PINNED}) on a MultibodyPlant of the same "
+        "robot (its URDF, or built from its DH table); timed: SolvePathParameterization",
+        params=drake_method.PARAMS,
+        peer=True,
+        requires=("pydrake",),
+    ),
+    Method(
+        name="ruckig",
+        prepare=prepare_ruckig,
+        backends=("ruckig",),
+        doc=f"ruckig {ruckig_method.PINNED}, phase-synchronised jerk-limited profile with the "
+        "line's reduced limits (straight joint-space lines without torque limits only)",
+        peer=True,
+        requires=("ruckig",),
     ),
 )
 
@@ -132,8 +153,13 @@ FAMILY = Family(
     primary=PRIMARY,
     solved_doc=SOLVED_DOC,
     meets_task_doc=MEETS_TASK_DOC,
+    describe=limits_summary,
     extra_backends=tuple(
         ExtraBackend(name, "toppra", probe) for name, probe in toppra_backend.backend_probes()
     )
-    + tuple(ExtraBackend(name, "socp", socp_probe(mod)) for name, mod in SOCP_BACKENDS.items()),
+    + tuple(ExtraBackend(name, "socp", socp_probe(mod)) for name, mod in SOCP_BACKENDS.items())
+    + (
+        ExtraBackend("drake", "peer", drake_method.probe),
+        ExtraBackend("ruckig", "peer", ruckig_method.probe),
+    ),
 )

@@ -1,0 +1,320 @@
+"""Peer method ``drake_toppra`` of the ``min_time`` family: Drake's TOPP-RA
+(``pydrake.multibody.optimization.Toppra``, drake 1.51.1, in the ``peers`` extra), called the
+way its users call it, on a MultibodyPlant of the same robot:
+
+* URDF robots (panda, ur5, any robot whose model comes from a URDF): the same URDF file,
+  ``<visual>``/``<collision>`` stripped (their ``package://`` meshes would need a package map),
+  joints the suite's model does not have (Panda's fingers, locked at 0 by the suite) turned
+  into fixed joints, the root link welded to the world unless the URDF does it (UR5's
+  ``world`` link), gravity the suite's;
+* DH robots (planar2r, planar3r, puma560, …): a plant built in code from the robot's DH table
+  (one rigid body per row, a fixed offset frame with the joint placement, a revolute or
+  prismatic joint about z, the row's inertial moved into the joint frame, gravity from the
+  table). Drake's URDF parser replaces inertias that fail the triangle inequality (puma560's
+  published links 1 and 3) with placeholders, so a URDF written from the table would change
+  the dynamics; the spatial inertias here are given with ``skip_validity_check``.
+
+The path is the suite's natural spline given to Drake exactly, as the cubic Hermite
+PiecewisePolynomial with the spline's values and slopes at its knots. Limits: the instance's
+velocity (``AddJointVelocityLimit``), acceleration and torque (``AddJointAccelerationLimit``,
+``AddJointTorqueLimit`` with the ``discretisation`` parameter), on ``gridpoints`` uniform grid
+points (0 = the instance's).
+
+Timed region: ``SolvePathParameterization()`` (Drake's backward and forward passes of small
+LPs on Clp) and nothing else. Setup: the plant (parsed / built and finalised once per robot per
+process, the first time ~150 ms), the Hermite path, the ``Toppra`` object and the limit calls
+(where Drake evaluates the constraint coefficients on the grid — as toppra does in its setup).
+A robot with neither a URDF nor a DH table cannot be run (status skipped, with the reason).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import re
+import xml.etree.ElementTree as ET
+from collections.abc import Callable
+
+import numpy as np
+
+from bench.registry import Ctx, Param
+from problems.min_time.instance import MinTimeInstance, MinTimeOutput, cannot_honour, on_path
+
+PINNED = "1.51.1"
+DISCRETISATIONS = ("interpolation", "collocation")
+PARAMS = (
+    Param(
+        "discretisation",
+        "str",
+        "interpolation",
+        "Drake's ToppraDiscretization of the acceleration and torque limits: 'interpolation' "
+        "(both ends of every interval, toppra's and the suite's) or 'collocation' (the grid "
+        "points only)",
+        choices=DISCRETISATIONS,
+    ),
+    Param(
+        "gridpoints",
+        "int",
+        0,
+        "number of uniform grid points (0 = the instance's gridpoints)",
+        min=0,
+        max=100000,
+    ),
+)
+
+#: URDF files of the catalog's URDF robots (problems/robots/catalog.py loads the same ones)
+CATALOG_URDF = {
+    "panda": ("panda_description", "urdf", "panda.urdf"),
+    "ur5": ("ur_description", "urdf", "ur5_robot.urdf"),
+}
+
+
+def probe() -> tuple[bool, str, str]:
+    """(available, version, reason) of the ``drake`` backend (pydrake importable, not imported)."""
+    import importlib.util
+    from importlib.metadata import PackageNotFoundError, version
+
+    if importlib.util.find_spec("pydrake") is None:
+        return False, "", "drake is not installed (pip install -e '.[peers]')"
+    try:
+        return True, f"drake {version('drake')}", ""
+    except PackageNotFoundError:
+        return True, "drake", ""
+
+
+def robot_urdf(robot) -> str | None:
+    """Path of the URDF a robot's model comes from (None for a DH robot or when unknown)."""
+    for attr in ("urdf_path", "urdf"):
+        p = getattr(robot, attr, None)
+        if isinstance(p, str) and os.path.isfile(p):
+            return p
+    if getattr(robot, "dh", None) is None and robot.name in CATALOG_URDF:
+        from problems.robots.urdf import erd_robots_dir
+
+        return os.path.join(erd_robots_dir(), *CATALOG_URDF[robot.name])
+    return None
+
+
+def _urdf_for_drake(xml: str, keep: set[str]) -> tuple[str, str | None]:
+    """(URDF text, root link to weld or None): geometry stripped, every movable joint not in
+    ``keep`` made fixed."""
+    xml = re.sub(r"<(visual|collision)\b.*?</\1>", "", xml, flags=re.S)
+    root = ET.fromstring(xml)
+    children = set()
+    for j in root.findall("joint"):
+        children.add(j.find("child").get("link"))
+        if j.get("type") not in ("fixed", "floating", "planar") and j.get("name") not in keep:
+            j.set("type", "fixed")
+            for tag in ("limit", "mimic", "dynamics", "axis"):
+                for e in j.findall(tag):
+                    j.remove(e)
+        for e in j.findall("safety_controller"):  # unsupported by Drake (a warning each)
+            j.remove(e)
+    roots = [link.get("name") for link in root.findall("link") if link.get("name") not in children]
+    weld = roots[0] if roots and roots[0] != "world" else None
+    return ET.tostring(root, encoding="unicode"), weld
+
+
+def _plant_from_urdf(robot, path: str):
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    names = [robot.model.names[i] for i in range(1, robot.model.njoints)]
+    with open(path) as f:
+        xml, weld = _urdf_for_drake(f.read(), set(names))
+    plant = MultibodyPlant(time_step=0.0)
+    Parser(plant).AddModelsFromString(xml, "urdf")
+    if weld is not None:
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(weld))
+    plant.mutable_gravity_field().set_gravity_vector(np.asarray(robot.model.gravity.linear, float))
+    plant.Finalize()
+    return plant, names
+
+
+def _plant_from_dh(robot, min_mass: float = 1e-9):
+    """A plant built from the robot's DH table (problems/robots/dh.py's conventions: joint i
+    at prev_tail · Tz(d) Rz(θ), the row's inertial, given in DH frame i, moved into joint
+    frame i by Tx(a) Rx(α)); a massless row gets ``min_mass`` (Drake needs m > 0)."""
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import (
+        FixedOffsetFrame,
+        PrismaticJoint,
+        RevoluteJoint,
+        RotationalInertia,
+        SpatialInertia,
+        UnitInertia,
+    )
+
+    t = robot.dh
+    plant = MultibodyPlant(time_step=0.0)
+    parent = plant.world_frame()
+    prev_tail = np.asarray(t.base, float)
+    names = []
+    for i, row in enumerate(t.rows, start=1):
+        ct, st = math.cos(row.theta), math.sin(row.theta)
+        head = np.eye(4)
+        head[:3, :3] = [[ct, -st, 0.0], [st, ct, 0.0], [0.0, 0.0, 1.0]]
+        head[2, 3] = row.d
+        ca, sa = math.cos(row.alpha), math.sin(row.alpha)
+        tail = np.eye(4)
+        tail[:3, :3] = [[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]]
+        tail[0, 3] = row.a
+        m = max(float(row.m), min_mass)
+        R, p = tail[:3, :3], tail[:3, 3]
+        c = R @ np.asarray(row.r, float) + p
+        ixx, iyy, izz, ixy, iyz, ixz = (float(v) for v in row.I)
+        Ic = R @ np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]) @ R.T
+        Io = (Ic + m * (c @ c * np.eye(3) - np.outer(c, c))) / m  # about the joint origin
+        G = UnitInertia(
+            RotationalInertia(Io[0, 0], Io[1, 1], Io[2, 2], Io[0, 1], Io[0, 2], Io[1, 2])
+        )
+        body = plant.AddRigidBody(f"link{i}", SpatialInertia(m, c, G, skip_validity_check=True))
+        F = plant.AddFrame(
+            FixedOffsetFrame(f"joint{i}_frame", parent, RigidTransform(prev_tail @ head))
+        )
+        J = RevoluteJoint if row.joint == "R" else PrismaticJoint
+        plant.AddJoint(J(f"joint{i}", F, body.body_frame(), [0.0, 0.0, 1.0]))
+        names.append(f"joint{i}")
+        parent = body.body_frame()
+        prev_tail = tail
+    plant.mutable_gravity_field().set_gravity_vector(np.asarray(t.gravity, float))
+    plant.Finalize()
+    return plant, names
+
+
+class DrakePlant:
+    """A robot's MultibodyPlant and the map between the suite's joint order and Drake's
+    position order (``perm[j]`` = Drake's index of the suite's joint j)."""
+
+    def __init__(self, robot) -> None:
+        path = robot_urdf(robot)
+        if path is not None:
+            self.plant, names = _plant_from_urdf(robot, path)
+            self.source = f"URDF {os.path.basename(path)} (geometry stripped)"
+        elif getattr(robot, "dh", None) is not None:
+            self.plant, names = _plant_from_dh(robot)
+            self.source = "plant built from the DH table"
+        else:
+            raise ValueError(f"robot {robot.name}: neither a URDF file nor a DH table")
+        if self.plant.num_positions() != robot.n:
+            raise ValueError(
+                f"robot {robot.name}: Drake's plant has {self.plant.num_positions()} positions, "
+                f"the suite's model {robot.n}"
+            )
+        self.perm = np.array([self.plant.GetJointByName(nm).position_start() for nm in names])
+
+    def to_drake(self, x: np.ndarray) -> np.ndarray:
+        """Columns (or entries) in the suite's joint order -> Drake's position order."""
+        x = np.asarray(x, float)
+        out = np.empty_like(x)
+        out[..., self.perm] = x
+        return out
+
+    def inverse_dynamics(self, q, v, vd) -> np.ndarray:
+        """τ = M(q) v̇ + C(q, v) v − τ_g(q) by Drake (rigid body only), in the suite's order."""
+        plant = self.plant
+        ctx = plant.CreateDefaultContext()
+        plant.SetPositions(ctx, self.to_drake(q))
+        plant.SetVelocities(ctx, self.to_drake(v))
+        M = plant.CalcMassMatrix(ctx)
+        tau = M @ self.to_drake(vd) + plant.CalcBiasTerm(ctx)
+        tau -= plant.CalcGravityGeneralizedForces(ctx)
+        return tau[self.perm]
+
+
+_PLANTS: dict[int, DrakePlant] = {}
+
+
+def drake_plant(robot) -> DrakePlant:
+    """The robot's plant, built once per robot object per process."""
+    key = id(robot)
+    logging.getLogger("drake").setLevel(logging.CRITICAL)  # Drake logs its failures itself
+    if key not in _PLANTS:
+        _PLANTS[key] = DrakePlant(robot)
+    return _PLANTS[key]
+
+
+def drake_path(spline, plant: DrakePlant):
+    """The suite's natural spline as Drake's cubic Hermite PiecewisePolynomial (exact: a
+    cubic is fixed by its end values and slopes), in Drake's joint order."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    x = spline.knots
+    return PiecewisePolynomial.CubicHermite(
+        x, plant.to_drake(spline(x)).T, plant.to_drake(spline(x, 1)).T
+    )
+
+
+class _DrakeLaw:
+    """s(t), ṡ, s̈ of Drake's piecewise-quadratic path parameterisation."""
+
+    def __init__(self, s_traj) -> None:
+        self.s, self.t0 = s_traj, s_traj.start_time()
+        self.d1, self.d2 = s_traj.derivative(1), s_traj.derivative(2)
+        self.duration = s_traj.end_time() - self.t0
+
+    def __call__(self, t):
+        tt = self.t0 + np.clip(np.atleast_1d(np.asarray(t, float)), 0.0, self.duration)
+        s = self.s.vector_values(tt)[0]
+        return np.clip(s, 0.0, 1.0), self.d1.vector_values(tt)[0], self.d2.vector_values(tt)[0]
+
+
+def prepare_drake_toppra(ctx: Ctx) -> Callable[[], MinTimeOutput]:
+    inst: MinTimeInstance = ctx.instance
+    skip = cannot_honour(inst, "drake_toppra")
+    if skip:
+        return skip
+    from pydrake.multibody.optimization import Toppra, ToppraDiscretization
+
+    logging.getLogger("drake").setLevel(logging.CRITICAL)  # Drake logs its failures itself
+    mp = ctx.method_params
+    disc = mp.get("discretisation", "interpolation")
+    N = int(mp.get("gridpoints") or len(inst.grid))
+    try:
+        dp = drake_plant(inst.robot)
+    except ValueError as e:
+        msg = f"drake_toppra cannot run robot {inst.robot.name}: {e}"
+        return lambda: MinTimeOutput("skipped", "", msg)
+    path = drake_path(inst.path, dp)
+    kind = {
+        "interpolation": ToppraDiscretization.kInterpolation,
+        "collocation": ToppraDiscretization.kCollocation,
+    }[disc]
+    tp = Toppra(path, dp.plant, np.linspace(0.0, 1.0, N))
+    if inst.qd_max is not None:
+        v = dp.to_drake(inst.qd_max)
+        tp.AddJointVelocityLimit(-v, v)
+    if inst.qdd_max is not None:
+        a = dp.to_drake(inst.qdd_max)
+        tp.AddJointAccelerationLimit(-a, a, kind)
+    if inst.tau_max is not None:
+        tau = dp.to_drake(inst.tau_max)
+        tp.AddJointTorqueLimit(-tau, tau, kind)
+
+    keep = (path, dp)  # Toppra holds references to the path and the plant: keep them alive
+
+    def solve():
+        assert keep
+        s_traj = tp.SolvePathParameterization()
+        if s_traj is None:
+            return MinTimeOutput(
+                "failed",
+                "no parameterisation",
+                "drake Toppra returned none (not controllable or a failed LP; Drake does not "
+                "say which)",
+            )
+        law = _DrakeLaw(s_traj)
+        tk = np.asarray(s_traj.get_segment_times(), float) - law.t0
+        s, sd, _ = law(tk)
+        return MinTimeOutput(
+            "ok",
+            "solved",
+            "",
+            float(law.duration),
+            on_path(inst, law),
+            np.column_stack([s, sd]),
+        )
+
+    return solve
