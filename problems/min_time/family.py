@@ -19,7 +19,13 @@ defined in problems/min_time/evaluate.py.
 
 from bench.backends import toppra_backend
 from bench.registry import ExtraBackend, Family, Method
-from problems.min_time import collocation, drake_method, ruckig_method, toppra_method
+from problems.min_time import (
+    collocation,
+    drake_method,
+    path_domain,
+    ruckig_method,
+    toppra_method,
+)
 from problems.min_time.collocation import prepare_collocation
 from problems.min_time.drake_method import prepare_drake_toppra
 from problems.min_time.evaluate import (
@@ -59,6 +65,7 @@ METHODS = (
         default_backend="casadi:ipopt",
         doc="path-domain convex problem in (a, b) (Verscheure 2009): "
         "NLP on Ipopt or SOCP on a conic solver",
+        params=path_domain.PARAMS,
     ),
     Method(
         name="collocation",

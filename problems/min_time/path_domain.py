@@ -16,11 +16,12 @@ import importlib.util
 import math
 from collections.abc import Callable
 from importlib.metadata import version
+from time import perf_counter_ns
 
 import numpy as np
 
 from bench.backends.nlp import nlp_backend
-from bench.registry import Ctx
+from bench.registry import Ctx, Param
 from bench.settings import solver_options
 from problems.min_time import socp
 from problems.min_time.instance import MinTimeInstance, MinTimeOutput, cannot_honour, on_path
@@ -28,6 +29,26 @@ from problems.min_time.path_data import path_coefficients, second_order_rows, ti
 from problems.min_time.trajectory import ConstAccelTimeLaw
 
 SOCP_BACKENDS = {"direct:clarabel-socp": "clarabel", "direct:ecos-socp": "ecos"}
+
+PARAMS = (
+    Param(
+        "tuning",
+        "str",
+        "default",
+        "Clarabel only: 'default' (the solver's own settings under the preset) or 'fast' "
+        "(iterative refinement of the KKT solves off; the preset's tolerances unchanged)",
+        choices=tuple(socp.CLARABEL_TUNINGS),
+    ),
+    Param(
+        "build",
+        "str",
+        "solve",
+        "Clarabel only: where the solver object is constructed (equilibration, presolve, "
+        "symbolic factorisation): 'solve' (inside the timed solve) or 'setup' (in prepare, "
+        "reused by every solve() call: the timed region is its iterations only)",
+        choices=("solve", "setup"),
+    ),
+)
 
 
 def socp_probe(mod: str) -> Callable[[], tuple[bool, str, str]]:
@@ -135,7 +156,20 @@ def _prepare_socp(ctx: Ctx, inst: MinTimeInstance, s, B, tp) -> Callable[[], Min
     data = socp.assemble(tp, s, B)
     solver = SOCP_BACKENDS[ctx.backend]
     opts = solver_options(solver, ctx.settings, ctx.time_limit)
+    mp = ctx.method_params
+    tuning, build = mp.get("tuning", "default"), mp.get("build", "solve")
+    if solver != "clarabel" and (tuning != "default" or build != "solve"):
+        msg = f"convex: tuning={tuning} / build={build} apply to Clarabel only, not {solver}"
+        return lambda: MinTimeOutput("skipped", "", msg)
+    opts = {**opts, **socp.CLARABEL_TUNINGS[tuning]} if solver == "clarabel" else opts
     run = socp.SOLVERS[solver]
+    if build == "setup":  # constructed once here; each solve() restarts it from scratch
+        t0 = perf_counter_ns()
+        built = socp.clarabel_solver(data, opts)
+        setup_s = (perf_counter_ns() - t0) * 1e-9
+
+        def run(d, o, _run=run):
+            return socp.clarabel_result(built, setup_s) if d is data else _run(d, o)
 
     def solve():
         d = data

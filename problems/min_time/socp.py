@@ -388,8 +388,16 @@ class ConicResult:
     solver_time_s: float  # the solver's own reported time
 
 
-def solve_clarabel(data: SocpData, options: dict) -> ConicResult:
-    """Clarabel's DefaultSolver on ``data`` (constructed and solved here: both are timed)."""
+#: named Clarabel tunings of the convex method (parameter ``tuning``, recorded in the method
+#: label; a preset's tolerances are never changed by them). ``fast``: no iterative refinement
+#: of the KKT solves (measured: the refinement is 30–50 % of Clarabel's time on these
+#: problems; durations unchanged to 1e-9).
+CLARABEL_TUNINGS: dict[str, dict] = {"default": {}, "fast": {"iterative_refinement_enable": False}}
+
+
+def clarabel_solver(data: SocpData, options: dict):
+    """Clarabel's DefaultSolver constructed on ``data`` (its setup: equilibration, presolve,
+    the KKT's symbolic factorisation)."""
     import clarabel
     import scipy.sparse as sp
 
@@ -400,14 +408,30 @@ def solve_clarabel(data: SocpData, options: dict) -> ConicResult:
     cones = [clarabel.NonnegativeConeT(data.n_lin), clarabel.SecondOrderConeT(3)]
     cones = ([cones[0]] if data.n_lin else []) + [cones[1]] * data.n_cone
     nx = data.q.size
-    P = sp.csc_matrix((nx, nx))
-    sol = clarabel.DefaultSolver(P, data.q, data.G, data.h, cones, st).solve()
+    return clarabel.DefaultSolver(sp.csc_matrix((nx, nx)), data.q, data.G, data.h, cones, st)
+
+
+def clarabel_result(solver, setup_s: float = 0.0) -> ConicResult:
+    """``solver.solve()`` (each call starts from Clarabel's default initial point, so every
+    call does the same work) as a ConicResult; its own time is Clarabel's solve_time, which
+    counts Clarabel's setup too, less ``setup_s`` when the solver was built earlier."""
+    sol = solver.solve()
     status = str(sol.status).split(".")[-1]
     ok = status in ("Solved", "AlmostSolved")
     infeas = status in ("PrimalInfeasible", "AlmostPrimalInfeasible")
     return ConicResult(
-        np.asarray(sol.x), ok, infeas, status, int(sol.iterations), float(sol.solve_time)
+        np.asarray(sol.x),
+        ok,
+        infeas,
+        status,
+        int(sol.iterations),
+        max(float(sol.solve_time) - setup_s, 0.0),
     )
+
+
+def solve_clarabel(data: SocpData, options: dict) -> ConicResult:
+    """Clarabel's DefaultSolver on ``data``, constructed and solved here."""
+    return clarabel_result(clarabel_solver(data, options))
 
 
 def solve_ecos(data: SocpData, options: dict) -> ConicResult:
