@@ -108,6 +108,11 @@ METHODS = (
 )
 
 _SMALL = ["single_joint_trapezoid", "planar2r_spline", "planar2r_infeasible"]
+_LINES = [
+    i
+    for i, p in INSTANCES.items()
+    if len(p.get("waypoints") or []) == 2 and not p.get("torque_scale")
+]
 SUITES = {
     "quick": [
         {"instances": _SMALL + ["panda_spline"], "methods": ["toppra", "poly345", "cycloidal"]},
@@ -117,16 +122,33 @@ SUITES = {
             "backends": ["casadi:ipopt", "direct:clarabel-socp"],
         },
         {"instances": ["planar2r_spline", "planar2r_infeasible"], "methods": ["collocation"]},
+        {"instances": ["single_joint_trapezoid", "panda_spline"], "methods": ["drake_toppra"]},
+        {"instances": ["single_joint_trapezoid"], "methods": ["ruckig"]},
     ],
     "nightly": [
-        {
-            "instances": [i for i in INSTANCES if i != "panda_grid2000"],
-            "methods": ["toppra", "convex", "poly345", "cycloidal"],
+        {  # on the jerk-limited instances the second-order methods are listed as skipped
+            "instances": list(INSTANCES),
+            "methods": ["toppra", "convex", "poly345", "cycloidal", "drake_toppra"],
+            "repeat": 5,
+        },
+        {  # issue 15's speed target: Clarabel's named tuning and its construction in setup
+            "instances": ["ur5_line", "panda_grid200", "panda_grid1000"],
+            "methods": [
+                "convex(tuning=fast)",
+                "convex(build=setup)",
+                "convex(tuning=fast,build=setup)",
+            ],
+            "backends": ["direct:clarabel-socp"],
             "repeat": 5,
         },
         {
-            "instances": ["panda_grid2000"],
-            "methods": ["toppra", "convex", "poly345", "cycloidal"],
+            "instances": ["planar2r_spline", "panda_spline", "ur5_line"],
+            "methods": ["drake_toppra(discretisation=collocation)"],
+            "repeat": 5,
+        },
+        {
+            "instances": list(ROBUSTNESS_INSTANCES),
+            "methods": ["toppra(normalise=false)"],
             "repeat": 5,
         },
         {
@@ -138,10 +160,15 @@ SUITES = {
                 "panda_grid50",
                 "panda_grid100",
                 "panda_grid200",
-            ],
+                "ur5_line",
+            ]
+            + list(JERK_INSTANCES)
+            + list(ROBUSTNESS_INSTANCES),
             "methods": ["collocation"],
             "repeat": 5,
         },
+        {"instances": ["ur5_line"], "methods": ["collocation(warm_start=path)"], "repeat": 5},
+        {"instances": _LINES + list(JERK_INSTANCES), "methods": ["ruckig"], "repeat": 5},
     ],
 }
 

@@ -1,7 +1,9 @@
-"""The ``min_time`` family's report section: the per-case table, the phase plane (s, ṡ) with
-the maximum-velocity curve, torque and speed over their limits along the motion, and duration
-and solve time over each grid-refinement sweep (instances that differ in ``gridpoints`` only,
-read from run.json's recorded parameters).
+"""The ``min_time`` family's report section: the per-case table (durations, gaps, the
+re-measured limit excesses including jerk, the solver's own time), each method's solve time
+beside toppra's on the same instance with what each timed region holds, Drake's TOPP-RA beside
+toppra, the phase plane (s, ṡ) with the maximum-velocity curve, torque and speed over their
+limits along the motion, and duration and solve time over each grid-refinement sweep
+(instances that differ in ``gridpoints`` only, read from run.json's recorded parameters).
 
 Drawn with the report's kit (``ctx``: report/section.py); imports no solver and nothing of
 the family's code.
@@ -10,6 +12,38 @@ the family's code.
 from __future__ import annotations
 
 import numpy as np
+
+#: where each method's timed solve begins and ends (what it does outside is in its setup)
+TIMED = (
+    "toppra: compute_parameterization + ParametrizeConstAccel (its constraints are evaluated "
+    "on the grid in setup, in the solver wrapper's constructor); drake_toppra: "
+    "SolvePathParameterization only (the plant is parsed or built once per robot and "
+    "process, and the Toppra object with its limit calls — where Drake evaluates the "
+    "constraints on the grid — is built in setup); convex: the solver's construction and "
+    "solve and the time law (the shared coefficients, normalised rows, pruning and CSC arrays "
+    "in setup; with build=setup Clarabel's construction moves to setup too); collocation: "
+    "Ipopt on the NLP built (and compiled) once per instance in setup, plus the toppra guess "
+    "with warm_start=path; ruckig: Ruckig.calculate (its input filled in setup); "
+    "poly345/cycloidal: the closed form and its torque bisection"
+)
+#: line styles that keep coinciding curves visible (toppra, convex and Drake overlap)
+LINESTYLES = ("-", "--", ":", "-.")
+
+
+def _pct4(v) -> str:
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return "–"
+    return "–" if not np.isfinite(v) else f"{v:+.4f} %"
+
+
+def _ratio(v) -> str:
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return "–"
+    return "–" if not np.isfinite(v) else f"{v:.2f}×"
 
 
 def section(ctx) -> list:
@@ -21,21 +55,35 @@ def section(ctx) -> list:
                 "gridpoints",
                 "duration_s",
                 "gap_vs_best_pct",
+                "gap_vs_ref_pct",
                 "vel_violation",
                 "acc_violation",
+                "jerk_violation",
                 "torque_violation",
                 "path_deviation",
                 "endpoint_error",
+                "jerk_peak",
+                "solver_time_s",
             ],
             "Time-optimal motion along a path per case (medians over repeats): grid size, the "
-            "duration found and its gap to the instance's reference (a high-resolution toppra "
-            "solve), the largest relative excess of velocity, acceleration and torque limits "
-            "re-measured by sampling the output at 1 ms and recomputing τ with the numeric RNEA "
-            "(independent of the method's own model), deviation from the path and endpoint "
-            "error. Success = every violation below the settings' tolerance and the output on "
-            "the path.",
+            "duration found, its gap to the best verified duration (the closed-form optimum "
+            "where one exists, else a high-resolution toppra solve that passes the checks) and "
+            "to the method's own reference (path-domain methods: the same-grid problem at high "
+            "accuracy; collocation: the continuous reference; ruckig: the closed form), the "
+            "largest relative excess of velocity, acceleration, jerk and torque limits "
+            "re-measured by sampling the output every 1 ms (T/1000 for motions under 1 s; jerk: "
+            "forward differences of the re-sampled q̈, so the peak jerk of toppra/convex shows "
+            "their unbounded jerk) and recomputing τ with the numeric RNEA, deviation from the "
+            "path, endpoint error, and the time the solver itself reports beside the harness's "
+            "solve time. solved = feasible and within the stated gap of the method's own "
+            "reference; meets_task = feasible and within the instance's duration tolerance of "
+            "the best verified duration. Methods that cannot honour a jerk limit are skipped "
+            "on jerk-limited instances; an 'infeasible' answer where the suite holds a verified "
+            "trajectory is a failed claim.",
         )
     ]
+    out += _versus_toppra(ctx)
+    out += _drake_beside_toppra(ctx)
     multi = ctx.multi_backend(df)
     out += _phase_plane(ctx, multi)
     tinsts = [
@@ -54,6 +102,92 @@ def section(ctx) -> list:
     )
     out += _grid_sweeps(ctx, multi)
     return out
+
+
+def _toppra_medians(ctx, col: str) -> dict:
+    """instance -> median of ``col`` over toppra's default-settings runs (normalised, the
+    default backend), where toppra ran successfully."""
+    d = ctx.df
+    t = d[(d["method"] == ctx.methods("toppra")[0]) & (d["settings"] == "default")]
+    t = t[t["success"]]
+    return t.groupby("instance")[col].median().to_dict()
+
+
+def _versus_toppra(ctx) -> list:
+    """Each method's median solve time divided by toppra's on the same instance."""
+    d = ctx.df
+    solve = _toppra_medians(ctx, "solve_time_s")
+    d = d[d["instance"].isin(list(solve)) & (d["method"] != "toppra")]
+    if not len(d):
+        return []
+    d = d.assign(
+        _toppra_solve=d["instance"].map(solve),
+        _vs_toppra=d["solve_time_s"] / d["instance"].map(solve),
+    )
+    return [
+        ctx.metric_table(
+            [
+                "gridpoints",
+                "duration_s",
+                ("_toppra_solve", "toppra solve time", ctx.fmt_time),
+                ("_vs_toppra", "solve time ÷ toppra's", _ratio),
+                "solver_time_s",
+            ],
+            "Solve time beside toppra's (the median over repeats of the harness's "
+            "perf_counter_ns around solve(), divided by toppra's median on the same instance "
+            f"and settings; toppra's default wrapper, normalised). Timed regions — {TIMED}. "
+            "The solver's own reported time (Clarabel solve_time, which counts its setup; ECOS "
+            "runtime; Ipopt t_wall_total) is beside it.",
+            df=d,
+        )
+    ]
+
+
+def _drake_beside_toppra(ctx) -> list:
+    """Drake's TOPP-RA and toppra on the instances both ran: durations and solve times."""
+    d = ctx.df
+    (drake,) = ctx.methods("drake_toppra")
+    duration = ctx.metric("duration_s")
+    d = d[d["method"].str.startswith(drake)]
+    dur, solve = _toppra_medians(ctx, duration), _toppra_medians(ctx, "solve_time_s")
+    setup = _toppra_medians(ctx, "setup_time_s")
+    d = d[d["instance"].isin(list(dur)) & (d["status"] == "ok")]
+    if not len(d):
+        return []
+    d = d.assign(
+        _toppra_dur=d["instance"].map(dur),
+        _rel=100.0 * (d[duration] / d["instance"].map(dur) - 1.0),
+        _toppra_setup=d["instance"].map(setup),
+        _setup=d["setup_time_s"],
+        _toppra_solve=d["instance"].map(solve),
+        _vs_toppra=d["solve_time_s"] / d["instance"].map(solve),
+    )
+    return [
+        ctx.metric_table(
+            [
+                "gridpoints",
+                "duration_s",
+                ("_toppra_dur", "toppra duration", ctx.fmt_num),
+                ("_rel", "Drake vs toppra", _pct4),
+                ("_setup", "Drake setup", ctx.fmt_time),
+                ("_toppra_setup", "toppra setup", ctx.fmt_time),
+                ("_toppra_solve", "toppra solve time", ctx.fmt_time),
+                ("_vs_toppra", "Drake solve ÷ toppra's", _ratio),
+                "torque_violation",
+            ],
+            "Drake's TOPP-RA (peer) beside toppra on every instance both ran: durations, their "
+            "relative difference, setup and solve times (medians over repeats). Drake's timed "
+            "region is SolvePathParameterization alone; its setup holds the Toppra object and "
+            "its limit calls (where it evaluates the constraints on the grid) and, on the "
+            "first case of a robot in a worker, the plant's parse or build and Finalize. "
+            "toppra's timed region is its reachability passes and ParametrizeConstAccel; its "
+            "setup evaluates the constraints on the grid. Both impose the same Interpolation "
+            "discretisation, except that Drake repeats the last interval's own constraint at "
+            "the final grid point instead of imposing the final point's, which the re-sampled "
+            "torque check can see there.",
+            df=d,
+        )
+    ]
 
 
 def _phase_plane(ctx, multi: bool) -> list:
@@ -80,8 +214,14 @@ def _phase_plane(ctx, multi: bool) -> list:
             ph = s.get("curve2d/phase")
             if ph is not None and np.ndim(ph) == 2:
                 ph = np.asarray(ph, float)
+                st = dict(ctx.style(i), linestyle=LINESTYLES[i % len(LINESTYLES)])
                 ax.plot(
-                    ph[:, 0], ph[:, 1], lw=1.3, label=ctx.label(r[0], r[1], multi), **ctx.style(i)
+                    ph[:, 0],
+                    ph[:, 1],
+                    lw=2.4 - 0.3 * (i % 4),
+                    alpha=0.85,
+                    label=ctx.label(r[0], r[1], multi),
+                    **st,
                 )
         n = max(n, len(reps) + 1)
         ax.set_xlabel("s")
@@ -98,13 +238,15 @@ def _phase_plane(ctx, multi: bool) -> list:
         )
         if np.isfinite(top) and top > 0:
             ax.set_ylim(0, 1.6 * top)
-    ctx.legend(axes[-1], n)
+    axes[-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), ncol=1 + n // 25)
     return [
         ctx.figure(
             fig,
             "phase",
-            f"Phase plane (s, ṡ) of each method's motion with the maximum-velocity "
-            f"curve (MVC, dotted) where the method provides it; {ctx.rep_caption}.",
+            f"Phase plane (s, ṡ) of each method's motion with the maximum-velocity curve "
+            f"(MVC, dotted) where the method provides it; methods that solve the same "
+            f"discrete problem (toppra, convex, Drake) coincide, so each is drawn in its own "
+            f"line style and width; {ctx.rep_caption}.",
         )
     ]
 
@@ -130,8 +272,9 @@ def _grid_sweeps(ctx, multi: bool) -> list:
                 + (f" · {g[0][1]}…" if len(sweeps) > 1 else "")
                 + (f" · {s}" if s != "default" else "")
             )
-            a1.plot(h["_grid"], h["_dur"], marker="o", lw=1.3, label=lab, **ctx.style(k))
-            a2.plot(h["_grid"], h["_solve"], marker="o", lw=1.3, label=lab, **ctx.style(k))
+            st = dict(ctx.style(k), linestyle=LINESTYLES[k % len(LINESTYLES)])
+            a1.plot(h["_grid"], h["_dur"], marker="o", lw=1.3, label=lab, **st)
+            a2.plot(h["_grid"], h["_solve"], marker="o", lw=1.3, label=lab, **st)
             k += 1
     a1.set_xscale("log")
     a1.set_xlabel("grid points N")
@@ -142,7 +285,8 @@ def _grid_sweeps(ctx, multi: bool) -> list:
     a2.set_ylabel("solve time [s]")
     for a in (a1, a2):
         a.grid(alpha=0.3, which="both")
-    ctx.legend(a2, k)
+    # the legend outside the axes: inside it covered the collocation curve
+    a2.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), ncol=1 + k // 25)
     names = ", ".join("`" + "`, `".join(i for _, i in g) + "`" for g in sweeps)
     return [
         ctx.figure(
