@@ -230,10 +230,10 @@ def evaluate(ctx: Ctx, out: MinTimeOutput) -> Outcome:
     metrics["gap_vs_best_pct"] = _pct(T, best)
     feasible = not chk.fails
     notes = list(chk.fails)
-    solved = meets = False
-    metrics["gap_vs_ref_pct"] = math.nan
+    meets = False
+    near, metrics["gap_vs_ref_pct"], why = _solved(ctx, inst, T)
+    solved = feasible and near
     if feasible:
-        solved, metrics["gap_vs_ref_pct"], why = _solved(ctx, inst, T)
         if why:
             notes.append("not solved: " + why)
         gap = metrics["gap_vs_best_pct"]

@@ -218,8 +218,8 @@ def _phase_plane(ctx, multi: bool) -> list:
                 ax.plot(
                     ph[:, 0],
                     ph[:, 1],
-                    lw=2.4 - 0.3 * (i % 4),
-                    alpha=0.85,
+                    lw=max(0.9, 3.6 - 0.55 * i),  # later curves thinner: nested, all visible
+                    alpha=0.9,
                     label=ctx.label(r[0], r[1], multi),
                     **st,
                 )
@@ -246,7 +246,8 @@ def _phase_plane(ctx, multi: bool) -> list:
             f"Phase plane (s, ṡ) of each method's motion with the maximum-velocity curve "
             f"(MVC, dotted) where the method provides it; methods that solve the same "
             f"discrete problem (toppra, convex, Drake) coincide, so each is drawn in its own "
-            f"line style and width; {ctx.rep_caption}.",
+            f"line style and a width that decreases in drawing order (a thin line inside a "
+            f"thick one is the same curve); {ctx.rep_caption}.",
         )
     ]
 
