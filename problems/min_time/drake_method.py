@@ -282,7 +282,9 @@ def prepare_drake_toppra(ctx: Ctx) -> Callable[[], MinTimeOutput]:
         "interpolation": ToppraDiscretization.kInterpolation,
         "collocation": ToppraDiscretization.kCollocation,
     }[disc]
-    tp = Toppra(path, dp.plant, np.linspace(0.0, 1.0, N))
+    # the grid's ends must equal the path's exactly (a DRAKE_DEMAND aborts the process
+    # otherwise); chord-length knots can end at 1 − 1e-16
+    tp = Toppra(path, dp.plant, np.linspace(path.start_time(), path.end_time(), N))
     if inst.qd_max is not None:
         v = dp.to_drake(inst.qd_max)
         tp.AddJointVelocityLimit(-v, v)
