@@ -48,12 +48,13 @@ def _ratio(v) -> str:
 
 def section(ctx) -> list:
     """Blocks of the quality section (``ctx`` is a report.section.SectionContext)."""
-    df = ctx.df
+    df = _with_toppra_columns(ctx)
     out = [
         ctx.metric_table(
             [
                 "gridpoints",
                 "duration_s",
+                ("_vs_toppra_pct", "Δ vs toppra", _pct4),
                 "gap_vs_best_pct",
                 "gap_vs_ref_pct",
                 "vel_violation",
@@ -64,31 +65,35 @@ def section(ctx) -> list:
                 "endpoint_error",
                 "jerk_peak",
                 "solver_time_s",
+                ("_solve_vs_toppra", "solve ÷ toppra's", _ratio),
             ],
             "Time-optimal motion along a path per case (medians over repeats): grid size, the "
-            "duration found, its gap to the best verified duration (the closed-form optimum "
-            "where one exists, else a high-resolution toppra solve that passes the checks) and "
-            "to the method's own reference (path-domain methods: the same-grid problem at high "
-            "accuracy; collocation: the continuous reference; ruckig: the closed form), the "
-            "largest relative excess of velocity, acceleration, jerk and torque limits "
-            "re-measured by sampling the output every 1 ms (T/1000 for motions under 1 s; jerk: "
-            "forward differences of the re-sampled q̈, so the peak jerk of toppra/convex shows "
-            "their unbounded jerk) and recomputing τ with the numeric RNEA, deviation from the "
-            "path, endpoint error, and the time the solver itself reports beside the harness's "
-            "solve time. solved = feasible and within the stated gap of the method's own "
-            "reference; meets_task = feasible and within the instance's duration tolerance of "
-            "the best verified duration. Methods that cannot honour a jerk limit are skipped "
-            "on jerk-limited instances; an 'infeasible' answer where the suite holds a verified "
-            "trajectory is a failed claim.",
+            "duration found, its difference to toppra's on the same instance, its gap to the "
+            "best verified duration (the closed-form optimum where one exists, else a "
+            "high-resolution toppra solve that passes the checks) and to the method's own "
+            "reference (path-domain methods: the same-grid problem at high accuracy; "
+            "collocation: the continuous reference; ruckig: the closed form), the largest "
+            "relative excess of velocity, acceleration, jerk and torque limits re-measured by "
+            "sampling the output every 1 ms (T/1000 for motions under 1 s; jerk: forward "
+            "differences of the re-sampled q̈, so the peak jerk of toppra/convex shows their "
+            "unbounded jerk) and recomputing τ with the numeric RNEA, deviation from the path, "
+            "endpoint error, the time the solver itself reports (Clarabel solve_time, which "
+            "counts its setup; ECOS runtime; Ipopt t_wall_total), and the median solve time "
+            "divided by toppra's median on the same instance and settings. solved = feasible "
+            "and within the stated gap of the method's own reference; meets_task = feasible "
+            "and within the instance's duration tolerance of the best verified duration. "
+            "Methods that cannot honour a jerk limit are skipped on jerk-limited instances; an "
+            "'infeasible' answer where the suite holds a verified trajectory is a failed "
+            f"claim. Timed regions — {TIMED}.",
+            df=df,
         )
     ]
-    out += _versus_toppra(ctx)
-    out += _drake_beside_toppra(ctx)
-    multi = ctx.multi_backend(df)
+    out += _drake_summary(ctx, df)
+    multi = ctx.multi_backend(ctx.df)
     out += _phase_plane(ctx, multi)
     tinsts = [
         i
-        for i in ctx.instances(df, 50)
+        for i in ctx.instances(ctx.df, 50)
         if any(k[0] == i and "ts/tau_ratio" in v for k, v in ctx.series.items())
     ]
     out += ctx.ts_figures(
@@ -104,88 +109,51 @@ def section(ctx) -> list:
     return out
 
 
-def _toppra_medians(ctx, col: str) -> dict:
-    """instance -> median of ``col`` over toppra's default-settings runs (normalised, the
-    default backend), where toppra ran successfully."""
+def _with_toppra_columns(ctx):
+    """The run's rows with toppra's median duration, solve and setup time on the same
+    instance and settings (toppra, default parameters, where it ran and passed the checks)
+    and the ratios to them."""
     d = ctx.df
-    t = d[(d["method"] == ctx.methods("toppra")[0]) & (d["settings"] == "default")]
-    t = t[t["success"]]
-    return t.groupby("instance")[col].median().to_dict()
-
-
-def _versus_toppra(ctx) -> list:
-    """Each method's median solve time divided by toppra's on the same instance."""
-    d = ctx.df
-    solve = _toppra_medians(ctx, "solve_time_s")
-    d = d[d["instance"].isin(list(solve)) & (d["method"] != "toppra")]
-    if not len(d):
-        return []
-    d = d.assign(
-        _toppra_solve=d["instance"].map(solve),
-        _vs_toppra=d["solve_time_s"] / d["instance"].map(solve),
-    )
-    return [
-        ctx.metric_table(
-            [
-                "gridpoints",
-                "duration_s",
-                ("_toppra_solve", "toppra solve time", ctx.fmt_time),
-                ("_vs_toppra", "solve time ÷ toppra's", _ratio),
-                "solver_time_s",
-            ],
-            "Solve time beside toppra's (the median over repeats of the harness's "
-            "perf_counter_ns around solve(), divided by toppra's median on the same instance "
-            f"and settings; toppra's default wrapper, normalised). Timed regions — {TIMED}. "
-            "The solver's own reported time (Clarabel solve_time, which counts its setup; ECOS "
-            "runtime; Ipopt t_wall_total) is beside it.",
-            df=d,
-        )
-    ]
-
-
-def _drake_beside_toppra(ctx) -> list:
-    """Drake's TOPP-RA and toppra on the instances both ran: durations and solve times."""
-    d = ctx.df
-    (drake,) = ctx.methods("drake_toppra")
+    (toppra,) = ctx.methods("toppra")
     duration = ctx.metric("duration_s")
-    d = d[d["method"].str.startswith(drake)]
-    dur, solve = _toppra_medians(ctx, duration), _toppra_medians(ctx, "solve_time_s")
-    setup = _toppra_medians(ctx, "setup_time_s")
-    d = d[d["instance"].isin(list(dur)) & (d["status"] == "ok")]
+    t = d[(d["method"] == toppra) & (d["status"] == "ok")]
+    key = ["instance", "settings"]
+    med = t.groupby(key)[[duration, "solve_time_s", "setup_time_s"]].median()
+    med.columns = ["_t_dur", "_t_solve", "_t_setup"]
+    d = d.join(med, on=key)
+    return d.assign(
+        _vs_toppra_pct=100.0 * (d[duration] / d["_t_dur"] - 1.0),
+        _solve_vs_toppra=d["solve_time_s"] / d["_t_solve"],
+    )
+
+
+def _drake_summary(ctx, df) -> list:
+    """One paragraph: Drake's TOPP-RA beside toppra over the instances both ran."""
+    (drake,) = ctx.methods("drake_toppra")
+    d = df[(df["method"] == drake) & (df["status"] == "ok") & df["_t_dur"].notna()]
     if not len(d):
         return []
-    d = d.assign(
-        _toppra_dur=d["instance"].map(dur),
-        _rel=100.0 * (d[duration] / d["instance"].map(dur) - 1.0),
-        _toppra_setup=d["instance"].map(setup),
-        _setup=d["setup_time_s"],
-        _toppra_solve=d["instance"].map(solve),
-        _vs_toppra=d["solve_time_s"] / d["instance"].map(solve),
-    )
+    g = d.groupby("instance").median(numeric_only=True)
+    rel = g["_vs_toppra_pct"].abs()
+    worst = rel.idxmax()
+    ok = d.groupby("instance")["solved"].mean()
     return [
-        ctx.metric_table(
-            [
-                "gridpoints",
-                "duration_s",
-                ("_toppra_dur", "toppra duration", ctx.fmt_num),
-                ("_rel", "Drake vs toppra", _pct4),
-                ("_setup", "Drake setup", ctx.fmt_time),
-                ("_toppra_setup", "toppra setup", ctx.fmt_time),
-                ("_toppra_solve", "toppra solve time", ctx.fmt_time),
-                ("_vs_toppra", "Drake solve ÷ toppra's", _ratio),
-                "torque_violation",
-            ],
-            "Drake's TOPP-RA (peer) beside toppra on every instance both ran: durations, their "
-            "relative difference, setup and solve times (medians over repeats). Drake's timed "
-            "region is SolvePathParameterization alone; its setup holds the Toppra object and "
-            "its limit calls (where it evaluates the constraints on the grid) and, on the "
-            "first case of a robot in a worker, the plant's parse or build and Finalize. "
-            "toppra's timed region is its reachability passes and ParametrizeConstAccel; its "
-            "setup evaluates the constraints on the grid. Both impose the same Interpolation "
-            "discretisation, except that Drake repeats the last interval's own constraint at "
-            "the final grid point instead of imposing the final point's, which the re-sampled "
-            "torque check can see there.",
-            df=d,
+        ctx.para(
+            f"Drake's TOPP-RA (peer, `{drake}`, Interpolation discretisation) beside toppra on "
+            f"the {len(g)} instances both ran: durations agree within {rel.max():.4f} % "
+            f"(largest on `{worst}`; target 0.1 %); Drake's median solve time is "
+            f"{g['_solve_vs_toppra'].median():.2f}× toppra's (from "
+            f"{g['_solve_vs_toppra'].min():.2f}× to {g['_solve_vs_toppra'].max():.2f}×), its "
+            f"median setup {ctx.fmt_time(g['setup_time_s'].median())} against toppra's "
+            f"{ctx.fmt_time(g['_t_setup'].median())}. Drake's timed region is "
+            "SolvePathParameterization alone; its setup holds the Toppra object and its limit "
+            "calls (where it evaluates the constraints on the grid) and, on the first case of a "
+            "robot in a worker, the plant's parse or build and Finalize; toppra's timed region "
+            "is its reachability passes and ParametrizeConstAccel, its setup the constraint "
+            "evaluation. Drake's answer passes the suite's checks on "
+            f"{int((ok > 0.5).sum())} of them: it repeats the last interval's own constraint "
+            "at the final grid point instead of imposing the final point's, so decelerating "
+            "into the end the re-sampled torque can exceed the limit there."
         )
     ]
 
