@@ -30,20 +30,21 @@ TIMED = (
 LINESTYLES = ("-", "--", ":", "-.")
 
 
-def _pct4(v) -> str:
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        return "–"
-    return "–" if not np.isfinite(v) else f"{v:+.4f} %"
+def _formatter(spec: str, suffix: str):
+    """A cell formatter: ``format(v, spec) + suffix``, '–' for a missing or non-finite value."""
+
+    def fmt(v) -> str:
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            return "–"
+        return "–" if not np.isfinite(v) else format(v, spec) + suffix
+
+    return fmt
 
 
-def _ratio(v) -> str:
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        return "–"
-    return "–" if not np.isfinite(v) else f"{v:.2f}×"
+_pct4 = _formatter("+.4f", " %")
+_ratio = _formatter(".2f", "×")
 
 
 def section(ctx) -> list:
