@@ -97,9 +97,10 @@ def test_limits_summary_and_list_instances_show_what_applies():
         check=False,
     )
     assert out.returncode == 0, out.stderr
-    line = next(x for x in out.stdout.splitlines() if x.strip().startswith("single_joint_trapez"))
-    after = out.stdout.splitlines()[out.stdout.splitlines().index(line) + 1]
-    assert "limits: velocity 1.5 rad/s; acceleration 2 rad/s²; jerk none; torque none" in after
+    lines = out.stdout.splitlines()
+    at = lines.index('name = "single_joint_trapezoid"')
+    shown = next(x for x in lines[at:] if x.startswith("# limits:"))
+    assert shown == "# limits: velocity 1.5 rad/s; acceleration 2 rad/s²; jerk none; torque none"
 
 
 def test_codegen_cache_and_probe_are_one_engine_helper():

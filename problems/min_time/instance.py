@@ -33,7 +33,7 @@ from problems.min_time.path_data import (
 )
 from problems.min_time.reference import known_optimum
 from problems.min_time.trajectory import NaturalSpline, joint_motion
-from problems.robots import Robot, list_robots, load_robot
+from problems.robots import Robot, load_robot
 
 
 @dataclass
@@ -82,9 +82,7 @@ class MinTimeInstance:
 
 
 PARAMS = (
-    Param(
-        "robot", "str", "planar2r", "robot model (problems/robots/)", choices=tuple(list_robots())
-    ),
+    Param("robot", "robot", "planar2r", "robot: a name or a [[robot]] table (problems/robots/)"),
     Param(
         "waypoints",
         "list[list[float]]",
@@ -157,7 +155,7 @@ PARAMS = (
         "float",
         None,
         "joint torque limit as a multiple of the robot's tau_max (0 = no torque limit; unset: "
-        "1 when the robot has dynamics, else none)",
+        "1 when the robot has dynamics and a torque limit on every joint, else none)",
         min=0.0,
     ),
     Param(
@@ -249,10 +247,12 @@ def _acceleration(p: dict, robot: Robot) -> np.ndarray | None:
 
 
 def _torque(p: dict, robot: Robot) -> np.ndarray | None:
-    """torque_scale × tau_max (unset: 1 when the robot has dynamics, else none)."""
+    """torque_scale × tau_max (unset: 1 when the robot has dynamics and a torque limit on
+    every joint, else none)."""
+    has = robot.has_dynamics and robot.has_torque_limits
     k = p.get("torque_scale")
-    k = (1.0 if robot.has_dynamics else 0.0) if k is None else float(k)
-    return k * robot.tau_max if k > 0 and robot.has_dynamics else None
+    k = (1.0 if has else 0.0) if k is None else float(k)
+    return k * robot.tau_max if k > 0 and has else None
 
 
 def scaled_waypoints(W: np.ndarray, scale: float) -> np.ndarray:
@@ -297,14 +297,7 @@ def validate(p: dict) -> None:
         raise ValueError("consecutive 'waypoints' must differ")
     for i, w in enumerate(W):
         if not robot.within_limits(w):
-            bad = [
-                f"joint {j + 1} = {w[j]:.6g} not in [{robot.q_min[j]:.6g}, {robot.q_max[j]:.6g}]"
-                for j in range(n)
-                if not robot.q_min[j] - 1e-9 <= w[j] <= robot.q_max[j] + 1e-9
-            ]
-            raise ValueError(
-                f"waypoint {i} is outside robot {robot.name}'s joint limits: " + "; ".join(bad)
-            )
+            raise ValueError(f"waypoint {i}: {robot.limit_violation(w)} (robot {robot.name})")
     for key in ("acceleration_limit", "velocity_limit", "jerk_limit"):
         a = p.get(key)
         if isinstance(a, list) and len(a) != n:
@@ -327,8 +320,18 @@ def validate(p: dict) -> None:
             f"robot {robot.name} publishes no acceleration limits, so 'acceleration_scale' "
             "cannot apply; give 'acceleration_limit' (rad/s²) instead"
         )
-    if (p.get("torque_scale") or 0.0) > 0 and not robot.has_dynamics:
-        raise ValueError(f"robot {robot.name} has no dynamics, so 'torque_scale' must be 0")
+    if (p.get("torque_scale") or 0.0) > 0 and not (robot.has_dynamics and robot.has_torque_limits):
+        lacks = "no dynamics" if not robot.has_dynamics else "no torque limit on every joint"
+        raise ValueError(f"robot {robot.name} has {lacks}, so 'torque_scale' must be 0")
+    if (
+        p.get("velocity_limit") is None
+        and p["velocity_scale"] > 0
+        and not robot.has_velocity_limits
+    ):
+        raise ValueError(
+            f"robot {robot.name} has no velocity limit on every joint (give qd_max in its "
+            "[[robot]] table, or velocity_limit), so 'velocity_scale' must be 0"
+        )
     if _torque(p, robot) is not None and p["scale"] != 1.0:
         raise ValueError(
             "'scale' applies to kinematic limits only: a torque limit does not scale with "
