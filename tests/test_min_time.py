@@ -172,15 +172,82 @@ def test_poly345_is_20_1_percent_slower_on_acceleration_limited_line():
 # ---------------------------------------------------------------- grid convergence
 
 
+def _toppra_called_directly(instance: str, gridpoints: int, **over) -> float:
+    """toppra's own API, the way its users call it, on the instance's definition read here:
+    scipy's natural cubic spline through the waypoints on chord-length knots (through
+    ``toppra.SplineInterpolator``), the limits computed from the robot's published
+    qd_max / tau_max and the instance's scales, pinocchio's RNEA, TOPPRA with
+    ParametrizeConstAccel on a uniform grid. Independent of the suite's toppra wrapper, its
+    normalisation and its spline."""
+    import pinocchio as pin
+    import toppra as ta
+    import toppra.algorithm as algo
+    from toppra import constraint
+
+    from problems.robots import load_robot
+
+    p = dict(mt.INSTANCES[instance], **over)
+    robot = load_robot(p["robot"])
+    W = np.asarray(p["waypoints"], float)
+    seg = np.linalg.norm(np.diff(W, axis=0), axis=1)
+    path = ta.SplineInterpolator(np.r_[0, np.cumsum(seg)] / seg.sum(), W, bc_type="natural")
+    cons = []
+    if p.get("velocity_scale", 1.0) > 0:
+        v = p.get("velocity_scale", 1.0) * robot.qd_max
+        cons.append(constraint.JointVelocityConstraint(np.vstack([-v, v]).T))
+    if p.get("acceleration_limit") is not None:
+        a = np.broadcast_to(np.asarray(p["acceleration_limit"], float), (robot.n,))
+        cons.append(
+            constraint.JointAccelerationConstraint(
+                np.vstack([-a, a]).T, constraint.DiscretizationType.Interpolation
+            )
+        )
+    if p.get("torque_scale"):
+        e = p["torque_scale"] * robot.tau_max
+        model = robot.model
+        data = model.createData()
+
+        def inv_dyn(q, qd, qdd):
+            return pin.rnea(model, data, q, qd, qdd)
+
+        cons.append(
+            constraint.JointTorqueConstraint(
+                inv_dyn,
+                np.vstack([-e, e]).T,
+                np.zeros(robot.n),
+                constraint.DiscretizationType.Interpolation,
+            )
+        )
+    alg = algo.TOPPRA(
+        cons, path, gridpoints=np.linspace(0, 1, gridpoints), parametrizer="ParametrizeConstAccel"
+    )
+    return float(alg.compute_trajectory(0, 0).duration)
+
+
+@pytest.mark.parametrize("instance", ["planar2r_accel", "panda_spline", "puma560_spline"])
+def test_suite_toppra_and_convex_equal_toppra_called_directly(instance):
+    """The suite's toppra (normalised, its own spline and limits) and its convex SOCP on the
+    same grid reach the duration of toppra's own API called on the instance's definition."""
+    ref = _toppra_called_directly(instance, 1000)
+    t = row(instance, "toppra", gridpoints=1000)
+    c = row(instance, "convex", "direct:clarabel-socp", gridpoints=1000)
+    for r in (t, c):
+        assert r["status"] == "ok" and r["success"], (r["method"], r["message"])
+        assert r["duration_s"] == pytest.approx(ref, rel=1e-3), r["method"]
+
+
 def test_durations_converge_as_grid_is_refined():
+    """toppra's duration approaches the continuous optimum at about first order in N, the
+    limit taken from two other algorithms: the convex SOCP at 4000 grid points and the
+    collocation (a time-domain NLP, no path grid) at 1000 time nodes."""
     grids = (50, 100, 200, 500, 1000, 2000)
     T = np.array([row("planar2r_spline", "toppra", gridpoints=n)["duration_s"] for n in grids])
-    ref = run_inline(FAM, "planar2r_spline", "toppra", overrides={"gridpoints": 2000})
-    inst = mt.build(
-        get_family(FAM).resolve_params(dict(mt.INSTANCES["planar2r_spline"], gridpoints=2000), "t")
-    )
-    T_inf = inst.ref_duration  # 4000 points
-    assert ref.row["status"] == "ok"
+    socp = row("planar2r_spline", "convex", "direct:clarabel-socp", gridpoints=4000)
+    coll = row("planar2r_spline", "collocation", gridpoints=1000)
+    for r in (socp, coll):
+        assert r["status"] == "ok" and r["success"], (r["method"], r["message"])
+    T_inf = socp["duration_s"]
+    assert coll["duration_s"] == pytest.approx(T_inf, rel=1e-3)
     err = np.abs(T - T_inf)
     assert np.all(np.diff(err) < 0)  # monotone convergence
     assert err[-1] < 0.2 * err[0]

@@ -26,8 +26,8 @@ TIMED = (
     "with warm_start=path; ruckig: Ruckig.calculate (its input filled in setup); "
     "poly345/cycloidal: the closed form and its torque bisection"
 )
-#: line styles that keep coinciding curves visible (toppra, convex and Drake overlap)
-LINESTYLES = ("-", "--", ":", "-.")
+#: curves per panel a reader tells apart by their legend (the report kit's rule)
+MAX_CURVES = 8
 
 
 def _formatter(spec: str, suffix: str):
@@ -171,7 +171,7 @@ def _phase_plane(ctx, multi: bool) -> list:
     fig, axes = ctx.subplots(len(insts), ncols=3, w=4.4, h=3.3)
     n = 0
     for ax, inst in zip(axes, insts):
-        reps = ctx.representatives(df[df["instance"] == inst])
+        reps = ctx.representatives(df[df["instance"] == inst])[: MAX_CURVES - 1]  # + MVC
         mvc_done = False
         for i, r in enumerate(reps):
             s = ctx.series.get((inst, *r), {})
@@ -183,14 +183,13 @@ def _phase_plane(ctx, multi: bool) -> list:
             ph = s.get("curve2d/phase")
             if ph is not None and np.ndim(ph) == 2:
                 ph = np.asarray(ph, float)
-                st = dict(ctx.style(i), linestyle=LINESTYLES[i % len(LINESTYLES)])
                 ax.plot(
                     ph[:, 0],
                     ph[:, 1],
-                    lw=max(0.9, 3.6 - 0.55 * i),  # later curves thinner: nested, all visible
+                    lw=ctx.width(i),  # later curves thinner: nested, all visible
                     alpha=0.9,
                     label=ctx.label(r[0], r[1], multi),
-                    **st,
+                    **ctx.style(i),
                 )
         n = max(n, len(reps) + 1)
         ax.set_xlabel("s")
@@ -207,7 +206,7 @@ def _phase_plane(ctx, multi: bool) -> list:
         )
         if np.isfinite(top) and top > 0:
             ax.set_ylim(0, 1.6 * top)
-    axes[-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), ncol=1 + n // 25)
+    ctx.legend(axes[-1], n)
     return [
         ctx.figure(
             fig,
@@ -229,7 +228,7 @@ def _grid_sweeps(ctx, multi: bool) -> list:
     if not sweeps:
         return []
     fig, (a1, a2) = ctx.plt.subplots(1, 2, figsize=(11, 4))
-    k = 0
+    curves = []
     for g in sweeps:
         grid_of = {inst: n for n, inst in g}
         d = df[df["instance"].isin(list(grid_of))]
@@ -242,10 +241,13 @@ def _grid_sweeps(ctx, multi: bool) -> list:
                 + (f" · {g[0][1]}…" if len(sweeps) > 1 else "")
                 + (f" · {s}" if s != "default" else "")
             )
-            st = dict(ctx.style(k), linestyle=LINESTYLES[k % len(LINESTYLES)])
-            a1.plot(h["_grid"], h["_dur"], marker="o", lw=1.3, label=lab, **st)
-            a2.plot(h["_grid"], h["_solve"], marker="o", lw=1.3, label=lab, **st)
-            k += 1
+            curves.append((lab, h))
+    # at most MAX_CURVES curves a reader tells apart: the fastest ones by median solve time
+    curves.sort(key=lambda c: float(np.nanmedian(c[1]["_solve"])))
+    left = curves[MAX_CURVES:]
+    for k, (lab, h) in enumerate(curves[:MAX_CURVES]):
+        a1.plot(h["_grid"], h["_dur"], marker="o", lw=ctx.width(k), label=lab, **ctx.style(k))
+        a2.plot(h["_grid"], h["_solve"], marker="o", lw=ctx.width(k), label=lab, **ctx.style(k))
     a1.set_xscale("log")
     a1.set_xlabel("grid points N")
     a1.set_ylabel("duration [s]")
@@ -255,8 +257,12 @@ def _grid_sweeps(ctx, multi: bool) -> list:
     a2.set_ylabel("solve time [s]")
     for a in (a1, a2):
         a.grid(alpha=0.3, which="both")
-    # the legend outside the axes: inside it covered the collocation curve
-    a2.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), ncol=1 + k // 25)
+    ctx.legend(a2, min(len(curves), MAX_CURVES))  # outside the axes
+    more = (
+        f"; {len(left)} slower curves left out ({', '.join(c[0] for c in left)}: see the table)"
+        if left
+        else ""
+    )
     names = ", ".join("`" + "`, `".join(i for _, i in g) + "`" for g in sweeps)
     return [
         ctx.figure(
@@ -265,6 +271,6 @@ def _grid_sweeps(ctx, multi: bool) -> list:
             "Duration found (left) and solve time (right, perf_counter_ns, median over "
             "repeats) against the number of grid points N, per method and backend, over the "
             f"instances that differ in their grid only ({names}); unsuccessful runs are drawn "
-            "too (see the table for their status).",
+            f"too (see the table for their status){more}.",
         )
     ]
