@@ -274,6 +274,11 @@ def test_jerk_limited_spline_every_successful_method_passes_the_checks():
         for k in ("jerk_violation", "acc_violation", "vel_violation"):
             assert r[k] <= 1e-3, (m, k)
     assert rows[NOCG]["duration_s"] < rows["poly345"]["duration_s"]
+    # the only verified duration is poly345's, an upper bound: it credits no method with the
+    # task (poly345 would meet it against itself; the collocation is 30 % shorter)
+    for m in (NOCG, "poly345"):
+        assert not rows[m]["meets_task"] and "task not judged" in rows[m]["message"], m
+    assert rows[NOCG]["gap_vs_best_pct"] < -20.0
     # the suite's jerk check against an independent one, on the collocation trajectory
     params = fam.resolve_params(dict(mt.INSTANCES["panda_spline_jerk"], gridpoints=300), "t")
     inst = mt.build(params)

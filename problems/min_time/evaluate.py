@@ -73,7 +73,9 @@ SOLVED_DOC = (
 )
 MEETS_TASK_DOC = (
     "feasible after re-sampling, and the duration gap to the best verified duration (the "
-    "closed-form optimum where one exists) within the instance's duration_tolerance (%)"
+    "closed-form optimum where one exists, else a verified high-resolution toppra solve) "
+    "within the instance's duration_tolerance (%); never met where the only verified duration "
+    "is a scaled baseline's (an upper bound: the jerk-limited curve)"
 )
 
 
@@ -105,6 +107,10 @@ def verified_baselines(inst: MinTimeInstance) -> dict[str, float]:
     return _cached(inst, "baselines", make)
 
 
+#: the end of best_verified's source when it is a scaled baseline (an upper bound only)
+BASELINE_SOURCE = ", verified baseline (upper bound)"
+
+
 def best_verified(inst: MinTimeInstance) -> tuple[float, str]:
     """(T, what it is) of the best verified duration of the instance."""
     if math.isfinite(inst.known_optimum):
@@ -114,7 +120,7 @@ def best_verified(inst: MinTimeInstance) -> tuple[float, str]:
     vb = verified_baselines(inst)
     if vb:
         form = min(vb, key=vb.get)
-        return vb[form], f"{form}, verified"
+        return vb[form], f"{form}{BASELINE_SOURCE}"
     return math.nan, ""
 
 
@@ -238,7 +244,15 @@ def evaluate(ctx: Ctx, out: MinTimeOutput) -> Outcome:
             notes.append("not solved: " + why)
         gap = metrics["gap_vs_best_pct"]
         meets = math.isfinite(gap) and gap <= inst.duration_tolerance
-        if not meets:
+        if meets and best_src.endswith(BASELINE_SOURCE):
+            # a scaled baseline bounds the optimum from above only: being near it says
+            # nothing of the gap to the optimum (panda_spline_jerk: collocation is 32 % below)
+            meets = False
+            notes.append(
+                f"task not judged: the only verified duration is a baseline's ({best_src}, an "
+                "upper bound on the optimum), no optimum-grade reference"
+            )
+        elif not meets:
             notes.append(
                 f"task not met: gap {gap:.3g} % to the best verified duration ({best_src}) > "
                 f"{inst.duration_tolerance:g} %"
