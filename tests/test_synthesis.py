@@ -1,8 +1,9 @@
 """Family synthesis: four-bar function generators (seed §4.6, issue 6).
 
 References are independent of the code under test: numpy.linalg.lstsq / solve, scipy's
-fsolve on the loop closure 4.55, scipy's lsq_linear for bounded least squares, and link
-lengths re-measured on the drawn linkage.
+fsolve on the loop closure 4.55, scipy's lsq_linear for bounded least squares, scipy's
+least_squares and SLSQP for the structural NLPs, and link lengths re-measured on the drawn
+linkage.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import fsolve, lsq_linear
+from scipy.optimize import fsolve, least_squares, lsq_linear, minimize
 
 from bench.case import run_inline
 from bench.registry import Ctx, InputError, get_family
@@ -199,37 +200,75 @@ def test_lengths_and_grashof():
 # ------------------------------------------------------------------------------ NLPs
 
 
-def _measure(row, kind):
-    return row["structural_error_rms_deg"] if kind == "rms" else row["structural_error_max_deg"]
+def _phi(k, psi, branch: int) -> np.ndarray:
+    """φ from Freudenstein's equation k1 + k2 cos φ − k3 cos ψ = cos(φ − ψ) (4.55–4.57), written
+    as A cos φ + B sin φ + C = 0 and solved on ``branch`` — the test's own output angle."""
+    A, B, C = k[1] - np.cos(psi), -np.sin(psi), k[0] - k[2] * np.cos(psi)
+    return np.arctan2(B, A) + branch * np.arccos(np.clip(-C / np.hypot(A, B), -1.0, 1.0))
+
+
+def _err_deg(k, task, branch: int) -> np.ndarray:
+    d = _phi(k, task.psi, branch) - task.phi
+    return np.degrees(np.arctan2(np.sin(d), np.cos(d)))
+
+
+def _scipy_references(task) -> tuple[np.ndarray, float, np.ndarray, float]:
+    """The two structural NLPs solved by other algorithms of another library from the same LS
+    start, on the start's branch, within the same box on k: the RMS by scipy's trust-region
+    least squares, the maximum by SLSQP on the epigraph (min t, −t ≤ e_k ≤ t)."""
+    k0 = np.array(task.k_lstsq, float)
+    br = fb.best_branch(k0, task.psi, task.phi)
+    lo, hi = qp_bounds(np.where(k0 < 0, -1.0, 1.0))
+    x0 = np.clip(k0, lo, hi)
+    ls = least_squares(
+        lambda k: _err_deg(k, task, br) / math.sqrt(task.m),
+        x0,
+        bounds=(lo, hi),
+        xtol=1e-14,
+        ftol=1e-14,
+        gtol=1e-14,
+    )
+    rms = float(np.sqrt(np.mean(_err_deg(ls.x, task, br) ** 2)))
+    cons = [
+        {"type": "ineq", "fun": lambda x: x[3] - _err_deg(x[:3], task, br)},
+        {"type": "ineq", "fun": lambda x: x[3] + _err_deg(x[:3], task, br)},
+    ]
+    mm = minimize(
+        lambda x: x[3],
+        np.r_[x0, np.abs(_err_deg(x0, task, br)).max()],
+        method="SLSQP",
+        constraints=cons,
+        bounds=[*zip(lo, hi), (0.0, None)],
+        options={"ftol": 1e-12, "maxiter": 500},
+    )
+    return ls.x, rms, mm.x[:3], float(np.abs(_err_deg(mm.x[:3], task, br)).max())
 
 
 @pytest.mark.parametrize("backend", ["casadi:ipopt", "casadi:sqpmethod"])
-def test_nlps_never_worse_than_their_least_squares_start(backend):
-    bad = []
+def test_nlps_reach_the_optimum_of_an_independent_solver(backend):
+    # every task whose LS start assembles: scipy's optimum there assembles with room to spare
+    # (margin ≫ the NLP's 1e-3), so the assembly constraints are inactive and both must find
+    # the same local optimum; the NLP's design is its own (improved) and beats the start
+    checked = 0
     for inst in FAM.instances:
-        ls = run_inline("synthesis", inst, "normal_equations").row
-        for method, kind in (("nlp_structural", "rms"), ("nlp_minimax", "max")):
-            row = run_inline("synthesis", inst, method, backend=backend).row
-            if ls["assembles"]:
-                ok = (
-                    row["status"] == "ok"
-                    and row["assembles"]
-                    and _measure(row, kind) <= _measure(ls, kind) + 1e-9
-                )
-            else:  # the LS start is infeasible: any answer must assemble, or fail clearly
-                ok = (row["status"] == "ok" and row["assembles"]) or row["status"] == "failed"
-            if not ok:
-                bad.append(
-                    (
-                        inst,
-                        method,
-                        row["status"],
-                        _measure(row, kind),
-                        _measure(ls, kind),
-                        row["message"],
-                    )
-                )
-    assert not bad, bad
+        task = _task(inst)
+        k0 = np.array(task.k_lstsq, float)
+        if task.m <= 3 or not (fb.assembly_margin(k0, task.psi_check) > 0).all():
+            continue
+        k_rms, rms, k_max, mx = _scipy_references(task)
+        grid = np.linspace(task.psi_check[0], task.psi_check[-1], 181)
+        assert fb.assembly_margin(k_rms, grid).min() > 0.05, inst
+        assert fb.assembly_margin(k_max, grid).min() > 0.05, inst
+        a = run_inline("synthesis", inst, "nlp_structural", backend=backend).row
+        b = run_inline("synthesis", inst, "nlp_minimax", backend=backend).row
+        # least squares converges tightly: both ways; SLSQP may stop a little above the optimum
+        assert abs(a["structural_error_rms_deg"] - rms) <= 1e-4 * rms, (inst, a["message"], rms)
+        assert b["structural_error_max_deg"] <= mx * (1 + 1e-4), (inst, b["message"], mx)
+        assert b["structural_error_max_deg"] >= mx * (1 - 1e-3), (inst, b["message"], mx)
+        for row in (a, b):
+            assert row["improved"] is True and row["nlp_kept"] == "NLP", (inst, row["message"])
+        checked += 1
+    assert checked >= 10  # sin, exp, reciprocal at m = 10, 50, 200 and the crank-rocker pairs
 
 
 class _WorseBackend:
@@ -259,10 +298,14 @@ def test_nlp_that_fails_to_improve_returns_its_start(monkeypatch):
         row = run_inline("synthesis", "sin_m50", method).row
         np.testing.assert_allclose(_k(row), _k(ls), atol=1e-12)
         assert "kept the LS start" in row["message"]
+        # under its own name, but marked: no table may credit the NLP with the start's design
+        assert row["improved"] is False and row["nlp_kept"] == "LS start"
+    assert math.isnan(ls["improved"])  # not an NLP: the column is empty
     # an infeasible start and an NLP that returns nothing usable: a clear failure
     monkeypatch.setattr(nlp, "nlp_backend", lambda *a, **k: _WorseBackend(real(*a, **k), math.nan))
     row = run_inline("synthesis", "log10_m50", "nlp_minimax").row
     assert row["status"] == "failed" and "found no feasible design" in row["message"]
+    assert row["improved"] is False
 
 
 def test_minimum_transmission_angle_option():

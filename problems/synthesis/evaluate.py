@@ -37,6 +37,10 @@ METRICS = (
     Metric("residual", "", "", "residual"),
     Metric("ref_cost_error", "", "", "cost − exact optimum"),
     Metric("ref_k_gap", "", "", "max|k − k*|"),
+    # NLP methods only (empty for the others): did the NLP improve on its start, and which
+    # candidate is the design ("NLP", "LS start", "phase 1") — a kept start is not the NLP's
+    Metric("improved", "bool", "higher", "NLP improved its start"),
+    Metric("nlp_kept", "", "", "design returned"),
 ) + QP_TIMES
 
 
@@ -47,6 +51,8 @@ def _metrics(task: SynthesisInstance, k, d: SynthesisOutput) -> dict:
         "qp_solver_time_s": d.qp_solver_time_s,
         "qp_call_time_s": d.qp_call_time_s,
     }
+    if d.improved is not None:
+        out.update(improved=bool(d.improved), nlp_kept=d.kept or "none")
     if k is None:
         return out
     a = fb.lengths_from_k(k)

@@ -203,6 +203,9 @@ class SynthesisOutput:
     nlp: Any = None  # problems.synthesis.nlp.StructuralProblem
     nlp_x: np.ndarray | None = None  # the NLP variables of the kept answer (k, or k and t)
     kept: str = ""  # which candidate a method returned ("NLP", "LS start", "phase 1")
+    # NLP methods: did the NLP's own answer improve on its start (a strictly smaller measure than
+    # the feasible LS start, or any feasible answer from an infeasible one)? None: not an NLP
+    improved: bool | None = None
 
 
 def singular_message(task: SynthesisInstance) -> str:

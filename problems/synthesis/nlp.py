@@ -3,7 +3,8 @@ structural error φ(ψ_k; k) − φ̄_k itself (RMS, or the maximum by an epigra
 line–circle intersection of seed 4.74 on the start's assembly branch, from the least-squares
 answer, subject to the linkage assembling over the whole input range (and, optionally, a
 minimum transmission angle). A phase 1 first moves an infeasible start to the nearest
-feasible k; the better feasible of the NLP's answer and the start is kept."""
+feasible k; the better feasible of the NLP's answer and the start is kept, and the columns
+``improved`` and ``nlp_kept`` say which (so no table credits the NLP with its start's design)."""
 
 from __future__ import annotations
 
@@ -211,16 +212,20 @@ def _structural_nlp(ctx: Ctx, kind: str) -> Callable[[], SynthesisOutput]:
         if best is None:
             if start_ok:
                 notes.append(f"NLP ({r2.status}) did not improve: kept the LS start")
-                return SynthesisOutput(k0, kept="LS start", **common)
+                return SynthesisOutput(k0, kept="LS start", improved=False, **common)
             return SynthesisOutput(
                 None,
                 "the LS start is infeasible (assembly over the input range"
                 + (f", transmission ≥ {mu_min:g}°" if mu_min > 0 else "")
                 + f") and the NLP found no feasible design ({r2.status})",
+                improved=False,
                 **common,
             )
+        improved = best[0] == "NLP" and best_val < start_val  # start_val = inf if infeasible
+        if not improved:
+            notes.append(f"NLP ({r2.status}) did not improve on its start")
         notes.append(f"kept {best[0]} ({r2.status}): {unit} {math.degrees(best_val):.4g}°")
-        return SynthesisOutput(best[1], kept=best[0], **common)
+        return SynthesisOutput(best[1], kept=best[0], improved=improved, **common)
 
     return solve
 
