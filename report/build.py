@@ -190,7 +190,9 @@ def overview(run: Run, picks: dict[str, tuple[list[Pick], list[Pick]]]) -> Secti
                 "solved, then its shifted geometric mean of solve time — with the problems it "
                 "solved (failures counted, never charged into the time shown), the sgm and "
                 "median over those, and the runner-up with its time ratio on the problems both "
-                "solved (details in each family's *Solvers* section). " + VERDICT_NOTE["solved"],
+                "solved (details in each family's *Solvers* section). A method none of whose "
+                'backends solved any problem gets no best backend ("none"). '
+                + VERDICT_NOTE["solved"],
                 align=["l", "l", "l", "r", "r", "r", "l", "r", "r"],
             )
         )
@@ -213,7 +215,10 @@ def overview(run: Run, picks: dict[str, tuple[list[Pick], list[Pick]]]) -> Secti
                 "methods, one instance): each method on its best backend, ranked by the share "
                 "of repeats that meet the task, then the family's primary quality metric, then "
                 "median solve time; the runner-up with its time ratio and primary metric "
-                "(details in each family's *Algorithms* section). " + VERDICT_NOTE["meets_task"],
+                "(details in each family's *Algorithms* section). Only a method that meets the "
+                "task in most repeats, with an answer of its own (not a start it returned "
+                "unimproved) and its primary metric measured, is named best; otherwise the row "
+                'says "none" and names the closest. ' + VERDICT_NOTE["meets_task"],
                 align=["l", "l", "l", "r", "r", "r", "l", "r", "l"],
             )
         )

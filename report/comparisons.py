@@ -351,9 +351,11 @@ def solver_blocks(
                     f"Solvers of {what}: {scope} ({P.unit}), ranked as qpbenchmark ranks "
                     f"them — by its shifted geometric mean of solve time with shift "
                     f"{QPBENCH_SHIFT_S:g} s and every problem not solved charged {limit_text} "
-                    f"(last column, ÷ the best: most problems solved first, then time; "
-                    f"qpbenchmark charges the limit to runs without a solution and judges "
-                    f"accuracy apart, here every run not `solved` is charged it). The "
+                    f"(last column, ÷ the best: most problems solved first, then time). "
+                    f"qpbenchmark charges the time limit to every problem a solver fails to "
+                    f"solve — no success status, or a solution outside the tolerance; here a "
+                    f"problem is charged when it is not `solved` (the residuals at the "
+                    f"tolerance and the reference check, whatever the solver's flag). The "
                     f"sgm beside the counts runs over the problems each backend solved, "
                     f"sh = {fmt_time(shift)}, nothing charged; {P.how}. "
                     f"{VERDICT_NOTE[P.verdict]}",
@@ -392,23 +394,49 @@ def _primary_key(value: float, direction: str) -> float:
     return -v if direction == "higher" else v
 
 
+#: a metric column a family may write for methods that start from another method's answer and
+#: return that start when they do not improve on it (synthesis' NLPs): false = the answer is the
+#: start's, not the method's own (docs/verdicts.md)
+IMPROVED = "improved"
+
+
+def _own_share(col: pd.Series) -> pd.Series:
+    """1 where the answer is the method's own, 0 where it returned its start (``improved``
+    false); a row without the column's value (a method with no start) counts as its own."""
+    v = col.map(
+        lambda x: (
+            np.nan
+            if x is None or (isinstance(x, float) and math.isnan(x))
+            else float(str(x).strip().lower() in ("true", "1", "1.0"))
+        )
+    )
+    return v.fillna(1.0)
+
+
 def algorithm_ranking(df: pd.DataFrame, record: FamilyRecord) -> pd.DataFrame:
     """Per instance × method, its best backend × settings on that instance — most repeats
     meeting the task, then most ``solved`` (a backend that did not solve the method's problem
-    does not stand for it), then the primary metric, then median solve time — and the methods
-    ranked within the instance by ``meets_task`` (share of repeats), then the primary metric
-    (its direction, to three significant digits), then median solve time. Columns: instance,
-    method, backend, settings, meets, solved, primary, t, rank."""
+    does not stand for it), then most answers of its own (``improved``), then the primary
+    metric, then median solve time — and the methods ranked within the instance by
+    ``meets_task`` (share of repeats), then the share of answers that are the method's own (a
+    method that returned its start is not credited with the start's result), then the primary
+    metric (its direction, to three significant digits), then median solve time. Columns:
+    instance, method, backend, settings, meets, solved, own, primary, t, rank."""
     ran = df[df["status"] != "skipped"]
     prim = record.primary if record.primary in ran else ""
     direction = record.metric(prim).direction if prim else ""
     agg = {
         "meets": ("meets_task", "mean"),
         "solved": ("solved", "mean"),
+        "own": ("_own", "mean"),
         "t": ("solve_time_s", "median"),
         "n": ("solve_time_s", "size"),
     }
-    d = ran.assign(meets_task=ran["meets_task"].astype(float), solved=ran["solved"].astype(float))
+    d = ran.assign(
+        meets_task=ran["meets_task"].astype(float),
+        solved=ran["solved"].astype(float),
+        _own=_own_share(ran[IMPROVED]) if IMPROVED in ran else 1.0,
+    )
     if prim:
         d = d.assign(_p=pd.to_numeric(d[prim], errors="coerce"))
         agg["primary"] = ("_p", "median")
@@ -416,12 +444,12 @@ def algorithm_ranking(df: pd.DataFrame, record: FamilyRecord) -> pd.DataFrame:
     if not prim:
         c["primary"] = np.nan
     c["_pick"] = [
-        (-mt, -sv, _primary_key(p, direction), _nan_last(t))
-        for mt, sv, p, t in zip(c["meets"], c["solved"], c["primary"], c["t"])
+        (-mt, -sv, -ow, _primary_key(p, direction), _nan_last(t))
+        for mt, sv, ow, p, t in zip(c["meets"], c["solved"], c["own"], c["primary"], c["t"])
     ]
     c["_key"] = [
-        (-mt, _primary_key(p, direction), _nan_last(t))
-        for mt, p, t in zip(c["meets"], c["primary"], c["t"])
+        (-mt, -(ow >= 0.5), _primary_key(p, direction), _nan_last(t))
+        for mt, ow, p, t in zip(c["meets"], c["own"], c["primary"], c["t"])
     ]
     best = c.sort_values("_pick", kind="stable").groupby(["instance", "method"], sort=False).head(1)
     best = best.sort_values(["instance", "_key"], kind="stable").drop(columns="_pick")
@@ -447,7 +475,9 @@ def algorithm_blocks(
     multi_settings = df["settings"].nunique() > 1
     body = []
     for r in rank.itertuples():
-        name = method_label(r.method, record.peers)
+        name = method_label(r.method, record.peers) + (
+            " (returned its start: not improved)" if r.own < 0.5 else ""
+        )
         body.append(
             [
                 r.instance,
@@ -483,7 +513,11 @@ def algorithm_blocks(
             f"instance (most repeats meeting the task, then most `solved`, then the primary "
             f"metric, then time), ranked by the share of repeats that meet the task, then "
             f"{pdoc} (to three significant digits), then median solve time; the best in bold "
-            f"(its verdict `solved` beside, for information). {VERDICT_NOTE['meets_task']}",
+            f"(its verdict `solved` beside, for information). A method that returned its "
+            f"start's answer unimproved in most repeats (column `{IMPROVED}` false: its start "
+            f"is another method's result, e.g. the least-squares design of synthesis' NLPs) is "
+            f"marked so and ranked after the methods whose answer is their own. "
+            f"{VERDICT_NOTE['meets_task']}",
             align=["l", "r", "l", "l", "r", "r", "r", "r"],
         )
     ]
@@ -551,6 +585,21 @@ def solver_picks(family: str, P: Problems, limit: float) -> list[Pick]:
         a, b = grp.rows[0], grp.rows[1]
         sub = Problems(grp.table, P.unit, P.how, P.verdict)
         ratio, n = ratio_on_shared(sub, a, b)
+        if a.solved == 0:  # never crown a backend that did not solve its problem
+            out.append(
+                Pick(
+                    family,
+                    m + ("" if s == "default" else f" · {s}"),
+                    f"none: no backend solved any of its {a.problems} problems",
+                    "0 solved",
+                    "–",
+                    "–",
+                    "–",
+                    "–",
+                    "–",
+                )
+            )
+            continue
         out.append(
             Pick(
                 family,
@@ -567,21 +616,49 @@ def solver_picks(family: str, P: Problems, limit: float) -> list[Pick]:
     return out
 
 
+def crownable(r, prim) -> bool:
+    """May the overview name this ranking row (algorithm_ranking) the best algorithm? Only if
+    it meets the task in most repeats, its answer is its own (not a start it failed to
+    improve), and — where the family declares a primary metric — that metric was measured."""
+    if r.meets < 0.5 or r.own < 0.5:
+        return False
+    return not prim or bool(np.isfinite(r.primary))
+
+
 def algorithm_picks(family: str, df: pd.DataFrame, record: FamilyRecord) -> list[Pick]:
     """The best method per instance and its runner-up (meets_task, primary metric, time)."""
     rank = algorithm_ranking(df, record)
     prim = record.metric(record.primary) if record.primary else None
     fmt = (metric_column(prim)[2] or fmt_num) if prim else fmt_num
     out = []
+
+    def verdict(r) -> str:
+        own = "" if r.own >= 0.5 else ", returned its start"
+        return f"meets task {100 * r.meets:.0f} %{own}"
+
+    def val(r) -> str:
+        return f"{prim.caption or prim.name} {fmt(r.primary)}" if prim else "–"
+
     for inst, g in rank.groupby("instance", sort=False):
-        a = g.iloc[0]
-        b = g.iloc[1] if len(g) > 1 else None
-
-        def verdict(r) -> str:
-            return f"meets task {100 * r.meets:.0f} %"
-
-        def val(r) -> str:
-            return f"{prim.caption or prim.name} {fmt(r.primary)}" if prim else "–"
+        ok = [i for i in range(len(g)) if crownable(g.iloc[i], prim)]
+        a = g.iloc[ok[0] if ok else 0]
+        rest = [i for i in range(len(g)) if i != (ok[0] if ok else 0)]
+        b = g.iloc[rest[0]] if rest else None
+        if not ok:  # never crown a method that fails its verdict
+            out.append(
+                Pick(
+                    family,
+                    inst,
+                    "none: no method meets the task",
+                    "–",
+                    "–",
+                    "–",
+                    f"closest: {method_label(a.method, record.peers)} · {a.backend}",
+                    verdict(a) + (f"; {val(a)}" if prim else ""),
+                    "–",
+                )
+            )
+            continue
 
         ratio = (
             f"time ×{b.t / a.t:.3g}; {val(b)}"

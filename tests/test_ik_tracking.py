@@ -1,6 +1,7 @@
 """ik_tracking: DLS → J⁻¹ as k → 0, the planar 3R near its shoulder singularity against references
 derived here (docs/references.md, "Damped least squares near a singularity"), suite checks."""
 
+import itertools
 import math
 
 import numpy as np
@@ -95,7 +96,7 @@ def test_dls_tends_to_jacobian_inverse_away_from_singularities():
         errs = [np.linalg.norm(dls_inverse(J, u, k) - ref) for k in (1e-1, 1e-2, 1e-3, 1e-4)]
         assert errs[-1] < 1e-4 * np.linalg.norm(ref)
         assert errs[-1] < 1e-3 * errs[1]  # O(k²) convergence
-        assert all(a > b for a, b in zip(errs, errs[1:]))  # monotone as k -> 0
+        assert all(a > b for a, b in itertools.pairwise(errs))  # monotone as k -> 0
 
 
 def test_dls_k_small_whole_run_matches_jacobian_inverse():

@@ -31,13 +31,18 @@ def section(ctx) -> list:
                 "transmission_min_deg",
                 "transmission_max_deg",
                 "cond_T",
+                "improved",
+                "nlp_kept",
             ],
             "Four-bar function-generator designs per case: m task points, the least-squares design "
             "error e_d0 = ‖e₀‖/√m, the structural error φ(ψ) − φ̄ over the task [deg] (maximum and "
             "RMS, by the output-angle algorithm on the design's assembly branch), its maximum's "
             "reduction against the best least-squares design (normal equations/QR/SVD) on the same "
             "task, whether the linkage assembles over the whole input range, its Grashof class, the "
-            "transmission-angle range and the condition number of the synthesis matrix.",
+            "transmission-angle range and the condition number of the synthesis matrix; for the "
+            "NLPs, whether the NLP improved on its least-squares start and which design it "
+            "returned (`LS start`: the least-squares design, not the NLP's — its errors are the "
+            "start's).",
             df=df,
         )
     ]

@@ -20,7 +20,7 @@ METRICS = (
     Metric("steps", "", "", "steps"),
     Metric("track_err_max", "m", "lower", "track err max"),
     Metric("track_err_rms", "m", "lower", "track err rms"),
-    Metric("qd_peak", "rad/s", "lower", "peak ‖q̇‖"),
+    Metric("qd_peak", "rad/s", "lower", "peak max|q̇ᵢ|"),
     Metric("qd_limit_ratio", "", "lower", "peak q̇/limit"),
     Metric("sigma_min_min", "", "", "min σ_min"),
     Metric("step_time_median_s", "s", "", "step time median"),
