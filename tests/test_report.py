@@ -267,13 +267,26 @@ def test_overview_ranks_per_method_and_per_instance(full):
     tabs = md_tables(ov)
     solvers = next(rows for _, h, rows in tabs if "best backend" in h)
     algos = next(rows for _, h, rows in tabs if "best method · backend" in h)
-    # failure counts beside the times, never folded into them
-    assert all(re.fullmatch(r"\d+/\d+ solved", r[3]) for r in solvers)
-    assert all(r[3].startswith("meets task ") for r in algos)
-    # one best algorithm per instance of each family
+    # failure counts beside the times, never folded into them; nothing crowned that failed
+    for r in solvers:
+        assert re.fullmatch(r"[1-9]\d*/\d+ solved", r[3]) or (
+            r[2].startswith("none") and r[3] == "0 solved"
+        ), r
+    for r in algos:
+        if r[2].startswith("none"):
+            assert r[6].startswith("closest: "), r
+            continue
+        m = re.fullmatch(r"meets task (\d+) %", r[3])
+        assert m and int(m.group(1)) >= 50, r  # the crown meets the task in most repeats
+    # one best algorithm per instance of each family; "none" only where no case met the task
     for fam in FAMILIES:
-        insts = set(pd.read_csv(run / f"{fam}.csv")["instance"])
-        assert {r[1] for r in algos if r[0] == fam} == insts, fam
+        df = pd.read_csv(run / f"{fam}.csv")
+        assert {r[1] for r in algos if r[0] == fam} == set(df["instance"]), fam
+        met = df.groupby(["instance", "method", "backend", "settings"])["meets_task"].mean()
+        best = met.groupby("instance").max()
+        for r in algos:
+            if r[0] == fam and r[2].startswith("none"):
+                assert best[r[1]] < 0.5, r
 
 
 def test_images_exist_and_all_are_used(full, single):
@@ -482,6 +495,59 @@ def test_a_profile_keeps_eight_lines_and_bands_the_rest(tmp_path):
     st = figures.STATS[figs[0].path]
     assert st["max_legend"] == 8 and st["axes"][0]["bands"] == 1
     assert "grey band" in figs[0].caption and "18" in figs[0].caption
+
+
+def _record(primary="err"):
+    from bench.registry import Metric
+    from bench.results import FamilyRecord
+
+    mets = (Metric("err", "deg", "lower", "err"), Metric("improved", "bool", "higher", "imp"))
+    return FamilyRecord("f", "", mets, (), frozenset(), {}, "", {}, primary)
+
+
+def _runs(rows):
+    cols = ["instance", "method", "meets_task", "solved", "err", "improved", "solve_time_s"]
+    df = pd.DataFrame(rows, columns=cols)
+    return df.assign(family="f", backend="numpy", settings="default", status="ok")
+
+
+def test_the_overview_never_crowns_a_failing_method_or_a_returned_start():
+    """issue 19 §5: the fastest method is not crowned when it misses the task; a method that
+    returned its start unimproved is not credited with the start's (better) result."""
+    from report.comparisons import algorithm_picks, algorithm_ranking
+
+    nan = float("nan")
+    df = _runs(
+        [
+            ("a", "fast_wrong", False, True, 9.0, nan, 1e-4),
+            ("a", "slow_right", True, True, 2.0, nan, 1e-2),
+            ("b", "ls", True, True, 3.0, nan, 1e-4),
+            ("b", "nlp_kept_start", True, True, 1.0, False, 1e-3),  # the start's design...
+            ("b", "nlp_own", True, True, 2.5, True, 1e-2),
+            ("c", "fast_wrong", False, True, 9.0, nan, 1e-4),
+            ("c", "slow_wrong", False, False, 5.0, nan, 1e-2),
+        ]
+    )
+    rank = algorithm_ranking(df, _record())
+    order = {i: list(g["method"]) for i, g in rank.groupby("instance")}
+    assert order["a"] == ["slow_right", "fast_wrong"]
+    assert order["b"] == ["nlp_own", "ls", "nlp_kept_start"]  # own answers first, by err
+    picks = {p.what: p for p in algorithm_picks("f", df, _record())}
+    assert picks["a"].best.startswith("slow_right") and picks["a"].verdict == "meets task 100 %"
+    assert picks["b"].best.startswith("nlp_own")
+    assert picks["c"].best.startswith("none") and picks["c"].runner_up.startswith("closest: ")
+
+
+def test_the_overview_never_crowns_a_backend_that_solved_nothing():
+    from report.comparisons import solver_picks
+
+    rows = [("m", b, f"p{i}", False, 1.0 + j) for j, b in enumerate("xy") for i in range(3)]
+    rows += [("n", "x", f"p{i}", True, 2.0) for i in range(3)]
+    rows += [("n", "y", f"p{i}", i == 0, 1.0) for i in range(3)]
+    picks = {p.what: p for p in solver_picks("f", _problems(rows), 60.0)}
+    assert picks["m"].best.startswith("none") and picks["m"].verdict == "0 solved"
+    # most solved first (qpbenchmark's charge), although y is faster where it solved
+    assert picks["n"].best == "x" and picks["n"].runner_up == "y"
 
 
 def test_one_problem_gets_no_profile(tmp_path):
