@@ -103,6 +103,7 @@ def full(tmp_path_factory):
     _bench(["--suite", "suite.toml", "--out", "out", "--run-id", "r", "--timeout", "120"], d)
     p = subprocess.run(
         [sys.executable, "-c", BUILD, str(d / "out" / "r")],
+        check=False,
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -279,10 +280,20 @@ def test_overview_ranks_per_method_and_per_instance(full):
         m = re.fullmatch(r"meets task (\d+) %", r[3])
         assert m and int(m.group(1)) >= 50, r  # the crown meets the task in most repeats
     # one best algorithm per instance of each family; "none" only where no case met the task
+    # with an answer of its own and its primary metric measured
+    prim = {
+        f: d.get("primary", "")
+        for f, d in json.loads((run / "run.json").read_text())["families"].items()
+    }
     for fam in FAMILIES:
         df = pd.read_csv(run / f"{fam}.csv")
         assert {r[1] for r in algos if r[0] == fam} == set(df["instance"]), fam
-        met = df.groupby(["instance", "method", "backend", "settings"])["meets_task"].mean()
+        ok = df["meets_task"].astype(float)
+        if "improved" in df:
+            ok = ok * (df["improved"].astype(str).str.lower() != "false")
+        if prim.get(fam):
+            ok = ok * np.isfinite(pd.to_numeric(df[prim[fam]], errors="coerce"))
+        met = df.assign(_ok=ok).groupby(["instance", "method", "backend", "settings"])["_ok"].mean()
         best = met.groupby("instance").max()
         for r in algos:
             if r[0] == fam and r[2].startswith("none"):

@@ -146,7 +146,7 @@ def build(p: dict) -> IkTrackingInstance:
     r = load_robot(p["robot"])
     eps, v, dur, dt = p["eps"], p["speed"], p["duration"], p["dt"]
     L = v * dur
-    t = np.arange(int(round(dur / dt)) + 1) * dt
+    t = np.arange(round(dur / dt) + 1) * dt
     s = v * t  # arc length, constant speed
     if p["path"] == "shoulder":
         phi = 0.0
