@@ -194,6 +194,8 @@ def _list_instances(fams) -> None:
             for k, v in over.items():
                 if v is not None:
                     print(f"{k} = {_toml(v)}")
+            if f.describe is not None:
+                print(f"# {f.describe(f.resolve_params(over, name))}")
 
 
 def _list_backends(show_all: bool) -> None:
