@@ -8,9 +8,13 @@ rows ``[v; ω]`` (seed 2.58, see docs/references.md), and on 4×4 homogeneous po
   orientation part an angle-axis vector (pinocchio's log3), so that ė = v_d − J q̇ on those rows;
 * the fast FK + Jacobian path: ``q -> (T, J)`` in one pinocchio pass, without argument checks;
 * manipulability ``w = sqrt(det(J_r J_rᵀ))`` (seed 2.76) and its analytic gradient ∂w/∂q;
-* the damped-least-squares step ``δ = J_rᵀ (J_r J_rᵀ + λ1)⁻¹ e`` (seed 5.16–5.17).
+* the damped-least-squares step ``δ = J_rᵀ (J_r J_rᵀ + λ1)⁻¹ e`` (seed 5.16–5.17) and the
+  closed-loop IK of a sampled path with it (:func:`clik_path`);
+* the same quantities as casadi SX expressions for the compiled paths (``sx_*``): the pose
+  error with pinocchio's log3, w by an unrolled Cholesky factorisation, its gradient and
+  Hessian, and the drift J̇q̇ of a step (casadi is imported inside those functions only).
 
-The functions are lean on purpose (no validation, preallocated buffers): they sit inside
+The numeric functions are lean on purpose (no validation, preallocated buffers): they sit inside
 per-step control loops and per-iteration IK loops. :class:`problems.robots.Robot` wraps
 them with argument checks for everyone else.
 """
@@ -19,6 +23,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -29,8 +35,11 @@ from scipy.linalg.lapack import dpotrs as _dpotrs
 __all__ = [
     "PLANAR_POSE",
     "TASK_ROWS",
+    "ClikPath",
     "FKJacobian",
     "ManipulabilityGradient",
+    "StepKinematicsSX",
+    "clik_path",
     "dls_step",
     "error_norms",
     "fk_function",
@@ -39,6 +48,10 @@ __all__ = [
     "orientation_error",
     "pose_error",
     "rows_of",
+    "sx_log3",
+    "sx_manipulability",
+    "sx_pose_error",
+    "sx_step_kinematics",
     "task_jacobian",
     "task_rows",
 ]
@@ -241,3 +254,167 @@ def dls_step(J: np.ndarray, e: np.ndarray, lam: float) -> np.ndarray | None:
         diag += lam
     _, x, info = _dposv(M, e, overwrite_a=1)  # M is ours to overwrite
     return J.T.dot(x) if info == 0 else None
+
+
+@dataclass
+class ClikPath:
+    """:func:`clik_path`'s answer: the joint samples reached, the largest task-row residual of
+    each (m or rad) and the first sample that did not converge (None when all did)."""
+
+    q: np.ndarray  # (K, n), rows after ``failed_at`` unset (the start repeated)
+    residual: np.ndarray  # (K,)
+    failed_at: int | None
+
+
+def clik_path(
+    model: pin.Model,
+    rows: tuple[int, ...],
+    p: np.ndarray,
+    R: np.ndarray,
+    q0: np.ndarray,
+    tol: float,
+    iters: int = 50,
+    damping: float = 1e-4,
+) -> ClikPath:
+    """Closed-loop IK along sampled poses (p_k, R_k) on the task rows (seed §5.6.1): from q0,
+    each sample converged with damped-least-squares steps (λ = ``damping``², 5.16–5.17) to
+    ``tol`` in every row, started at the previous sample's answer; it stops at the first sample
+    that does not converge within ``iters`` steps (out of reach, or through a singularity).
+    Joint limits are not imposed: this asks whether the path lies in the workspace."""
+    fkj = fk_jacobian_function(model)
+    rl = list(rows)
+    K = len(p)
+    Q = np.repeat(np.asarray(q0, float)[None, :], K, axis=0)
+    res = np.full(K, np.inf)
+    q = Q[0].copy()
+    e6 = np.empty(6)
+    for k in range(K):
+        for _ in range(iters + 1):
+            T, J = fkj(q)
+            e = pose_error(T, p[k], R[k], e6)[rl]
+            res[k] = float(np.max(np.abs(e)))
+            if res[k] <= tol:
+                break
+            d = dls_step(J[rl], e, damping**2)
+            if d is None or not np.all(np.isfinite(d)):
+                break
+            q = q + d
+        if not res[k] <= tol:
+            return ClikPath(Q, res, k)
+        Q[k] = q
+    return ClikPath(Q, res, None)
+
+
+# ---------------------------------------------------------------- symbolic (casadi SX)
+
+_EPS = float(np.finfo(float).eps)
+_PREC2 = _EPS ** (1.0 / 3.0)  # pinocchio TaylorSeriesExpansion<double>::precision<2>()
+
+
+def sx_log3(R):
+    """pinocchio's ``log3`` as casadi SX, branch for branch (the same branches as its C++)."""
+    import casadi as ca
+
+    ite, eps, prec = ca.if_else, _EPS, _PREC2
+    c0 = R[:, 0] / ca.norm_2(R[:, 0])
+    c1 = R[:, 1] / ca.norm_2(R[:, 1])
+    c2 = ca.cross(c0, c1)
+    c0 = ca.cross(c1, c2)
+    Rn = ca.horzcat(c0, c1, c2)
+    tr = Rn[0, 0] + Rn[1, 1] + Rn[2, 2]
+    cos_v = (tr - 1.0) / 2.0
+    # singular case θ ≈ π: axis from the largest diagonal entry
+    val = [2.0 * Rn[i, i] - tr + 1.0 for i in range(3)]
+    thetas, axes = [], []
+    for i0 in range(3):
+        i1, i2 = (i0 + 1) % 3, (i0 + 2) % 3
+        s = ca.sqrt(val[i0] + eps + eps * eps) * ite(Rn[i2, i1] >= Rn[i1, i2], 1.0, -1.0)
+        ax = [None, None, None]
+        ax[i0] = s / 2.0
+        ax[i1] = 1.0 / (2.0 * s) * (Rn[i1, i0] + Rn[i0, i1])
+        ax[i2] = 1.0 / (2.0 * s) * (Rn[i2, i0] + Rn[i0, i2])
+        w = 1.0 / (2.0 * s) * (Rn[i2, i1] - Rn[i1, i2])
+        nrm = ca.sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2])
+        thetas.append(2.0 * ca.atan2(nrm, w))
+        axes.append([a / nrm for a in ax])
+
+    def pick(x0, x1, x2):
+        return ite(val[0] >= val[1], ite(val[0] >= val[2], x0, x2), ite(val[1] >= val[2], x1, x2))
+
+    th_s = pick(*thetas)
+    ax_s = [pick(axes[0][k], axes[1][k], axes[2][k]) for k in range(3)]
+    acos_exp = ca.sqrt(2.0 * (1.0 - cos_v) + eps * eps)
+    th_n = ite(tr <= 3.0 - prec, ite(tr >= -1.0 + prec, ca.acos(cos_v), np.pi - acos_exp), acos_exp)
+    asym = [0.5 * (Rn[2, 1] - Rn[1, 2]), 0.5 * (Rn[0, 2] - Rn[2, 0]), 0.5 * (Rn[1, 0] - Rn[0, 1])]
+    n2 = asym[0] * asym[0] + asym[1] * asym[1] + asym[2] * asym[2]
+    t = ite(th_n >= prec, th_n / ca.sin(th_n), 1.0 + n2 / 6.0 + n2 * n2 * 3.0 / 40.0)
+    nominal = cos_v >= -1.0 + prec
+    return ca.vertcat(*[ite(nominal, t * asym[k], th_s * ax_s[k]) for k in range(3)])
+
+
+def sx_pose_error(T, P):
+    """:func:`pose_error` as casadi SX: ``[p_d − p; log3(R_d Rᵀ)]`` of the 4×4 pose T against
+    the target ``P = [p_d; R_d row-major]`` (12)."""
+    import casadi as ca
+
+    Rd = ca.reshape(P[3:], 3, 3).T  # row-major
+    return ca.vertcat(P[:3] - T[:3, 3], sx_log3(Rd @ T[:3, :3].T))
+
+
+def sx_manipulability(Jr):
+    """w = sqrt(det(J_r J_rᵀ)) (seed 2.76) as casadi SX, by an unrolled Cholesky factorisation
+    J_r J_rᵀ = L Lᵀ, w = Π L_jj (as :func:`manipulability`): far fewer operations than
+    ``casadi.det`` and its derivatives (6 rows: ~600 against ~2,600 instructions; its
+    Hessian ~16k against ~106k)."""
+    import casadi as ca
+
+    A = Jr @ Jr.T
+    m = A.shape[0]
+    L = [[None] * m for _ in range(m)]
+    w = ca.SX(1.0)
+    for j in range(m):
+        s = A[j, j]
+        for k in range(j):
+            s = s - L[j][k] * L[j][k]
+        L[j][j] = ca.sqrt(s)
+        w = w * L[j][j]
+        for i in range(j + 1, m):
+            t = A[i, j]
+            for k in range(j):
+                t = t - L[i][k] * L[j][k]
+            L[i][j] = t / L[j][j]
+    return w
+
+
+@dataclass
+class StepKinematicsSX:
+    """The kinematics of one velocity-level step at q as casadi SX (:func:`sx_step_kinematics`)."""
+
+    e: Any  # (r,) pose error to the target P on the task rows
+    Jr: Any  # (r, n) task rows of the geometric Jacobian [v; ω] (seed 2.58)
+    w: Any  # manipulability of J_r (2.76)
+    grad: Any  # (n,) ∇w
+    hess: Any  # (n, n) ∇²w, or None
+    drift: Any  # (r,) (∂(J q̇_p)/∂q) q̇_p on the task rows
+
+
+def sx_step_kinematics(robot, rows: tuple[int, ...], q, qdp, P, hessian: bool):
+    """Pose error, Jacobian rows, w, ∇w (reverse-mode AD of the Cholesky product), ∇²w (forward
+    over reverse, when ``hessian``) and the drift a = (∂(J q̇_p)/∂q) q̇_p — the classical
+    acceleration of the tool at q̈ = 0 (pinocchio's ``getFrameClassicalAcceleration``), so
+    that x(q + Δt q̇) ≈ x + Δt J q̇ + ½Δt² a for q̇ near q̇_p — from the robot's casadi FK and
+    Jacobian (problems/robots/symbolic.py)."""
+    import casadi as ca
+
+    T = robot.casadi_fk()(q)
+    J = robot.casadi_jacobian()(q)
+    rl = list(rows)
+    Jr = J[rl, :]
+    w = sx_manipulability(Jr)
+    if hessian:
+        H, g = ca.hessian(w, q)
+    else:
+        H, g = None, ca.gradient(w, q)
+    e6 = sx_pose_error(T, P)
+    a6 = ca.jtimes(J @ qdp, q, qdp)
+    return StepKinematicsSX(e6[rl], Jr, w, g, H, a6[rl])

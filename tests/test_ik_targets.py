@@ -6,6 +6,7 @@ from scipy.spatial.transform import Rotation
 
 import bench.case as case
 from bench.case import run_inline
+from problems import ccode
 from problems.ik import codegen
 from problems.ik.common import lm_damping, rtb_ets, wrap_into_limits
 from problems.ik.targets import newton
@@ -233,15 +234,15 @@ def test_codegen_cholesky_failure_falls_back_to_numpy(monkeypatch):
 
 
 def test_codegen_unavailable_without_compiler(monkeypatch):
-    monkeypatch.setattr(codegen, "_PROBE", None)
+    monkeypatch.setattr(ccode, "_PROBE", None)
     monkeypatch.setenv("PATH", "/nonexistent")
     monkeypatch.delenv("CC", raising=False)
     ok, _, reason = codegen.probe()
     assert not ok and "no C compiler" in reason
-    monkeypatch.setattr(codegen, "_PROBE", None)
+    monkeypatch.setattr(ccode, "_PROBE", None)
     monkeypatch.setenv("TRAJBENCH_NO_CODEGEN", "1")
     assert not codegen.probe()[0]
-    monkeypatch.setattr(codegen, "_PROBE", None)  # the next probe sees the real machine
+    monkeypatch.setattr(ccode, "_PROBE", None)  # the next probe sees the real machine
 
 
 def test_codegen_backend_skipped_when_unavailable(monkeypatch):

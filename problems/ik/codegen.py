@@ -17,10 +17,8 @@ Levenberg–Marquardt algorithm as the numpy path (problems/ik/targets/newton.py
   Cholesky factorisation fails the numpy path would take a least-squares step; the C code
   then hands the whole target back to the numpy path (same iterates up to there), so the
   algorithm is identical in every case.
-* The C file is compiled once per machine with ``$CC`` (default gcc, then cc)
-  ``-O2 -shared -fPIC`` into ``$XDG_CACHE_HOME/trajbench/codegen/<sha256 of source + compiler
-  + flags>.so`` (``TRAJBENCH_CODEGEN_DIR`` overrides the folder; written under a temporary
-  name, then renamed, so parallel workers never see a partial file), loaded with ctypes and
+* The C file is compiled once per machine and cached by the engine's :mod:`problems.ccode`
+  (``-O2``, ``$XDG_CACHE_HOME/trajbench/codegen/<sha256>.so``), loaded with ctypes and
   called once per target with preallocated arrays (no casadi call in the timed solve).
 
 ``TRAJBENCH_NO_CODEGEN=1`` makes the backend unavailable (for tests of that path).
@@ -29,141 +27,22 @@ Levenberg–Marquardt algorithm as the numpy path (problems/ik/targets/newton.py
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
+from problems.ccode import casadi_source, compile_library, probe
+from problems.kinematics import sx_pose_error
+
+__all__ = ["BACKEND", "CompiledLM", "generate_source", "load", "probe", "step_function"]
+
 BACKEND = "casadi:codegen"
-CFLAGS = ("-O2", "-shared", "-fPIC")
 #: bump when the generated source's meaning changes (it is also in the hash via the source)
 VERSION = 1
-_EPS = float(np.finfo(float).eps)
-_PREC2 = _EPS ** (1.0 / 3.0)  # pinocchio TaylorSeriesExpansion<double>::precision<2>()
 
-_PROBE: tuple[bool, str, str] | None = None
 _LIBS: dict[str, "CompiledLM"] = {}
 
 
-# ============================================================================ compiler
-
-
-def compiler() -> str | None:
-    """Path of the C compiler: ``$CC`` if set, else gcc, else cc (None when none is found)."""
-    cands = [os.environ["CC"]] if os.environ.get("CC") else ["gcc", "cc"]
-    for c in cands:
-        p = shutil.which(c)
-        if p:
-            return p
-    return None
-
-
-def probe() -> tuple[bool, str, str]:
-    """(available, version, reason): a C compiler that builds a shared library with libm."""
-    global _PROBE
-    if _PROBE is not None:
-        return _PROBE
-    if os.environ.get("TRAJBENCH_NO_CODEGEN", "") not in ("", "0"):
-        _PROBE = (False, "", "disabled by TRAJBENCH_NO_CODEGEN")
-        return _PROBE
-    cc = compiler()
-    if cc is None:
-        _PROBE = (False, "", "no C compiler found ($CC, gcc or cc on PATH)")
-        return _PROBE
-    try:
-        import casadi as ca
-
-        ver = (
-            subprocess.run(
-                [cc, "-dumpfullversion", "-dumpversion"], capture_output=True, text=True, timeout=20
-            )
-            .stdout.strip()
-            .splitlines()
-        )
-        with tempfile.TemporaryDirectory() as d:
-            src = Path(d, "t.c")
-            src.write_text(
-                "#include <math.h>\ndouble tb_t(double x){return sqrt(x)+atan2(x,1.0);}\n"
-            )
-            r = subprocess.run(
-                [cc, *CFLAGS, "-o", str(Path(d, "t.so")), str(src), "-lm"],
-                capture_output=True,
-                text=True,
-                timeout=60,
-            )
-            if r.returncode != 0:
-                _PROBE = (
-                    False,
-                    "",
-                    f"C compiler {cc} cannot build a shared library: "
-                    + (r.stderr.strip().splitlines() or ["?"])[-1],
-                )
-                return _PROBE
-            ctypes.CDLL(str(Path(d, "t.so")))
-        _PROBE = (
-            True,
-            f"casadi {ca.__version__}, {Path(cc).name} {ver[0] if ver else ''}".strip(),
-            "",
-        )
-    except Exception as e:  # noqa: BLE001 — any failure makes the backend unavailable
-        _PROBE = (False, "", f"C compiler check failed ({type(e).__name__}: {e})")
-    return _PROBE
-
-
-def cache_dir() -> Path:
-    d = os.environ.get("TRAJBENCH_CODEGEN_DIR")
-    if d:
-        return Path(d)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "trajbench" / "codegen"
-
-
 # ============================================================================ symbolic step
-
-
-def sx_log3(R):
-    """pinocchio's ``log3`` as casadi SX, branch for branch (the same branches as its C++)."""
-    import casadi as ca
-
-    ite, eps, prec = ca.if_else, _EPS, _PREC2
-    c0 = R[:, 0] / ca.norm_2(R[:, 0])
-    c1 = R[:, 1] / ca.norm_2(R[:, 1])
-    c2 = ca.cross(c0, c1)
-    c0 = ca.cross(c1, c2)
-    Rn = ca.horzcat(c0, c1, c2)
-    tr = Rn[0, 0] + Rn[1, 1] + Rn[2, 2]
-    cos_v = (tr - 1.0) / 2.0
-    # singular case θ ≈ π: axis from the largest diagonal entry
-    val = [2.0 * Rn[i, i] - tr + 1.0 for i in range(3)]
-    thetas, axes = [], []
-    for i0 in range(3):
-        i1, i2 = (i0 + 1) % 3, (i0 + 2) % 3
-        s = ca.sqrt(val[i0] + eps + eps * eps) * ite(Rn[i2, i1] >= Rn[i1, i2], 1.0, -1.0)
-        ax = [None, None, None]
-        ax[i0] = s / 2.0
-        ax[i1] = 1.0 / (2.0 * s) * (Rn[i1, i0] + Rn[i0, i1])
-        ax[i2] = 1.0 / (2.0 * s) * (Rn[i2, i0] + Rn[i0, i2])
-        w = 1.0 / (2.0 * s) * (Rn[i2, i1] - Rn[i1, i2])
-        nrm = ca.sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2])
-        thetas.append(2.0 * ca.atan2(nrm, w))
-        axes.append([a / nrm for a in ax])
-
-    def pick(x0, x1, x2):
-        return ite(val[0] >= val[1], ite(val[0] >= val[2], x0, x2), ite(val[1] >= val[2], x1, x2))
-
-    th_s = pick(*thetas)
-    ax_s = [pick(axes[0][k], axes[1][k], axes[2][k]) for k in range(3)]
-    acos_exp = ca.sqrt(2.0 * (1.0 - cos_v) + eps * eps)
-    th_n = ite(tr <= 3.0 - prec, ite(tr >= -1.0 + prec, ca.acos(cos_v), np.pi - acos_exp), acos_exp)
-    asym = [0.5 * (Rn[2, 1] - Rn[1, 2]), 0.5 * (Rn[0, 2] - Rn[2, 0]), 0.5 * (Rn[1, 0] - Rn[0, 1])]
-    n2 = asym[0] * asym[0] + asym[1] * asym[1] + asym[2] * asym[2]
-    t = ite(th_n >= prec, th_n / ca.sin(th_n), 1.0 + n2 / 6.0 + n2 * n2 * 3.0 / 40.0)
-    nominal = cos_v >= -1.0 + prec
-    return ca.vertcat(*[ite(nominal, t * asym[k], th_s * ax_s[k]) for k in range(3)])
 
 
 def step_function(robot, planar: bool, name: str = "tb_lmstep"):
@@ -176,10 +55,8 @@ def step_function(robot, planar: bool, name: str = "tb_lmstep"):
     c = ca.SX.sym("c", 4)
     T = robot.casadi_fk()(q)
     J = robot.casadi_jacobian()(q)
-    Rd = ca.reshape(P[3:], 3, 3).T  # row-major
-    ep = P[:3] - T[:3, 3]
-    eo = sx_log3(Rd @ T[:3, :3].T)
-    e = ca.vertcat(ep, eo)
+    e = sx_pose_error(T, P)
+    ep, eo = e[:3], e[3:]
     if planar:
         rows = [0, 1, 5]
         ee, JJ = e[rows], J[rows, :]
@@ -302,21 +179,8 @@ CASADI_SYMBOL_EXPORT int tb_target(const double* T, const double* q0, const doub
 
 def generate_source(robot, planar: bool) -> str:
     """The whole C file: casadi's generated step function + our loops."""
-    import casadi as ca
-
     f = step_function(robot, planar)
-    cg = ca.CodeGenerator(
-        "tb_lm",
-        {
-            "with_header": False,
-            "main": False,
-            "mex": False,
-            "casadi_real": "double",
-            "casadi_int": "long long int",
-        },
-    )
-    cg.add(f)
-    src = cg.dump()
+    src = casadi_source(f, "tb_lm")
     src += _WRAPPER.format(
         n=robot.n,
         name=f.name(),
@@ -326,31 +190,6 @@ def generate_source(robot, planar: bool) -> str:
         sz_w=f.sz_w(),
     )
     return f"/* trajbench ik_codegen v{VERSION}, robot {robot.name} */\n" + src
-
-
-def compile_library(src: str) -> Path:
-    """Path of the compiled .so for this source (compiled now unless already cached)."""
-    cc = compiler()
-    if cc is None:
-        raise RuntimeError("casadi:codegen: no C compiler found ($CC, gcc or cc)")
-    ver = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
-    h = hashlib.sha256("\0".join([src, cc, ver, *CFLAGS]).encode()).hexdigest()[:24]
-    d = cache_dir()
-    so = d / f"{h}.so"
-    if so.exists():
-        return so
-    d.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=d, prefix=".build-") as tmp:
-        c_file = Path(tmp, f"{h}.c")
-        c_file.write_text(src)
-        tmp_so = Path(tmp, f"{h}.so")
-        r = subprocess.run(
-            [cc, *CFLAGS, "-o", str(tmp_so), str(c_file), "-lm"], capture_output=True, text=True
-        )
-        if r.returncode != 0:
-            raise RuntimeError(f"casadi:codegen: {Path(cc).name} failed: {r.stderr[-2000:]}")
-        os.replace(tmp_so, so)  # atomic: other workers see the whole file or none
-    return so
 
 
 class CompiledLM:

@@ -1,34 +1,81 @@
 """Evaluation of the ``redundancy`` family: the suite re-measures tracking error,
 manipulability w (seed 2.76) and both limits from the returned q trajectory with the robot
-engine, independently of the method; the metric columns; the series for rerun and the report.
+engine, independently of the method; the two verdicts; the metric columns; the series for
+rerun and the report.
+
+* ``solved`` (the method solved the problem it poses, every step): for a per-step QP method
+  (``qp``, ``qp_tube``, the peer ``pink``) the suite's residuals of every step's QP as the
+  method posed it — primal residual, dual residual and duality gap of the solver's
+  primal-dual answer (bench/backends/qp.py) — all within the accuracy preset's tolerance;
+  for the closed forms the defining equation's residual at every step, re-measured from q
+  (``pinv``: J_r q̇ = v, 2.71; ``gradient_projection`` also (1 − J⁺J)(q̇ − k_w∇w) = 0, 2.75)
+  within CLOSED_FORM_TOL; for ``nlp_path`` its own constraints re-measured from its knots
+  (tracking box at every knot and interior point, speed per interval, position limits) within
+  the preset's tolerance, and the solver's report of stationarity (its KKT test passed).
+* ``meets_task`` (the instance's engineering tolerance, on the control grid): position (and
+  orientation) tracking error within tol_pos (tol_rot) at every control sample, no position
+  or velocity limit exceeded by more than the preset's tolerance, and a mean manipulability
+  no worse than pinv's: w gain ≥ −W_GAIN_TOL_PCT.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numpy as np
 
+from bench.backends.qp import primal_dual_residuals
 from bench.registry import QP_TIMES, Ctx, Metric, Outcome
 from bench.settings import SETTINGS_TOL
-from problems.kinematics import manipulability, orientation_error
+from problems.kinematics import ManipulabilityGradient, manipulability, orientation_error
 from problems.redundancy.instance import RedundancyInstance, RedundancyOutput
+from problems.redundancy.laws import null_space_projection
 from problems.redundancy.steps import run_steps
 
+#: meets_task: the mean-w gain over pinv may fall below 0 by at most this (percentage points)
+W_GAIN_TOL_PCT = 0.01
+#: solved, closed forms: defining-equation residual ≤ this × (1 + ‖v‖∞) (rad/s, m/s)
+CLOSED_FORM_TOL = 1e-9
+
+SOLVED_DOC = (
+    "every step's subproblem solved, re-measured by the suite: per-step QP methods (qp, "
+    "qp_tube, pink) — primal residual, dual residual and duality gap of the solver's answer "
+    "to each step's QP within the preset's tolerance; closed forms (pinv, "
+    "gradient_projection) — the defining equation's residual at every step ≤ "
+    f"{CLOSED_FORM_TOL:g}·(1 + ‖v‖∞); nlp_path — its constraints re-measured at its knots and "
+    "interior points within the preset's tolerance and the solver's stationarity test passed"
+)
+MEETS_TASK_DOC = (
+    "tracking error within tol_pos (and tol_rot) at every control sample, no position or "
+    "velocity limit exceeded by more than the preset's tolerance, and mean manipulability no "
+    f"worse than pinv's (w gain ≥ −{W_GAIN_TOL_PCT:g} %)"
+)
+
 METRICS = (
-    Metric("steps", "", "", "steps"),
-    Metric("track_err_max", "m", "lower", "track err max"),
-    Metric("track_err_rms", "m", "lower", "track err rms"),
-    Metric("w_min", "", "higher", "w min"),
-    Metric("w_mean", "", "higher", "w mean"),
-    Metric("w_gain_vs_pinv_pct", "%", "higher", "w gain vs pinv"),
-    Metric("qd_max_ratio", "", "", "max ‖q̇‖/limit"),
-    Metric("pos_limit_violation", "rad", "lower", "pos. limit viol."),
-    Metric("vel_limit_violation", "rad/s", "lower", "vel. limit viol."),
-    Metric("step_time_median_s", "s", "", "step time median"),
-    Metric("step_time_p95_s", "s", "", "step time p95"),
-    Metric("step_time_max_s", "s", "", "step time max"),
-) + QP_TIMES
+    (
+        Metric("steps", "", "", "steps"),
+        Metric("track_err_max", "m", "lower", "track err max"),
+        Metric("track_err_rms", "m", "lower", "track err rms"),
+        Metric("w_min", "", "higher", "w min"),
+        Metric("w_mean", "", "higher", "w mean"),
+        Metric("w_gain_vs_pinv_pct", "%", "higher", "w gain vs pinv"),
+        Metric("qd_max_ratio", "", "", "max ‖q̇‖/limit"),
+        Metric("pos_limit_violation", "rad", "lower", "pos. limit viol."),
+        Metric("vel_limit_violation", "rad/s", "lower", "vel. limit viol."),
+        Metric("step_time_median_s", "s", "", "step time median"),
+        Metric("step_time_p95_s", "s", "", "step time p95"),
+        Metric("step_time_max_s", "s", "", "step time max"),
+    )
+    + QP_TIMES
+    + (
+        Metric("step_kin_median_s", "s", "", "step: kinematics"),
+        Metric("step_build_median_s", "s", "", "step: QP build"),
+        Metric("step_qp_median_s", "s", "", "step: QP solve"),
+        Metric("codegen_time_s", "s", "", "codegen (setup)"),
+        Metric("residual_max", "", "", "subproblem residual"),
+    )
+)
 
 
 def pinv_w_mean(inst: RedundancyInstance) -> float:
@@ -51,13 +98,18 @@ def measure(inst: RedundancyInstance, out: RedundancyOutput) -> dict[str, np.nda
     w = np.empty(len(Q))
     pos_rows = [i for i in inst.rows if i < 3]
     X = np.empty((len(Q), 3))
+    E6 = np.zeros((len(Q), 6))  # [p_d − p; log3(R_d Rᵀ)] (the orientation part on pose tasks)
+    Js = np.empty((len(Q), 6, r.n))
     for k, q in enumerate(Q):
         Tk, J = r.fk_jacobian(q)
+        Js[k] = J
         X[k] = Tk[:3, 3]
         j = idx[k]
+        E6[k, :3] = inst.path.p[j] - Tk[:3, 3]
         e_pos[k] = np.linalg.norm((inst.path.p[j] - Tk[:3, 3])[pos_rows])
         if inst.orient:
             eo = orientation_error(inst.path.R[j], Tk[:3, :3])
+            E6[k, 3:] = eo
             e_rot[k] = np.linalg.norm(eo) if len(inst.rows) == 6 else abs(eo[2])
         w[k] = manipulability(J, inst.rows)
     dts = np.diff(t)
@@ -70,14 +122,145 @@ def measure(inst: RedundancyInstance, out: RedundancyOutput) -> dict[str, np.nda
         "w": w,
         "qd": qd,
         "x": X,
+        "e6": E6,
+        "J": Js,
         "pos_viol": float(pos_v),
         "vel_viol": float(vel_v),
     }
 
 
+def _median_s(ns: np.ndarray | None) -> float:
+    return float(np.median(ns)) * 1e-9 if ns is not None and len(ns) else math.nan
+
+
+def qp_residuals(out: RedundancyOutput) -> tuple[float, int]:
+    """(largest of the primal residual, dual residual and duality gap over every step's QP,
+    the step where it occurs): the suite's residuals (bench/backends/qp.py) of the solver's
+    primal-dual answer to each step's QP as the method posed it; inf where one is missing."""
+    worst, at = 0.0, -1
+    for k, sq in enumerate(out.step_qps):
+        r = max(primal_dual_residuals(sq.qp, sq.x, sq.y, sq.z, sq.z_box))
+        r = math.inf if math.isnan(r) else r
+        if r > worst or at < 0:
+            worst, at = r, k
+    return worst, at
+
+
+def closed_form_residual(ctx: Ctx, out: RedundancyOutput, m: dict) -> tuple[float, int]:
+    """(largest relative residual of the law's defining equation over the steps, its step),
+    re-measured from q (``m``: :func:`measure`'s FK, Jacobians and pose errors):
+    J_r q̇_k = v_k with v_k = ẋ_d + K e(q_k) (seed 2.71) and, for gradient_projection,
+    (1 − J⁺J)(q̇_k − k_w ∇w(q_k)) = 0 (2.75); q̇_k = (q_{k+1} − q_k)/Δt; relative to
+    1 + ‖v_k‖∞ (+ ‖k_w∇w‖∞)."""
+    inst: RedundancyInstance = ctx.instance
+    rows = list(inst.rows)
+    S = len(out.q) - 1
+    if S < 1:
+        return math.nan, -1
+    Jr = m["J"][:S][:, rows, :]
+    v = inst.v_des[:S] + float(inst.params["K"]) * m["e6"][:S][:, rows]
+    qd = m["qd"][:S]
+    res = np.abs(np.einsum("tij,tj->ti", Jr, qd) - v).max(axis=1)
+    scale = 1.0 + np.abs(v).max(axis=1)
+    if ctx.method.name == "gradient_projection":
+        kw = ctx.method_params.get("k_w")
+        kw = float(inst.params["k_w"] if kw is None else kw)
+        mg = ManipulabilityGradient(inst.robot.n, inst.rows)
+        g = kw * np.array([mg(J)[1] for J in m["J"][:S]])
+        x = qd - g  # its part in the null space of J_r must vanish
+        y = np.linalg.solve(Jr @ Jr.transpose(0, 2, 1), (Jr @ x[:, :, None]))
+        ns = x - (Jr.transpose(0, 2, 1) @ y)[:, :, 0]
+        res = np.maximum(res, np.abs(ns).max(axis=1))
+        scale = scale + np.abs(g).max(axis=1)
+    rel = res / scale
+    at = int(np.argmax(rel))
+    return float(rel[at]), at
+
+
+def nlp_violation(inst: RedundancyInstance, out: RedundancyOutput) -> tuple[float, str]:
+    """(largest violation of nlp_path's own constraints re-measured from its knots, where):
+    the tracking box |e_row| ≤ ε at every point (position rows: p − p_d, orientation rows: the
+    skew part of R_dᵀR, as the NLP poses them), |q_{k+1} − q_k| ≤ q̇ bound · Δt_k per interval
+    and the position limits, in the constraints' own units (m, rad)."""
+    c = out.nlp
+    Q, sp, rows = out.q, inst.path, inst.rows
+    pos = [i for i in rows if i < 3]
+    rot = [i - 3 for i in rows if i >= 3]
+    worst, where = 0.0, ""
+    for i in c.points:
+        Tk = inst.robot.fk(Q[i])
+        e = list(Tk[:3, 3] - sp.p[i])
+        e = [e[j] for j in pos]
+        if rot:
+            M = sp.R[i].T @ Tk[:3, :3]
+            sk = 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+            e += list(sk[rot])
+        v = float((np.abs(e) - c.eps).max())
+        if v > worst:
+            worst, where = v, f"tracking box at sample {i}"
+    Qk = Q[c.knots]
+    dq = np.abs(np.diff(Qk, axis=0)) - c.qd_bound[None, :] * np.diff(out.t[c.knots])[:, None]
+    v = float(dq.max(initial=0.0))
+    if v > worst:
+        worst, where = v, "joint speed between knots"
+    v = float(np.maximum(Qk - inst.q_max, inst.q_min - Qk).max(initial=0.0))
+    if v > worst:
+        worst, where = v, "position limit at a knot"
+    v = float(np.abs(Qk[0] - inst.q0).max())
+    if v > worst:
+        worst, where = v, "start configuration"
+    return worst, where
+
+
+def verdict_solved(ctx: Ctx, out: RedundancyOutput, m: dict, tol: float) -> tuple[bool, float, str]:
+    """``solved`` (module doc), the residual it is judged on and, when not solved, why
+    (``m``: :func:`measure` of the same output)."""
+    if out.step_qps is not None:
+        worst, at = qp_residuals(out)
+        if out.failed_at is not None:
+            return False, worst, f"no solution at step {out.failed_at}"
+        if at < 0:
+            return False, math.nan, "no step recorded"
+        ok = worst <= tol
+        return ok, worst, "" if ok else f"step {at}: QP residual {worst:.2g} > {tol:g}"
+    if out.nlp is not None:
+        worst, where = nlp_violation(ctx.instance, out)
+        if not out.nlp.stationary:
+            return False, worst, "the NLP solver did not converge"
+        ok = worst <= tol
+        return ok, worst, "" if ok else f"NLP constraint violated by {worst:.2g} ({where})"
+    if ctx.method.name in ("pinv", "gradient_projection"):
+        if out.failed_at is not None:
+            return False, math.nan, f"failed at step {out.failed_at}"
+        worst, at = closed_form_residual(ctx, out, m)
+        ok = worst <= CLOSED_FORM_TOL
+        return ok, worst, "" if ok else f"step {at}: law residual {worst:.2g}"
+    return False, math.nan, "no record to check the subproblems against"
+
+
+def _solved_cached(ctx: Ctx, out: RedundancyOutput, m: dict, tol: float):
+    """:func:`verdict_solved`, reused for a repeat whose trajectory is bit-identical to an
+    earlier repeat's of the same case in this worker (a deterministic method repeated poses
+    and answers the same subproblems; the residual loop is the costly part of evaluate)."""
+    key = (
+        ctx.method.name,
+        repr(sorted(ctx.method_params.items())),
+        ctx.backend,
+        ctx.settings,
+        out.failed_at,
+        hashlib.blake2b(np.ascontiguousarray(out.q).tobytes(), digest_size=16).hexdigest(),
+    )
+    cache = ctx.instance.solved_cache
+    if key not in cache:
+        if len(cache) > 256:
+            cache.clear()
+        cache[key] = verdict_solved(ctx, out, m, tol)
+    return cache[key]
+
+
 def evaluate(ctx: Ctx, out: RedundancyOutput) -> Outcome:
-    """The suite's verdict: tracking error within tolerance, no limit violated, re-measured
-    from the returned q trajectory."""
+    """The suite's verdicts (module doc), re-measured from the returned q trajectory and the
+    recorded subproblems, and the metric columns."""
     inst: RedundancyInstance = ctx.instance
     p = inst.params
     m = measure(inst, out)
@@ -85,6 +268,7 @@ def evaluate(ctx: Ctx, out: RedundancyOutput) -> Outcome:
     ns = out.step_ns
     st = (np.asarray(ns, float) * 1e-9) if ns is not None and len(ns) else None
     qd_ratio = np.abs(m["qd"]) / inst.qd_max
+    solved, resid, why = _solved_cached(ctx, out, m, tol_lim)
     metrics = {
         "steps": len(out.q) - 1,
         "track_err_max": float(m["e_pos"].max()),
@@ -100,6 +284,11 @@ def evaluate(ctx: Ctx, out: RedundancyOutput) -> Outcome:
         "step_time_max_s": float(st.max()) if st is not None else math.nan,
         "qp_solver_time_s": out.qp_solver_s,
         "qp_call_time_s": out.qp_call_s,
+        "step_kin_median_s": _median_s(out.kin_ns),
+        "step_build_median_s": _median_s(out.build_ns),
+        "step_qp_median_s": _median_s(out.qp_ns),
+        "codegen_time_s": out.codegen_s,
+        "residual_max": resid,
     }
     rot_max = float(m["e_rot"].max())
     checks = []
@@ -111,8 +300,15 @@ def evaluate(ctx: Ctx, out: RedundancyOutput) -> Outcome:
         checks.append(f"position limit exceeded by {m['pos_viol']:.3g} rad")
     if m["vel_viol"] > tol_lim:
         checks.append(f"velocity limit exceeded by {m['vel_viol']:.3g} rad/s")
+    if not metrics["w_gain_vs_pinv_pct"] >= -W_GAIN_TOL_PCT:
+        checks.append(f"w gain {metrics['w_gain_vs_pinv_pct']:+.3g} % below pinv's")
     status = "failed" if out.failed_at is not None else "ok"
-    msg = "; ".join(([out.fail_msg] if out.fail_msg else []) + checks)
+    meets_task = out.failed_at is None and not checks
+    msg = "; ".join(
+        ([out.fail_msg] if out.fail_msg else [])
+        + checks
+        + ([f"not solved: {why}"] if not solved and why and out.failed_at is None else [])
+    )
     extra = []
     if inst.orient:
         extra.append(f"orientation error max {rot_max:.3g} rad")
@@ -122,16 +318,17 @@ def evaluate(ctx: Ctx, out: RedundancyOutput) -> Outcome:
         extra.append(out.note)
     if extra:
         msg = "; ".join(x for x in [msg] + extra if x)
-    success = status == "ok" and not checks
     return Outcome(
         status=status,
-        success=success,
+        success=status == "ok" and solved and meets_task,
         solver_status=out.solver_status,
         iterations=out.iterations,
         objective=out.objective,
         message=msg,
         metrics=metrics,
         series=_series(inst, out, m, qd_ratio),
+        solved=solved,
+        meets_task=meets_task,
     )
 
 

@@ -8,13 +8,15 @@ rows are position (r = 3; planar: x, y) or pose (r = 6; planar: x, y, φ).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from bench.backends.qp import QP
 from bench.registry import Param
 from problems import paths
-from problems.kinematics import task_rows
+from problems.kinematics import clik_path, task_rows
 from problems.robots import Robot, list_robots, load_robot
 
 PARAMS = (
@@ -85,6 +87,31 @@ def validate(p: dict) -> None:
         raise ValueError(f"K·dt = {p['K'] * p['dt']:g} must be < 1 for a stable error loop")
     if round(p["duration"] / p["dt"]) < 2:
         raise ValueError("duration/dt must give at least 2 steps")
+    _check_reachable(p, r)
+
+
+#: samples of the up-front reachability check and its IK tolerance (a share of the tolerance)
+REACH_SAMPLES = 100
+REACH_TOL = 1e-3
+
+
+def _check_reachable(p: dict, r: Robot) -> None:
+    """ValueError unless closed-loop IK follows the whole path from q0 (REACH_SAMPLES samples,
+    each converged to REACH_TOL × the tolerance on the task rows, joint limits not imposed):
+    a path that leaves the workspace is bad input, found before anything runs."""
+    rows = task_rows(p["task"], r.planar)
+    q0 = r.q_nominal.copy() if p["q0"] is None else np.asarray(p["q0"], float)
+    sp = _sample_path(p, r, q0, p["duration"] / (REACH_SAMPLES - 1))
+    tol = REACH_TOL * min(p["tol_pos"], p["tol_rot"] if any(i >= 3 for i in rows) else math.inf)
+    res = clik_path(r.model, rows, sp.p, sp.R, q0, max(tol, 1e-12))
+    if res.failed_at is not None:
+        k = res.failed_at
+        x = ", ".join(f"{v:.3f}" for v in sp.p[k])
+        raise ValueError(
+            f"the path is out of reach of robot {p['robot']}: closed-loop IK from q0 stops at "
+            f"t = {sp.t[k]:.3g} s of {p['duration']:g} s (point [{x}] m, residual "
+            f"{res.residual[k]:.2g}); shorten 'displacement' / 'radius' or move 'q0'"
+        )
 
 
 @dataclass
@@ -101,6 +128,7 @@ class RedundancyInstance:
     qd_max: np.ndarray
     v_des: np.ndarray  # (T, r) desired task velocity (feed-forward)
     pinv_w_mean: float | None = None  # mean w of the pinv run (the baseline), filled by evaluate
+    solved_cache: dict = field(default_factory=dict)  # evaluate's verdicts of repeated runs
 
     @property
     def dt(self) -> float:
@@ -127,6 +155,63 @@ class RedundancyOutput:
     solver_status: str = ""
     objective: float | None = None
     note: str = ""
+    # what ``solved`` is computed from (evaluate.py): each step's QP as the method posed it and
+    # the solver's primal-dual answer, a sequence of StepQP (per-step QP methods and pink) ...
+    step_qps: Sequence[StepQP] | None = None
+    # ... or the NLP's own constraints re-measured (nlp_path)
+    nlp: NLPCheck | None = None
+    # the per-step split of the step time (ns) and the code generation time (s) of qp_tube
+    kin_ns: np.ndarray | None = None
+    build_ns: np.ndarray | None = None
+    qp_ns: np.ndarray | None = None
+    codegen_s: float = math.nan
+
+
+@dataclass
+class StepQP:
+    """One control step's QP in the suite's form (bench/backends/qp.py) with the solver's
+    primal-dual answer x, y (equalities), z (inequalities), z_box (bounds)."""
+
+    qp: QP
+    x: np.ndarray
+    y: np.ndarray | None
+    z: np.ndarray | None
+    z_box: np.ndarray | None
+
+
+@dataclass
+class NLPCheck:
+    """What the suite re-measures of ``nlp_path``'s answer: the control samples of its knots
+    and of its interior check points, the half-widths ε of the tracking box per row, the
+    per-interval joint speed bound (rad/s) and the solver's own verdict on stationarity."""
+
+    knots: np.ndarray  # path sample indices of the knots
+    points: np.ndarray  # path sample indices where the tracking box is imposed
+    eps: np.ndarray  # (r,) half-widths of the box (m or rad)
+    qd_bound: np.ndarray  # (n,) speed bound of every interval
+    stationary: bool  # the solver reports convergence (its KKT tolerance met)
+
+
+def _sample_path(p: dict, robot: Robot, q0: np.ndarray, dt: float) -> paths.SampledPath:
+    """The instance's path from fk(q0), sampled every ``dt`` seconds."""
+    T0 = robot.fk(q0)
+    p0, R0 = T0[:3, 3], T0[:3, :3]
+    if p["path"] == "line":
+        return paths.line(
+            p0, p0 + np.asarray(p["displacement"]), p["duration"], dt, R0=R0, law=p["law"]
+        )
+    sp = paths.circle(
+        np.zeros(3),
+        p["radius"],
+        p["normal"],
+        p["duration"],
+        dt,
+        turns=p["turns"],
+        R0=R0,
+        law=p["law"],
+    )
+    sp.p += p0 - sp.p[0]
+    return sp
 
 
 def build(p: dict) -> RedundancyInstance:
@@ -134,24 +219,7 @@ def build(p: dict) -> RedundancyInstance:
     r = load_robot(p["robot"])
     rows = task_rows(p["task"], r.planar)
     q0 = r.q_nominal.copy() if p["q0"] is None else np.asarray(p["q0"], float)
-    T0 = r.fk(q0)
-    p0, R0 = T0[:3, 3], T0[:3, :3]
-    if p["path"] == "line":
-        sp = paths.line(
-            p0, p0 + np.asarray(p["displacement"]), p["duration"], p["dt"], R0=R0, law=p["law"]
-        )
-    else:
-        sp = paths.circle(
-            np.zeros(3),
-            p["radius"],
-            p["normal"],
-            p["duration"],
-            p["dt"],
-            turns=p["turns"],
-            R0=R0,
-            law=p["law"],
-        )
-        sp.p += p0 - sp.p[0]
+    sp = _sample_path(p, r, q0, p["dt"])
     v6 = np.hstack((sp.v, sp.w))
     return RedundancyInstance(
         p,
@@ -164,6 +232,18 @@ def build(p: dict) -> RedundancyInstance:
         r.qd_max * p["qd_scale"],
         v_des=np.ascontiguousarray(v6[:, list(rows)]),
     )
+
+
+def tube_bounds(inst: RedundancyInstance, tube: float) -> np.ndarray:
+    """Per-row half-width ε of a tracking box inside the instance's tolerance ball (m or rad):
+    ``tube`` × tolerance / sqrt(rows of that kind), so that |e_row| ≤ ε on every row keeps the
+    position (orientation) error norm within ``tube`` × tol_pos (tol_rot)."""
+    pos = [i for i in inst.rows if i < 3]
+    rot = [i for i in inst.rows if i >= 3]
+    p = inst.params
+    eps_p = tube * p["tol_pos"] / math.sqrt(max(len(pos), 1))
+    eps_r = tube * p["tol_rot"] / math.sqrt(max(len(rot), 1))
+    return np.array([eps_p if i < 3 else eps_r for i in inst.rows])
 
 
 # Start configurations and paths picked (seeded search, scripts/bench_redundancy.py --help) so

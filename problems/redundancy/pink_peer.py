@@ -4,19 +4,58 @@ Tasks: a FrameTask on the tool frame (cost 1 on the task's axes, target x_d(t_{k
 gain 1, i.e. dead-beat) plus pink's ManipulabilityTask (same rows) or a PostureTask towards q0;
 limits: pink's ConfigurationLimit and VelocityLimit on a copy of the robot's pinocchio model
 carrying the instance's limits; QP solver: the backend's qpsolvers solver with the suite's
-accuracy preset.  Step time = set_target + solve_ik + integrate + update.
+accuracy preset; warm-started with the previous step's displacement (``initvals``, which
+``solve_ik`` forwards to ``qpsolvers.solve_problem``), as our ``qp`` is, unless
+``warm_start=false``.  Pink's QP is nearly singular (its damping 1e-12), so the warm start
+changes its answer, not only its time.  Step time = set_target + solve_ik (pink's task and
+limit matrices, qpsolvers, the solver) + integrate + update.
+
+For the suite's residual check (evaluate.py), ``qpsolvers.solve_problem`` is wrapped during
+the solve by a recorder that keeps each step's ``Problem`` and ``Solution`` by reference (a
+function call and a list append per step, inside pink's step time); pink itself is called
+exactly as its users call it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from time import perf_counter_ns
 
 import numpy as np
 
+from bench.backends.qp import QP
 from bench.registry import Ctx, Param
 from bench.settings import solver_options
-from problems.redundancy.instance import RedundancyOutput
+from problems.redundancy.instance import RedundancyOutput, StepQP
+
+
+def step_qp(problem, solution) -> StepQP:
+    """One of pink's step QPs (a qpsolvers ``Problem``, variable Δq = q̇Δt) and its
+    ``Solution`` as the suite's QP form and duals."""
+    pr, so = problem, solution
+    return StepQP(
+        QP(pr.P, pr.q, G=pr.G, h=pr.h, A=pr.A, b=pr.b, lb=pr.lb, ub=pr.ub),
+        so.x,
+        so.y,
+        so.z,
+        so.z_box,
+    )
+
+
+class PinkSteps(Sequence):
+    """The per-step QPs of one pink run as :class:`StepQP`, built on access."""
+
+    def __init__(self, kept: list) -> None:
+        self.kept = kept
+
+    def __len__(self) -> int:
+        return len(self.kept)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        return step_qp(*self.kept[k])
+
 
 PINK_PARAMS = (
     Param(
@@ -30,6 +69,22 @@ PINK_PARAMS = (
         "cost", "float", 1e-3, "weight of the secondary task (the frame task has cost 1)", min=0.0
     ),
     Param("rate", "float", 0.1, "ManipulabilityTask manipulability_rate", min=0.0),
+    Param(
+        "gain",
+        "float",
+        1.0,
+        "ManipulabilityTask gain (enters pink's QP only as gain·rate)",
+        min=0.0,
+        max=1.0,
+    ),
+    Param("warm_start", "bool", True, "pass the previous solution to the QP solver (initvals)"),
+    Param(
+        "free_rotation",
+        "bool",
+        False,
+        "position tasks: set the FrameTask target's rotation to the tool's current one (so "
+        "that pink's SE(3) error is the plain position error)",
+    ),
 )
 
 
@@ -37,6 +92,7 @@ def prepare_pink(ctx: Ctx) -> Callable[[], RedundancyOutput]:
     """pink's tasks, limits and model copy (setup); ``solve`` steps pink.solve_ik along the path."""
     import pink
     import pinocchio as pin
+    import qpsolvers
     from pink.limits import ConfigurationLimit, VelocityLimit
     from pink.tasks import FrameTask, ManipulabilityTask, PostureTask
 
@@ -57,7 +113,12 @@ def prepare_pink(ctx: Ctx) -> Callable[[], RedundancyOutput]:
         else:
             mask = "position" if len(rows) == 3 else None
         second = ManipulabilityTask(
-            "tool", model, cost=mp["cost"], manipulability_rate=mp["rate"], mask=mask
+            "tool",
+            model,
+            cost=mp["cost"],
+            gain=mp["gain"],
+            manipulability_rate=mp["rate"],
+            mask=mask,
         )
     else:
         second = PostureTask(cost=mp["cost"])
@@ -68,6 +129,10 @@ def prepare_pink(ctx: Ctx) -> Callable[[], RedundancyOutput]:
     opts = solver_options(solver, ctx.settings, ctx.time_limit)
     targets = [pin.SE3(sp.R[k], sp.p[k]) for k in range(sp.steps)]
     dt = inst.dt
+    warm = bool(mp["warm_start"])
+    # position task: the target's rotation is the tool's current one, so that pink's SE(3)
+    # log error is the plain position error (its translation part is V(φ)⁻¹ p otherwise)
+    free_rot = not inst.orient and mp["free_rotation"]
 
     def solve() -> RedundancyOutput:
         T = sp.steps
@@ -76,26 +141,53 @@ def prepare_pink(ctx: Ctx) -> Callable[[], RedundancyOutput]:
         conf = pink.Configuration(model, data, inst.q0.copy())
         Q[0] = conf.q
         clock = perf_counter_ns
-        for k in range(T - 1):
-            t0 = clock()
-            frame.set_target(targets[k + 1])
-            try:
-                v = pink.solve_ik(
-                    conf, tasks, dt, solver=solver, limits=limits, safety_break=False, **opts
-                )
-            except Exception as exc:  # noqa: BLE001 -- NoSolutionFound or a solver error ends the run
+        kept: list = []  # (Problem, Solution) of every step, by reference
+        solve_problem = qpsolvers.solve_problem
+
+        def recording(problem, *args, **kwargs):
+            sol = solve_problem(problem, *args, **kwargs)
+            kept.append((problem, sol))
+            return sol
+
+        dq = None  # the previous solution (a displacement, pink's QP variable)
+        qpsolvers.solve_problem = recording
+        try:
+            for k in range(T - 1):
+                t0 = clock()
+                if free_rot:
+                    Tk = conf.get_transform_frame_to_world("tool")
+                    frame.set_target(pin.SE3(Tk.rotation, sp.p[k + 1]))
+                else:
+                    frame.set_target(targets[k + 1])
+                try:
+                    v = pink.solve_ik(
+                        conf,
+                        tasks,
+                        dt,
+                        solver=solver,
+                        limits=limits,
+                        safety_break=False,
+                        initvals=dq,
+                        **opts,
+                    )
+                except Exception as exc:  # noqa: BLE001 -- NoSolutionFound or a solver error ends the run
+                    ns[k] = clock() - t0
+                    return RedundancyOutput(
+                        sp.t[: k + 1],
+                        Q[: k + 1].copy(),
+                        ns[:k].copy(),
+                        failed_at=k,
+                        fail_msg=f"pink failed at step {k}: {type(exc).__name__}",
+                        solver_status="failed",
+                        step_qps=PinkSteps(kept[:k]),
+                    )
+                conf.integrate_inplace(v, dt)
+                if warm:
+                    dq = v * dt
                 ns[k] = clock() - t0
-                return RedundancyOutput(
-                    sp.t[: k + 1],
-                    Q[: k + 1].copy(),
-                    ns[:k].copy(),
-                    failed_at=k,
-                    fail_msg=f"pink failed at step {k}: {type(exc).__name__}",
-                    solver_status="failed",
-                )
-            conf.integrate_inplace(v, dt)
-            ns[k] = clock() - t0
-            Q[k + 1] = conf.q
-        return RedundancyOutput(sp.t, Q, ns, solver_status="ok")
+                Q[k + 1] = conf.q
+        finally:
+            qpsolvers.solve_problem = solve_problem
+        return RedundancyOutput(sp.t, Q, ns, solver_status="ok", step_qps=PinkSteps(kept))
 
     return solve

@@ -1,18 +1,20 @@
 """Method ``qp`` of the ``redundancy`` family: one QP per control step (lean: buffers
 preallocated, one backend object, warm start), position limits as velocity dampers
-(Haviland & Corke 2020), a slack variant for infeasible steps."""
+(Haviland & Corke 2020), a slack variant for infeasible steps.  Each step's QP and the
+solver's primal-dual answer are kept by reference (the damper bounds, a pure function of q_k,
+are recomputed when the suite reads them) for the suite's residual check (evaluate.py)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from bench.backends import make_qp
 from bench.backends.qp import QP
 from bench.registry import Ctx, Param
-from problems.redundancy.instance import RedundancyInstance, RedundancyOutput
-from problems.redundancy.laws import DamperBounds
+from problems.redundancy.instance import RedundancyInstance, RedundancyOutput, StepQP
+from problems.redundancy.laws import DamperBounds, damper_bounds
 from problems.redundancy.steps import run_steps
 
 SLACK_BOUND = 1e6  # finite stand-in for an unbounded slack (some QP solvers want finite bounds)
@@ -29,7 +31,40 @@ QP_PARAMS = (
     Param("eta", "float", 1.0, "velocity-damper gain η (rad/s)", min=1e-6),
     Param("rho_i", "float", 0.9, "damper influence distance ρi (rad)", min=1e-6),
     Param("rho_s", "float", 0.05, "damper stopping distance ρs (rad)", min=0.0),
+    Param(
+        "k_w",
+        "float",
+        None,
+        "manipulability gain (default: the instance's k_w); the sweep parameter of the front",
+        min=0.0,
+    ),
 )
+
+
+class QPSteps(Sequence):
+    """The per-step QPs of one ``qp`` run as :class:`StepQP`, built on access from what the
+    loop kept: (slack?, c, J_r, v, result) per step and the trajectory for the bounds."""
+
+    def __init__(self, step: QPStep, kept: list, Q: np.ndarray) -> None:
+        self.s, self.kept, self.Q = step, kept, Q
+
+    def __len__(self) -> int:
+        return len(self.kept)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        slack, c, Jr, v, res = self.kept[k]
+        s = self.s
+        lb, ub = damper_bounds(self.Q[k], s.q_min_b, s.q_max_b, s.qd_max, *s.damper)
+        if not slack:
+            qp = QP(s.P, c, A=Jr, b=v, lb=lb, ub=ub)
+        else:
+            n, r = s.n, s.r
+            A = np.hstack((Jr, np.eye(r)))
+            qs = np.r_[c, np.zeros(r)]
+            qp = QP(s.Ps, qs, A=A, b=v, lb=np.r_[lb, s.lbs[n:]], ub=np.r_[ub, s.ubs[n:]])
+        return StepQP(qp, res.x, res.y, res.z, res.z_box)
 
 
 class QPStep:
@@ -45,11 +80,11 @@ class QPStep:
         self.solver = make_qp(backend, settings, time_limit)
         n, r = inst.robot.n, len(inst.rows)
         self.n, self.r = n, r
-        self.kw = float(inst.params["k_w"])
+        self.kw = float(inst.params["k_w"] if mp["k_w"] is None else mp["k_w"])
         self.q_min, self.q_max, self.qd_max = inst.q_min, inst.q_max, inst.qd_max
-        self.bounds = DamperBounds(
-            inst.q_min, inst.q_max, inst.qd_max, mp["eta"], mp["rho_i"], mp["rho_s"]
-        )
+        self.q_min_b, self.q_max_b = inst.q_min, inst.q_max
+        self.damper = (mp["eta"], mp["rho_i"], mp["rho_s"])
+        self.bounds = DamperBounds(inst.q_min, inst.q_max, inst.qd_max, *self.damper)
         self.mode = mp["slack"]
         self.P = np.eye(n)
         self.Ps = np.diag(np.r_[np.ones(n), np.full(r, mp["slack_weight"])])
@@ -69,6 +104,7 @@ class QPStep:
         self.iters = 0
         self.slack_steps = 0
         self.last_status = ""
+        self.kept = []  # per step: (slack?, c, J_r, v, result), by reference
 
     def __call__(self, q, Jr, v, g):
         lb, ub = self.bounds(q)
@@ -77,6 +113,7 @@ class QPStep:
             res = self._solve(self.QP(self.P, c, A=Jr, b=v, lb=lb, ub=ub), self.x_prev)
             if res.found:
                 self.x_prev = res.x if self.warm else None
+                self.kept.append((False, c, Jr, v, res))
                 return res.x
             if self.mode == "never":
                 return None
@@ -91,6 +128,7 @@ class QPStep:
             return None
         self.slack_steps += 1
         self.xs_prev = res.x if self.warm else None
+        self.kept.append((True, c, Jr, v, res))
         return res.x[:n]
 
     def _solve(self, qp, x0):
@@ -112,9 +150,10 @@ class QPStep:
         self.last_status = res.status
 
     def output(self, t, Q, ns, failed_at=None) -> RedundancyOutput:
+        Q = Q.copy()
         return RedundancyOutput(
             t,
-            Q.copy(),
+            Q,
             ns.copy(),
             self.t_solver,
             self.t_call,
@@ -123,6 +162,7 @@ class QPStep:
             failed_at,
             f"QP failed at step {failed_at} ({self.last_status})" if failed_at is not None else "",
             self.last_status,
+            step_qps=QPSteps(self, self.kept[: len(ns)], Q),
         )
 
 

@@ -1,11 +1,17 @@
-"""The ``redundancy`` family's report section: the per-case table and, for the first
-instances, manipulability, joint speed and tracking error over time.
+"""The ``redundancy`` family's report section: the best admissible run of each method per
+instance (w gain, its share of the pinv → nlp_path gap, its step time and the ratio to pink's,
+with what each side's timed region holds), the quality–cost front of every instance (w gain
+against step time, admissible runs filled, the others hollow and grey), the per-case table
+and, for the first instances, manipulability, joint speed and tracking error over time.
 
 Drawn with the report's kit (``ctx``: report/section.py); imports no solver and nothing of
 the family's code — the run folder's data and run.json's record are all it reads.
 """
 
 from __future__ import annotations
+
+import numpy as np
+import pandas as pd
 
 METRICS = (
     "steps",
@@ -21,23 +27,47 @@ METRICS = (
     "step_time_p95_s",
     "step_time_max_s",
     "qp_solver_time_s",
+    "step_kin_median_s",
+    "step_build_median_s",
+    "step_qp_median_s",
+    "codegen_time_s",
+    "residual_max",
+)
+#: the columns of the best-admissible table (declared metrics, then the section's own)
+BEST = ("w_gain_vs_pinv_pct", "step_time_median_s", "step_kin_median_s", "codegen_time_s")
+
+TIMED = (
+    "What each side's timed step holds: pink — `set_target` + `solve_ik` (its Python task and "
+    "limit matrices, qpsolvers, the QP solver) + `integrate`; `qp_tube` — the compiled "
+    "kinematics and QP assembly (one C call), the QP solve (a `daqp.Model` updated in place "
+    "on direct:daqp, qpsolvers on qpsolvers:daqp), clip and integration, and its Python step "
+    "loop. Outside the timed step: pink's task, limit and target objects; `qp_tube`'s code "
+    "generation and C compile (cached per machine; in setup, column codegen), buffers and "
+    "the target array."
 )
 
 
 def section(ctx) -> list:
     """Blocks of the quality section (``ctx`` is a report.section.SectionContext)."""
     df = ctx.df
-    out = [
+    gain, step = ctx.metric("w_gain_vs_pinv_pct"), ctx.metric("step_time_median_s")
+    cases = _cases(ctx, df, gain, step)
+    out = _best_table(ctx, df, cases)
+    out += _fronts(ctx, cases)
+    out.append(
         ctx.metric_table(
             METRICS,
             "Redundancy resolution per case (medians over repeats): position tracking error, "
             "manipulability w = √det(J Jᵀ) along the path and its mean gain over `pinv` on "
             "the same instance, the largest joint speed as a share of its limit, position and "
-            "velocity limit violations re-measured by the suite, and the time of one control step "
-            "(perf_counter_ns; QP solver time is the solver's own share). Success = error within "
-            "tolerance and no limit violated. pink is a peer.",
+            "velocity limit violations re-measured by the suite, the time of one control step "
+            "(perf_counter_ns; QP solver time is the solver's own share; qp_tube's split into "
+            "kinematics, QP build and QP solve), the code generation time (setup) and the "
+            "largest subproblem residual the `solved` verdict is judged on. Success = solved "
+            "(every step's subproblem) and meets the task (tracking within tolerance on the "
+            "control grid, no limit violated, w no worse than pinv's). pink is a peer.",
         )
-    ]
+    )
     if df["method"].str.startswith("pink").any():
         out.append(
             ctx.para(
@@ -56,4 +86,150 @@ def section(ctx) -> list:
         "manipulability w(t), the largest joint speed over its limit, and the tracking error "
         "along the path",
     )
+    return out
+
+
+def _cases(ctx, df: pd.DataFrame, gain: str, step: str) -> pd.DataFrame:
+    """One row per case: medians over repeats, admissible = every repeat successful; the
+    method's name (``_name``) and the interface group the best-of table keeps apart."""
+    cm = ctx.case_medians(df, [gain, step])
+    cm["_name"] = cm["method"].str.split("(").str[0]
+    cm["_qpsolvers"] = cm["backend"].str.startswith("qpsolvers:")
+    cm["_admissible"] = cm["_success"] >= 1.0
+    return cm
+
+
+def _best(cases: pd.DataFrame, gain: str, step: str) -> pd.DataFrame:
+    """Per (instance, method name, interface): the admissible case of highest w gain (ties:
+    the faster), with the number of points run and admissible."""
+    rows = []
+    for key, g in cases.groupby(["instance", "_name", "_qpsolvers"], sort=False):
+        ok = g[g["_admissible"] & g[gain].notna()]
+        if not len(ok):
+            continue
+        b = ok.sort_values([gain, step], ascending=[False, True], na_position="last").iloc[0]
+        rows.append({**b.to_dict(), "_points": f"{len(ok)} / {len(g)}"})
+    return pd.DataFrame(rows)
+
+
+def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
+    gain, step = ctx.metric("w_gain_vs_pinv_pct"), ctx.metric("step_time_median_s")
+    best = _best(cases, gain, step)
+    if not len(best):
+        return []
+    (pink,) = ctx.methods("pink")
+    (nlp,) = ctx.methods("nlp_path")
+    extra = []
+    for _, b in best.iterrows():
+        on = best[best["instance"] == b["instance"]]
+        yard = on.loc[on["_name"] == nlp, gain]
+        peer = on.loc[on["_name"] == pink, step]
+        share = 100.0 * b[gain] / yard.iloc[0] if len(yard) and yard.iloc[0] > 0 else np.nan
+        ratio = b[step] / peer.min() if len(peer) and peer.min() > 0 else np.nan
+        extra.append((share, ratio))
+    best["_gap_share"] = [e[0] for e in extra]
+    best["_ratio_pink"] = [e[1] for e in extra]
+    # the rows of the chosen cases, every repeat, with the section's derived columns
+    key = ["instance", "method", "backend", "settings"]
+    rows = df.merge(best[key + ["_gap_share", "_ratio_pink", "_points"]], on=key)
+    caption = (
+        "Best admissible run of each method per instance (admissible = every repeat solved "
+        "and meeting the task: tracking within tolerance on the control grid, no limit "
+        "violated, w no worse than pinv's), over every sweep point, backend and preset the "
+        "run holds; methods on qpsolvers:daqp are kept apart as the like-for-like interface "
+        "with pink. Gap share = w gain / nlp_path's best admissible gain (0 % = pinv, 100 % = "
+        "the whole-path optimum of the same limits and tolerance). Step ratio = step time / "
+        "pink's step at its best admissible point. " + TIMED
+    )
+    table = ctx.metric_table(
+        [
+            *BEST,
+            ("_gap_share", "share of pinv→nlp_path gap", _pct),
+            ("_ratio_pink", "step ÷ pink's", _ratio),
+            ("_points", "admissible points", None),
+        ],
+        caption,
+        df=rows,
+    )
+    return [table]
+
+
+def _pct(v) -> str:
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return "–"
+    return f"{v:.1f} %" if np.isfinite(v) else "–"
+
+
+def _ratio(v) -> str:
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return "–"
+    return f"{v:.3f}×" if np.isfinite(v) else "–"
+
+
+def _fronts(ctx, cases: pd.DataFrame) -> list:
+    """One figure per instance: w gain against median step time of every case (log x);
+    admissible cases filled in their method's colour and joined along the method's front
+    (best gain at no more step time), the others hollow and grey; nlp_path (no step) and
+    pinv as horizontal lines."""
+    gain, step = ctx.metric("w_gain_vs_pinv_pct"), ctx.metric("step_time_median_s")
+    (nlp,) = ctx.methods("nlp_path")
+    out = []
+    names = list(dict.fromkeys(cases["_name"]))
+    colour = {m: ctx.style(i).get("color") for i, m in enumerate(names)}
+    for inst in ctx.instances(cases, 50):
+        c = cases[cases["instance"] == inst]
+        if not c[step].notna().any():
+            continue
+        fig, (ax,) = ctx.subplots(1, ncols=1, w=7.6, h=4.4)
+        for name in names:
+            g = c[c["_name"] == name]
+            if not len(g):
+                continue
+            lab = name + (" (peer)" if ctx.is_peer(name) else "")
+            if name == nlp:
+                ok = g[g["_admissible"]]
+                if len(ok):
+                    ax.axhline(ok[gain].max(), color=colour[name], ls="--", lw=1.2, label=lab)
+                continue
+            g = g[g[step].notna()]
+            ok, bad = g[g["_admissible"]], g[~g["_admissible"]]
+            if len(bad):
+                ax.scatter(bad[step], bad[gain], s=26, facecolors="none", edgecolors="0.6", lw=0.9)
+            if len(ok):
+                ax.scatter(ok[step], ok[gain], s=30, color=colour[name], label=lab, zorder=3)
+                f = ok.sort_values(step)
+                front = f[f[gain] >= f[gain].cummax()]
+                ax.step(front[step], front[gain], where="post", color=colour[name], lw=1.0)
+            elif len(bad):
+                ax.scatter(
+                    [],
+                    [],
+                    s=26,
+                    facecolors="none",
+                    edgecolors="0.6",
+                    label=lab + ": none admissible",
+                )
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_xscale("log")
+        ax.set_xlabel("median step time [s] (log)")
+        ax.set_ylabel("mean w gain over pinv [%]")
+        ax.set_title(inst, fontsize=10, loc="left")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        out.append(
+            ctx.figure(
+                fig,
+                f"front_{inst}",
+                f"`{inst}`: quality–cost front, mean w gain over pinv against the median "
+                "time of one control step, one point per case (sweep point × backend × "
+                "preset, medians over repeats). Filled: admissible (every repeat solved and "
+                "meeting the task), joined along each method's front; hollow grey: not "
+                "admissible. Dashed: nlp_path's best admissible gain (a whole-path plan, no "
+                "step time); 0 = pinv.",
+            )
+        )
     return out

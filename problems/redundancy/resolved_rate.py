@@ -6,9 +6,19 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from bench.registry import Ctx
+from bench.registry import Ctx, Param
 from problems.redundancy.instance import RedundancyOutput
 from problems.redundancy.steps import run_steps
+
+GP_PARAMS = (
+    Param(
+        "k_w",
+        "float",
+        None,
+        "null-space gain (default: the instance's k_w); the sweep parameter of the front",
+        min=0.0,
+    ),
+)
 
 
 def prepare_pinv(ctx: Ctx) -> Callable[[], RedundancyOutput]:
@@ -17,5 +27,5 @@ def prepare_pinv(ctx: Ctx) -> Callable[[], RedundancyOutput]:
 
 
 def prepare_gradient_projection(ctx: Ctx) -> Callable[[], RedundancyOutput]:
-    inst = ctx.instance
-    return lambda: run_steps(inst, "gradient_projection")
+    inst, k_w = ctx.instance, ctx.method_params["k_w"]
+    return lambda: run_steps(inst, "gradient_projection", k_w=k_w)
