@@ -212,6 +212,11 @@ class SectionContext:
     def para(text: str) -> Para:
         return Para(text)
 
+    @staticmethod
+    def table(headers: list[str], rows: list[list[str]], caption: str) -> Table:
+        """A table the section composed itself (cells already formatted; first column left)."""
+        return Table(headers, rows, caption, align=["l"] + ["r"] * (len(headers) - 1))
+
     def figure(self, fig, what: str, caption: str) -> Figure:
         """Save ``fig`` as ``<family>_<what>.png`` in the report folder (and close it)."""
         return Figure(save(fig, self.outdir, f"{self.prefix}_{safe_name(what)}.png"), caption)
@@ -224,7 +229,7 @@ class SectionContext:
         avail = [n for n in panels if any(n[0] in self.series.get((inst, *r), {}) for r in reps)]
         if not avail:
             return None
-        fig, axes = subplots(len(avail), ncols=len(avail), w=4.6, h=3.3)
+        fig, axes = subplots(len(avail), ncols=len(avail), w=4.6, h=3.3, layout="constrained")
         for ax, (key, ylab, red, logy) in zip(axes, avail):
             k = 0
             for r in reps:

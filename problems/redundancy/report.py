@@ -10,6 +10,8 @@ the family's code — the run folder's data and run.json's record are all it rea
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pandas as pd
 
@@ -33,9 +35,6 @@ METRICS = (
     "codegen_time_s",
     "residual_max",
 )
-#: the columns of the best-admissible table (declared metrics, then the section's own)
-BEST = ("w_gain_vs_pinv_pct", "step_time_median_s", "step_kin_median_s", "codegen_time_s")
-
 TIMED = (
     "What each side's timed step holds: pink — `set_target` + `solve_ik` (its Python task and "
     "limit matrices, qpsolvers, the QP solver) + `integrate`; `qp_tube` — the compiled "
@@ -76,15 +75,19 @@ def section(ctx) -> list:
                 "Panda by +35.9 % over resolved-rate control (Haviland & Corke 2020)."
             )
         )
-    out += ctx.ts_figures(
-        ctx.instances(df, ctx.max_ts_instances),
+    # the time series of each method at its default parameters (the fronts' other points
+    # would make the panels unreadable)
+    ts = copy.copy(ctx)
+    ts.df = df[~df["method"].str.contains("(", regex=False)]
+    out += ts.ts_figures(
+        ctx.instances(ts.df, ctx.max_ts_instances),
         [
             ("ts/w", "manipulability w", "none", False),
             ("ts/qd_ratio", "max_j |q̇_j| / limit", "maxabs", False),
-            ("ts/track_err", "tracking error", "none", True),
+            ("ts/track_err", "tracking error [m]", "none", True),
         ],
-        "manipulability w(t), the largest joint speed over its limit, and the tracking error "
-        "along the path",
+        "manipulability w(t), the largest joint speed over its limit, and the position "
+        "tracking error along the path, each method at its default parameters",
     )
     return out
 
@@ -94,64 +97,108 @@ def _cases(ctx, df: pd.DataFrame, gain: str, step: str) -> pd.DataFrame:
     method's name (``_name``) and the interface group the best-of table keeps apart."""
     cm = ctx.case_medians(df, [gain, step])
     cm["_name"] = cm["method"].str.split("(").str[0]
-    cm["_qpsolvers"] = cm["backend"].str.startswith("qpsolvers:")
+    cm["_qpsolvers"] = cm["backend"] == "qpsolvers:daqp"  # pink's interface and solver
     cm["_admissible"] = cm["_success"] >= 1.0
     return cm
 
 
+#: w gains within this many percentage points of the best count as a tie (the faster wins):
+#: below the table's resolution, e.g. the same QP answered by solvers of different accuracy
+TIE_PCT = 0.005
+
+
 def _best(cases: pd.DataFrame, gain: str, step: str) -> pd.DataFrame:
-    """Per (instance, method name, interface): the admissible case of highest w gain (ties:
-    the faster), with the number of points run and admissible."""
+    """Per (instance, method name, interface): the admissible case of highest w gain (gains
+    within TIE_PCT of it: the fastest), with the number of points run and admissible."""
     rows = []
-    for key, g in cases.groupby(["instance", "_name", "_qpsolvers"], sort=False):
+    for _, g in cases.groupby(["instance", "_name", "_qpsolvers"], sort=False):
         ok = g[g["_admissible"] & g[gain].notna()]
         if not len(ok):
             continue
-        b = ok.sort_values([gain, step], ascending=[False, True], na_position="last").iloc[0]
+        top = ok[ok[gain] >= ok[gain].max() - TIE_PCT]
+        b = top.sort_values([step, gain], ascending=[True, False], na_position="last").iloc[0]
         rows.append({**b.to_dict(), "_points": f"{len(ok)} / {len(g)}"})
     return pd.DataFrame(rows)
 
 
 def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
     gain, step = ctx.metric("w_gain_vs_pinv_pct"), ctx.metric("step_time_median_s")
+    split = [ctx.metric(m) for m in ("step_kin_median_s", "step_build_median_s")]
+    split.append(ctx.metric("step_qp_median_s"))
+    codegen = ctx.metric("codegen_time_s")
     best = _best(cases, gain, step)
     if not len(best):
         return []
     (pink,) = ctx.methods("pink")
     (nlp,) = ctx.methods("nlp_path")
-    extra = []
-    for _, b in best.iterrows():
-        on = best[best["instance"] == b["instance"]]
-        yard = on.loc[on["_name"] == nlp, gain]
-        peer = on.loc[on["_name"] == pink, step]
-        share = 100.0 * b[gain] / yard.iloc[0] if len(yard) and yard.iloc[0] > 0 else np.nan
-        ratio = b[step] / peer.min() if len(peer) and peer.min() > 0 else np.nan
-        extra.append((share, ratio))
-    best["_gap_share"] = [e[0] for e in extra]
-    best["_ratio_pink"] = [e[1] for e in extra]
-    # the rows of the chosen cases, every repeat, with the section's derived columns
     key = ["instance", "method", "backend", "settings"]
-    rows = df.merge(best[key + ["_gap_share", "_ratio_pink", "_points"]], on=key)
+    med = ctx.case_medians(df, [*split, codegen]).set_index(key)
+    worst = df.groupby(["instance", "method"])[codegen].max()  # its first case in a worker
+    rows = []
+    for inst in ctx.instances(best, 50):
+        on = best[best["instance"] == inst].sort_values(gain, ascending=False)
+        yard = on.loc[on["_name"] == nlp, gain]
+        peer = on.loc[(on["_name"] == pink) & on["_qpsolvers"], step]  # on qpsolvers:daqp
+        for _, b in on.iterrows():
+            share = 100.0 * b[gain] / yard.iloc[0] if len(yard) and yard.iloc[0] > 0 else np.nan
+            ratio = b[step] / peer.min() if len(peer) and peer.min() > 0 else np.nan
+            m = med.loc[(b["instance"], b["method"], b["backend"], b["settings"])]
+            parts = [m[c] for c in split]
+            rows.append(
+                [
+                    inst,
+                    b["method"] + (" *(peer)*" if ctx.is_peer(b["method"]) else ""),
+                    f"{b['backend']} · {b['settings']}",
+                    _signed(b[gain]),
+                    _pct(share),
+                    ctx.fmt_time(b[step]),
+                    _ratio(ratio),
+                    " / ".join(ctx.fmt_time(x) for x in parts) if np.isfinite(parts).any() else "–",
+                    _codegen(ctx, m[codegen], worst.get((inst, b["method"]), np.nan)),
+                    b["_points"],
+                ]
+            )
     caption = (
         "Best admissible run of each method per instance (admissible = every repeat solved "
         "and meeting the task: tracking within tolerance on the control grid, no limit "
         "violated, w no worse than pinv's), over every sweep point, backend and preset the "
-        "run holds; methods on qpsolvers:daqp are kept apart as the like-for-like interface "
-        "with pink. Gap share = w gain / nlp_path's best admissible gain (0 % = pinv, 100 % = "
-        "the whole-path optimum of the same limits and tolerance). Step ratio = step time / "
-        "pink's step at its best admissible point. " + TIMED
+        "run holds; a method's runs on qpsolvers:daqp are kept apart as the like-for-like "
+        "interface and solver of pink. Gap share = w gain / nlp_path's best admissible gain (0 % = pinv, 100 % = "
+        "the whole-path optimum under the same limits and tolerance). Step ÷ pink's = median "
+        "step time / pink's at its best admissible point on qpsolvers:daqp, same instance; split = "
+        "kinematics / QP build / QP solve of qp_tube's step; codegen = its code generation "
+        "and C compile in setup: this case's median (a lookup when the worker process has "
+        "the library loaded, ~0.1–0.2 s from the disk cache, seconds on a cache miss) and "
+        "the largest over the method's cases of the instance in this run. Gains within "
+        f"{TIE_PCT:g} points of a method's best count as ties (the faster is shown). " + TIMED
     )
-    table = ctx.metric_table(
-        [
-            *BEST,
-            ("_gap_share", "share of pinv→nlp_path gap", _pct),
-            ("_ratio_pink", "step ÷ pink's", _ratio),
-            ("_points", "admissible points", None),
-        ],
-        caption,
-        df=rows,
-    )
-    return [table]
+    headers = [
+        "instance",
+        "method (best point)",
+        "backend · preset",
+        "w gain vs pinv",
+        "share of pinv→nlp_path gap",
+        "step time",
+        "step ÷ pink's",
+        "split kin / build / QP",
+        "codegen (setup)",
+        "admissible points",
+    ]
+    return [ctx.table(headers, rows, caption)]
+
+
+def _signed(v) -> str:
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return "–"
+    return f"{v:+.2f} %" if np.isfinite(v) else "–"
+
+
+def _codegen(ctx, this: float, most: float) -> str:
+    if not np.isfinite(this):
+        return "–"
+    return f"{ctx.fmt_time(this)} (max {ctx.fmt_time(most)})"
 
 
 def _pct(v) -> str:
