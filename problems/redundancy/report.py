@@ -187,34 +187,31 @@ def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
     return [ctx.table(headers, rows, caption)]
 
 
-def _signed(v) -> str:
+def _fmt(v, pattern: str) -> str:
+    """``pattern`` (a format string) of a finite number, else "–"."""
     try:
         v = float(v)
     except (TypeError, ValueError):
         return "–"
-    return f"{v:+.2f} %" if np.isfinite(v) else "–"
+    return pattern.format(v) if np.isfinite(v) else "–"
+
+
+def _signed(v) -> str:
+    return _fmt(v, "{:+.2f} %")
+
+
+def _pct(v) -> str:
+    return _fmt(v, "{:.1f} %")
+
+
+def _ratio(v) -> str:
+    return _fmt(v, "{:.3f}×")
 
 
 def _codegen(ctx, this: float, most: float) -> str:
     if not np.isfinite(this):
         return "–"
     return f"{ctx.fmt_time(this)} (max {ctx.fmt_time(most)})"
-
-
-def _pct(v) -> str:
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        return "–"
-    return f"{v:.1f} %" if np.isfinite(v) else "–"
-
-
-def _ratio(v) -> str:
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        return "–"
-    return f"{v:.3f}×" if np.isfinite(v) else "–"
 
 
 def _fronts(ctx, cases: pd.DataFrame) -> list:
