@@ -55,7 +55,11 @@ def probe() -> tuple[bool, str, str]:
 
         ver = (
             subprocess.run(
-                [cc, "-dumpfullversion", "-dumpversion"], capture_output=True, text=True, timeout=20
+                [cc, "-dumpfullversion", "-dumpversion"],
+                check=False,
+                capture_output=True,
+                text=True,
+                timeout=20,
             )
             .stdout.strip()
             .splitlines()
@@ -67,6 +71,7 @@ def probe() -> tuple[bool, str, str]:
             )
             r = subprocess.run(
                 [cc, *CFLAGS, "-o", str(Path(d, "t.so")), str(src), "-lm"],
+                check=False,
                 capture_output=True,
                 text=True,
                 timeout=60,
@@ -123,7 +128,7 @@ def compile_library(src: str) -> Path:
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler found ($CC, gcc or cc)")
-    ver = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
+    ver = subprocess.run([cc, "--version"], check=False, capture_output=True, text=True).stdout
     h = hashlib.sha256("\0".join([src, cc, ver, *CFLAGS]).encode()).hexdigest()[:24]
     d = cache_dir()
     so = d / f"{h}.so"
@@ -135,7 +140,10 @@ def compile_library(src: str) -> Path:
         c_file.write_text(src)
         tmp_so = Path(tmp, f"{h}.so")
         r = subprocess.run(
-            [cc, *CFLAGS, "-o", str(tmp_so), str(c_file), "-lm"], capture_output=True, text=True
+            [cc, *CFLAGS, "-o", str(tmp_so), str(c_file), "-lm"],
+            check=False,
+            capture_output=True,
+            text=True,
         )
         if r.returncode != 0:
             raise RuntimeError(f"C compile: {Path(cc).name} failed: {r.stderr[-2000:]}")

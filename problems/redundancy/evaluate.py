@@ -30,7 +30,6 @@ from bench.registry import QP_TIMES, Ctx, Metric, Outcome
 from bench.settings import SETTINGS_TOL
 from problems.kinematics import ManipulabilityGradient, manipulability, orientation_error
 from problems.redundancy.instance import RedundancyInstance, RedundancyOutput
-from problems.redundancy.laws import null_space_projection
 from problems.redundancy.steps import run_steps
 
 #: meets_task: the mean-w gain over pinv may fall below 0 by at most this (percentage points)
