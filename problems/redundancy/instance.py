@@ -17,10 +17,10 @@ from bench.backends.qp import QP
 from bench.registry import Param
 from problems import paths
 from problems.kinematics import clik_path, task_rows
-from problems.robots import Robot, list_robots, load_robot
+from problems.robots import Robot, load_robot
 
 PARAMS = (
-    Param("robot", "str", "panda", "robot model (problems.robots); must be redundant for the task"),
+    Param("robot", "robot", "panda", "robot: a name or a [[robot]] table; redundant for the task"),
     Param(
         "task",
         "str",
@@ -63,22 +63,26 @@ PARAMS = (
 def validate(p: dict) -> None:
     """Raise ValueError for parameters that cannot make an instance (no redundancy left, a q0
     outside the limits, an unstable error loop)."""
-    if p["robot"] not in list_robots():
-        raise ValueError(f"unknown robot '{p['robot']}'; accepted: {', '.join(list_robots())}")
     r = load_robot(p["robot"])
     rows = task_rows(p["task"], r.planar)
     if len(rows) >= r.n:
         raise ValueError(
-            f"task '{p['task']}' (r = {len(rows)}) leaves robot {p['robot']} "
+            f"task '{p['task']}' (r = {len(rows)}) leaves robot {r.name} "
             f"(n = {r.n}) no redundancy; choose a smaller task or another robot"
         )
     if any(t != "R" for t in r.joint_types):
         raise ValueError(
-            f"robot {p['robot']} has non-revolute joints; the analytic ∇w here "
-            "assumes revolute joints"
+            f"robot {r.name} has non-revolute joints; the analytic ∇w here assumes revolute joints"
         )
-    if p["q0"] is not None and (len(p["q0"]) != r.n or not r.within_limits(p["q0"])):
-        raise ValueError(f"q0 must have {r.n} values within the joint limits of {p['robot']}")
+    if not r.has_velocity_limits:
+        raise ValueError(
+            f"robot {r.name} has no velocity limit on every joint (qd_scale × qd_max is "
+            "enforced): give qd_max in its [[robot]] table"
+        )
+    if p["q0"] is not None and len(p["q0"]) != r.n:
+        raise ValueError(f"q0 must have {r.n} values for robot {r.name}, got {len(p['q0'])}")
+    if p["q0"] is not None and not r.within_limits(p["q0"]):
+        raise ValueError(f"q0: {r.limit_violation(p['q0'])} (robot {r.name})")
     if len(p["displacement"]) != 3 or len(p["normal"]) != 3:
         raise ValueError("displacement and normal must have 3 values each")
     if p["path"] == "circle" and np.linalg.norm(p["normal"]) == 0.0:
@@ -108,7 +112,7 @@ def _check_reachable(p: dict, r: Robot) -> None:
         k = res.failed_at
         x = ", ".join(f"{v:.3f}" for v in sp.p[k])
         raise ValueError(
-            f"the path is out of reach of robot {p['robot']}: closed-loop IK from q0 stops at "
+            f"the path is out of reach of robot {r.name}: closed-loop IK from q0 stops at "
             f"t = {sp.t[k]:.3g} s of {p['duration']:g} s (point [{x}] m, residual "
             f"{res.residual[k]:.2g}); shorten 'displacement' / 'radius' or move 'q0'"
         )
