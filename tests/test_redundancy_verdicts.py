@@ -274,3 +274,23 @@ def test_best_admissible_per_method_ignores_inadmissible_points():
         ("a", "pink", "qpsolvers:daqp"): (49.0, "1 / 2"),
     }
     assert not math.isnan(best["s"].iloc[0])
+
+
+# ----------------------------------------------------------------- like for like in the suites
+
+
+@pytest.mark.parametrize("suite", ["quick", "nightly"])
+def test_suites_hold_our_qp_methods_beside_pink_on_its_interface_and_solver(suite):
+    """Issue 13 §4: wherever pink runs on qpsolvers:daqp, `qp` and `qp_tube` run on that same
+    interface and solver on the same instance (the like-for-like rows), beside direct:daqp."""
+    from bench.suites import Filters, expand, load_suite
+
+    flt = Filters(family=[FAM])
+    jobs = expand(load_suite(suite, flt), flt)
+    rows = {(j.instance, j.method.split("(")[0], j.backend) for j in jobs}
+    pink = {i for i, m, b in rows if m == "pink" and b == "qpsolvers:daqp"}
+    assert pink
+    for inst in pink:
+        for name in ("qp", "qp_tube"):
+            assert (inst, name, "qpsolvers:daqp") in rows, (inst, name)
+            assert (inst, name, "direct:daqp") in rows, (inst, name)

@@ -170,7 +170,10 @@ def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
         "and C compile in setup: this case's median (a lookup when the worker process has "
         "the library loaded, ~0.1–0.2 s from the disk cache, seconds on a cache miss) and "
         "the largest over the method's cases of the instance in this run. Gains within "
-        f"{TIE_PCT:g} points of a method's best count as ties (the faster is shown). " + TIMED
+        f"{TIE_PCT:g} points of a method's best count as ties (the faster is shown). "
+        + TIMED
+        + " "
+        + ctx.verdict("success")
     )
     headers = [
         "instance",
@@ -247,7 +250,9 @@ def _fronts(ctx, cases: pd.DataFrame) -> list:
                 ax.scatter(ok[step], ok[gain], s=30, color=colour[name], label=lab, zorder=3)
                 f = ok.sort_values(step)
                 front = f[f[gain] >= f[gain].cummax()]
-                ax.step(front[step], front[gain], where="post", color=colour[name], lw=1.0)
+                ax.step(
+                    front[step], front[gain], where="post", color=colour[name], lw=1.0, label=lab
+                )
             elif len(bad):
                 ax.scatter(
                     [],
@@ -263,7 +268,7 @@ def _fronts(ctx, cases: pd.DataFrame) -> list:
         ax.set_ylabel("mean w gain over pinv [%]")
         ax.set_title(inst, fontsize=10, loc="left")
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        ctx.legend(ax)
         out.append(
             ctx.figure(
                 fig,
@@ -274,6 +279,7 @@ def _fronts(ctx, cases: pd.DataFrame) -> list:
                 "meeting the task), joined along each method's front; hollow grey: not "
                 "admissible. Dashed: nlp_path's best admissible gain (a whole-path plan, no "
                 "step time); 0 = pinv.",
+                verdict=ctx.verdict("success"),
             )
         )
     return out
