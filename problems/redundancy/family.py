@@ -129,6 +129,9 @@ SUITES = {
         {"instances": ["panda_line_coarse"], "methods": ["pink"], "backends": ["qpsolvers:daqp"]},
     ],
     "nightly": [
+        # the whole-path yardstick first: its cases are the longest (up to ~40 s on a pose
+        # instance), so that the workers do not end on them
+        {"instances": _ALL, "methods": ["nlp_path"], "backends": ["casadi:ipopt"], "repeat": 1},
         {"instances": _ALL, "methods": ["pinv", "gradient_projection"], "repeat": 3},
         {"instances": _ALL, "methods": _GP_FRONT, "repeat": 1},
         {"instances": _ALL, "methods": ["qp"], "backends": _FAST_QP, "repeat": 1},
@@ -146,11 +149,12 @@ SUITES = {
             "backends": ["qpsolvers:daqp"],
             "repeat": 3,
         },
-        {
+        {"instances": _ALL, "methods": ["pink"], "backends": ["qpsolvers:daqp"], "repeat": 3},
+        {  # the cold-started row (as pink was called before issue 13 §4), for comparison
             "instances": _ALL,
-            "methods": ["pink", "pink(warm_start=false)"],
+            "methods": ["pink(warm_start=false)"],
             "backends": ["qpsolvers:daqp"],
-            "repeat": 3,
+            "repeat": 1,
         },
         {
             "instances": _ALL,
@@ -166,7 +170,6 @@ SUITES = {
             "repeat": 1,
         },
         {"instances": _SMALL, "methods": ["pink"], "repeat": 1},  # pink's four solvers
-        {"instances": _ALL, "methods": ["nlp_path"], "backends": ["casadi:ipopt"], "repeat": 1},
         # casadi:sqpmethod (qrqp) is not in the nightly: on the tube NLP (inequalities at every
         # point) it stops with Search_Direction_Becomes_Too_Small after 20-70 s, planar3r too
     ],
