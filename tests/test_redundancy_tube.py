@@ -10,7 +10,7 @@ import pytest
 
 from bench.case import get_instance, run_inline
 from bench.registry import Ctx, get_family
-from problems import ccode
+from problems import codegen as ccode
 from problems.kinematics import manipulability, orientation_error
 from problems.redundancy.instance import tube_bounds
 from problems.redundancy.nlp import interpolate

@@ -9,18 +9,43 @@ sample converged to 1e-10. Every method returns a rest-to-rest motion q(t) on th
 suite re-samples it at 1 ms, recomputes τ with the numeric RNEA (pinocchio) and judges it.
 
 Methods: ``toppra`` (TOPP-RA), ``convex`` (the path-domain problem of Verscheure et al. 2009,
-NLP or SOCP), ``collocation`` (time-domain transcription, free final time), and the seed's
-normal forms ``poly345`` / ``cycloidal`` scaled to the smallest feasible T — one module each.
-``gap_vs_best_pct`` is measured against a high-resolution toppra solve
-(max(4000, 2 × gridpoints) points) of the same instance, computed in ``build``.
+NLP or SOCP), ``collocation`` (time-domain transcription, free final time; with a jerk limit a
+triple integrator), and the seed's normal forms ``poly345`` / ``cycloidal`` scaled to the
+smallest feasible T — one module each. ``gap_vs_best_pct`` is measured against the best
+verified duration (the closed-form optimum where one exists, else a high-resolution toppra
+solve, max(4000, 2 × gridpoints) points, that passes the suite's checks); the verdicts are
+defined in problems/min_time/evaluate.py.
 """
 
 from bench.backends import toppra_backend
 from bench.registry import ExtraBackend, Family, Method
+from problems.min_time import (
+    collocation,
+    drake_method,
+    path_domain,
+    ruckig_method,
+    toppra_method,
+)
 from problems.min_time.collocation import prepare_collocation
-from problems.min_time.evaluate import METRICS, evaluate
-from problems.min_time.instance import INSTANCES, PARAMS, build, validate
+from problems.min_time.drake_method import prepare_drake_toppra
+from problems.min_time.evaluate import (
+    MEETS_TASK_DOC,
+    METRICS,
+    PRIMARY,
+    SOLVED_DOC,
+    evaluate,
+)
+from problems.min_time.instance import (
+    INSTANCES,
+    JERK_INSTANCES,
+    PARAMS,
+    ROBUSTNESS_INSTANCES,
+    build,
+    limits_summary,
+    validate,
+)
 from problems.min_time.path_domain import SOCP_BACKENDS, prepare_convex, socp_probe
+from problems.min_time.ruckig_method import prepare_ruckig
 from problems.min_time.scaled import prepare_cycloidal, prepare_poly345
 from problems.min_time.toppra_method import TOPPRA_BACKENDS, prepare_toppra
 
@@ -31,6 +56,7 @@ METHODS = (
         backends=TOPPRA_BACKENDS,
         default_backend="toppra:seidel",
         doc="TOPP-RA (toppra 0.6.10), Interpolation discretisation, ParametrizeConstAccel output",
+        params=toppra_method.PARAMS,
     ),
     Method(
         name="convex",
@@ -39,13 +65,16 @@ METHODS = (
         default_backend="casadi:ipopt",
         doc="path-domain convex problem in (a, b) (Verscheure 2009): "
         "NLP on Ipopt or SOCP on a conic solver",
+        params=path_domain.PARAMS,
     ),
     Method(
         name="collocation",
         prepare=prepare_collocation,
         backends=("casadi:ipopt",),
         default_backend="casadi:ipopt",
-        doc="time-domain transcription, states (s, ṡ), control s̈, free T",
+        doc="time-domain transcription, states (s, ṡ), control s̈ (with a jerk limit: states "
+        "(s, ṡ, s̈), control s⃛), free T",
+        params=collocation.PARAMS,
     ),
     Method(
         name="poly345",
@@ -57,9 +86,33 @@ METHODS = (
         prepare=prepare_cycloidal,
         doc="cycloidal motion (seed §5.3) scaled to the smallest feasible T",
     ),
+    Method(
+        name="drake_toppra",
+        prepare=prepare_drake_toppra,
+        backends=("drake",),
+        doc=f"Drake's TOPP-RA (drake {drake_method.PINNED}) on a MultibodyPlant of the same "
+        "robot (its URDF, or built from its DH table); timed: SolvePathParameterization",
+        params=drake_method.PARAMS,
+        peer=True,
+        requires=("pydrake",),
+    ),
+    Method(
+        name="ruckig",
+        prepare=prepare_ruckig,
+        backends=("ruckig",),
+        doc=f"ruckig {ruckig_method.PINNED}, phase-synchronised jerk-limited profile with the "
+        "line's reduced limits (straight joint-space lines without torque limits only)",
+        peer=True,
+        requires=("ruckig",),
+    ),
 )
 
 _SMALL = ["single_joint_trapezoid", "planar2r_spline", "planar2r_infeasible"]
+_LINES = [
+    i
+    for i, p in INSTANCES.items()
+    if len(p.get("waypoints") or []) == 2 and not p.get("torque_scale")
+]
 SUITES = {
     "quick": [
         {"instances": _SMALL + ["panda_spline"], "methods": ["toppra", "poly345", "cycloidal"]},
@@ -69,16 +122,33 @@ SUITES = {
             "backends": ["casadi:ipopt", "direct:clarabel-socp"],
         },
         {"instances": ["planar2r_spline", "planar2r_infeasible"], "methods": ["collocation"]},
+        {"instances": ["single_joint_trapezoid", "panda_spline"], "methods": ["drake_toppra"]},
+        {"instances": ["single_joint_trapezoid"], "methods": ["ruckig"]},
     ],
     "nightly": [
-        {
-            "instances": [i for i in INSTANCES if i != "panda_grid2000"],
-            "methods": ["toppra", "convex", "poly345", "cycloidal"],
+        {  # on the jerk-limited instances the second-order methods are listed as skipped
+            "instances": list(INSTANCES),
+            "methods": ["toppra", "convex", "poly345", "cycloidal", "drake_toppra"],
+            "repeat": 5,
+        },
+        {  # issue 15's speed target: Clarabel's named tuning and its construction in setup
+            "instances": ["ur5_line", "panda_grid200", "panda_grid1000"],
+            "methods": [
+                "convex(tuning=fast)",
+                "convex(build=setup)",
+                "convex(tuning=fast,build=setup)",
+            ],
+            "backends": ["direct:clarabel-socp"],
             "repeat": 5,
         },
         {
-            "instances": ["panda_grid2000"],
-            "methods": ["toppra", "convex", "poly345", "cycloidal"],
+            "instances": ["planar2r_spline", "panda_spline", "ur5_line"],
+            "methods": ["drake_toppra(discretisation=collocation)"],
+            "repeat": 5,
+        },
+        {
+            "instances": list(ROBUSTNESS_INSTANCES),
+            "methods": ["toppra(normalise=false)"],
             "repeat": 5,
         },
         {
@@ -90,10 +160,15 @@ SUITES = {
                 "panda_grid50",
                 "panda_grid100",
                 "panda_grid200",
-            ],
+                "ur5_line",
+            ]
+            + list(JERK_INSTANCES)
+            + list(ROBUSTNESS_INSTANCES),
             "methods": ["collocation"],
             "repeat": 5,
         },
+        {"instances": ["ur5_line"], "methods": ["collocation(warm_start=path)"], "repeat": 5},
+        {"instances": _LINES + list(JERK_INSTANCES), "methods": ["ruckig"], "repeat": 5},
     ],
 }
 
@@ -109,8 +184,16 @@ FAMILY = Family(
     suites=SUITES,
     validate=validate,
     report="problems.min_time.report",
+    primary=PRIMARY,
+    solved_doc=SOLVED_DOC,
+    meets_task_doc=MEETS_TASK_DOC,
+    describe=limits_summary,
     extra_backends=tuple(
         ExtraBackend(name, "toppra", probe) for name, probe in toppra_backend.backend_probes()
     )
-    + tuple(ExtraBackend(name, "socp", socp_probe(mod)) for name, mod in SOCP_BACKENDS.items()),
+    + tuple(ExtraBackend(name, "socp", socp_probe(mod)) for name, mod in SOCP_BACKENDS.items())
+    + (
+        ExtraBackend("drake", "peer", drake_method.probe),
+        ExtraBackend("ruckig", "peer", ruckig_method.probe),
+    ),
 )

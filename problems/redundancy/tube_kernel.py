@@ -15,7 +15,7 @@ limit is ever passed), rows v ∓ ε/Δt with v = e/Δt − ½Δt a and ε the t
 leaks into a limit) and integrates q_{k+1} = q_k + Δt x.
 
 Two implementations of the same kernel: :class:`CKernel` (casadi SX → C plus ~130 lines of
-our own C, compiled once per machine into the cache of problems/ccode.py and called by ctypes
+our own C, compiled once per machine into the cache of problems/codegen.py and called by ctypes
 on preallocated arrays) and :class:`PyKernel` (pinocchio + numpy, the reference and the path
 without a C compiler).
 """
@@ -27,7 +27,7 @@ from time import perf_counter_ns
 
 import numpy as np
 
-from problems import ccode
+from problems import codegen as ccode
 from problems.kinematics import (
     ManipulabilityGradient,
     orientation_error,
@@ -37,6 +37,25 @@ from problems.kinematics import (
 
 #: bump when the generated source's meaning changes (it is also in the hash via the source)
 VERSION = 2
+
+
+def casadi_source(function, name: str) -> str:
+    """casadi's C code of ``function`` (doubles, 64-bit integers, no header, no main), to which
+    a caller appends its own C around the generated entry ``function.name()``."""
+    import casadi as ca
+
+    cg = ca.CodeGenerator(
+        name,
+        {
+            "with_header": False,
+            "main": False,
+            "mex": False,
+            "casadi_real": "double",
+            "casadi_int": "long long int",
+        },
+    )
+    cg.add(function)
+    return cg.dump()
 
 
 def kernel_function(robot, rows: tuple[int, ...], hessian: bool, name: str = "tb_rdk"):
@@ -238,7 +257,7 @@ CASADI_SYMBOL_EXPORT void tb_rd_jacobi(double* A, double* V, double* d) {{ tb_ja
 def generate_source(robot, rows: tuple[int, ...], hessian: bool) -> str:
     """The whole C file: casadi's generated kernel + our step wrapper."""
     f = kernel_function(robot, rows, hessian)
-    src = ccode.casadi_source(f, "tb_rdk")
+    src = casadi_source(f, "tb_rdk")
     src += _WRAPPER.format(
         n=robot.n,
         r=len(rows),
