@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from problems import codegen as _cg
+from problems.kinematics import sx_log3  # pinocchio's log3 as casadi SX (one copy)
 
 BACKEND = "casadi:codegen"
 CFLAGS = ("-O2", "-shared", "-fPIC")
@@ -50,47 +51,6 @@ compiler, cache_dir, probe = _cg.compiler, _cg.cache_dir, _cg.probe
 
 
 # ============================================================================ symbolic step
-
-
-def sx_log3(R):
-    """pinocchio's ``log3`` as casadi SX, branch for branch (the same branches as its C++)."""
-    import casadi as ca
-
-    ite, eps, prec = ca.if_else, _EPS, _PREC2
-    c0 = R[:, 0] / ca.norm_2(R[:, 0])
-    c1 = R[:, 1] / ca.norm_2(R[:, 1])
-    c2 = ca.cross(c0, c1)
-    c0 = ca.cross(c1, c2)
-    Rn = ca.horzcat(c0, c1, c2)
-    tr = Rn[0, 0] + Rn[1, 1] + Rn[2, 2]
-    cos_v = (tr - 1.0) / 2.0
-    # singular case θ ≈ π: axis from the largest diagonal entry
-    val = [2.0 * Rn[i, i] - tr + 1.0 for i in range(3)]
-    thetas, axes = [], []
-    for i0 in range(3):
-        i1, i2 = (i0 + 1) % 3, (i0 + 2) % 3
-        s = ca.sqrt(val[i0] + eps + eps * eps) * ite(Rn[i2, i1] >= Rn[i1, i2], 1.0, -1.0)
-        ax = [None, None, None]
-        ax[i0] = s / 2.0
-        ax[i1] = 1.0 / (2.0 * s) * (Rn[i1, i0] + Rn[i0, i1])
-        ax[i2] = 1.0 / (2.0 * s) * (Rn[i2, i0] + Rn[i0, i2])
-        w = 1.0 / (2.0 * s) * (Rn[i2, i1] - Rn[i1, i2])
-        nrm = ca.sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2])
-        thetas.append(2.0 * ca.atan2(nrm, w))
-        axes.append([a / nrm for a in ax])
-
-    def pick(x0, x1, x2):
-        return ite(val[0] >= val[1], ite(val[0] >= val[2], x0, x2), ite(val[1] >= val[2], x1, x2))
-
-    th_s = pick(*thetas)
-    ax_s = [pick(axes[0][k], axes[1][k], axes[2][k]) for k in range(3)]
-    acos_exp = ca.sqrt(2.0 * (1.0 - cos_v) + eps * eps)
-    th_n = ite(tr <= 3.0 - prec, ite(tr >= -1.0 + prec, ca.acos(cos_v), np.pi - acos_exp), acos_exp)
-    asym = [0.5 * (Rn[2, 1] - Rn[1, 2]), 0.5 * (Rn[0, 2] - Rn[2, 0]), 0.5 * (Rn[1, 0] - Rn[0, 1])]
-    n2 = asym[0] * asym[0] + asym[1] * asym[1] + asym[2] * asym[2]
-    t = ite(th_n >= prec, th_n / ca.sin(th_n), 1.0 + n2 / 6.0 + n2 * n2 * 3.0 / 40.0)
-    nominal = cos_v >= -1.0 + prec
-    return ca.vertcat(*[ite(nominal, t * asym[k], th_s * ax_s[k]) for k in range(3)])
 
 
 def step_function(robot, planar: bool, name: str = "tb_lmstep"):
