@@ -89,7 +89,9 @@ def test_planted_failure_and_slowdown(base, tmp_path):
     assert len(got) == 3, got  # nothing else flagged
     t = next(c for c in js["changes"] if c["kind"] == "timing")
     assert "× 10.00 after the drift" in t["detail"] and "BH-adjusted p" in t["detail"]
-    assert "(repeats)" in t["detail"]  # six cases: too few to pool a spread, repeats decide
+    # six cases: too few to pool a spread, so the repeats decide (or the floor, when the
+    # repeats of a quiet machine spread less than it)
+    assert "(repeats)" in t["detail"] or "(floor 0.01)" in t["detail"], t["detail"]
 
 
 def test_quality_gone_and_added(base, tmp_path):

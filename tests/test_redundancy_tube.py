@@ -264,9 +264,16 @@ def test_pink_is_warm_started_with_its_previous_solution(monkeypatch):
 
     monkeypatch.setattr(qpsolvers, "solve_problem", spy)  # pink calls qpsolvers.solve_problem
     run_inline(FAM, "panda_line", "pink", backend="qpsolvers:daqp", overrides={"duration": 0.05})
-    assert seen[0] is None  # first step: nothing to start from
-    for k in range(2, len(seen), 2):  # every later step starts at the previous answer
-        np.testing.assert_allclose(seen[k], seen[k - 1], rtol=1e-12, atol=1e-15)
+    # the harness may call solve() k times back to back (short solves are timed in batches):
+    # every call starts cold at its first step and warm at every later one
+    starts = [k for k in range(0, len(seen), 2) if seen[k] is None]
+    steps = len(seen) // 2
+    assert starts and starts[0] == 0 and steps % len(starts) == 0
+    per_call = steps // len(starts)
+    assert per_call > 1 and starts == list(range(0, len(seen), 2 * per_call))
+    for k in range(2, len(seen), 2):
+        if k not in starts:  # every later step starts at the previous answer
+            np.testing.assert_allclose(seen[k], seen[k - 1], rtol=1e-12, atol=1e-15)
     seen.clear()
     run_inline(FAM, "panda_line", "pink(warm_start=false)", backend="qpsolvers:daqp",
                overrides={"duration": 0.05})  # fmt: skip
