@@ -24,7 +24,13 @@ import pandas as pd
 
 from .export import ExportResult, export_qp_testset  # noqa: E402 - re-exported
 from .registry import COMMON_COLUMNS, InputError, TrajbenchError
-from .results import KEY_COLUMNS, case_id, family_records, open_run_folder
+from .results import (
+    KEY_COLUMNS,
+    case_id,
+    complete_common_columns,
+    family_records,
+    open_run_folder,
+)
 
 __all__ = [
     "Comparison",
@@ -236,7 +242,8 @@ class Run:
             )
         rec = family_records(meta).get(family)
         units = {m.name: m.unit for m in rec.metrics} if rec else {}
-        return _typed(pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[""]), units)
+        df = pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[""])
+        return _typed(complete_common_columns(df), units)  # an older folder: missing ones empty
 
     def detail(self, table: str) -> pd.DataFrame:
         """An extra table (``ik_targets_detail``, ...), typed like :meth:`frame`."""

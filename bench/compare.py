@@ -44,7 +44,7 @@ import numpy as np
 
 from . import noise
 from .registry import COMMON_COLUMNS, InputError
-from .results import family_records, open_run_folder
+from .results import complete_common_columns, family_records, open_run_folder
 
 KEY = ("family", "instance", "method", "backend", "settings")
 RATES = ("success", "solved", "meets_task")  # the verdicts, compared as rates over the repeats
@@ -230,6 +230,7 @@ def load_run(run_dir) -> Run:
             raise InputError(
                 f"'{p}' is not a readable CSV ({' '.join(str(e).split())[:200]})"
             ) from None
+        df = complete_common_columns(df)  # an older run folder: its missing columns empty
         for c in text:
             if c in df:
                 df[c] = df[c].fillna("").astype(str)
@@ -413,6 +414,8 @@ def timing_input(b: CaseStats, n: CaseStats, hist: dict | None = None):
     """The timing gate's view of one case: (figure, noise.CaseTiming) or None when it is not
     timed in both runs. ``hist``: {figure: (σ, runs)} of its history."""
     fig = b.timing_figure(n)
+    if fig == "cpu" and not (b.cpu_times and n.cpu_times):
+        fig = "wall"  # one side has no CPU time (a run folder from before the column)
     tb, tn = b.sample(fig), n.sample(fig)
     yb, yn = noise.log_median(tb), noise.log_median(tn)
     if not (math.isfinite(yb) and math.isfinite(yn)):

@@ -144,11 +144,12 @@ def blas() -> str:
 
 
 def same_machine(a: dict, b: dict) -> bool:
-    """Same fingerprint; for records made before fingerprints, the same host and CPU model."""
+    """Same fingerprint; when either record was made before fingerprints, the same host and CPU
+    model."""
     if not a or not b:
         return False
     fa, fb = a.get("fingerprint"), b.get("fingerprint")
-    if fa or fb:
+    if fa and fb:
         return fa == fb
     return a.get("hostname") == b.get("hostname") and a.get("cpu") == b.get("cpu")
 

@@ -557,9 +557,12 @@ def families() -> dict[str, Family]:
             if p.available and p.obj.name not in found:
                 found[p.obj.name] = p.obj
         _FAMILIES = found
-    if test_fixtures_enabled() and "testqp" not in _FAMILIES:
-        fam = _load_test_family()
-        _FAMILIES = {**_FAMILIES, fam.name: fam}
+    if test_fixtures_enabled():
+        if "testqp" not in _FAMILIES:
+            fam = _load_test_family()
+            _FAMILIES = {**_FAMILIES, fam.name: fam}
+    elif "testqp" in _FAMILIES:  # the variable was unset after the test family joined
+        _FAMILIES = {k: v for k, v in _FAMILIES.items() if k != "testqp"}
     return _FAMILIES
 
 

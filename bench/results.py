@@ -316,6 +316,32 @@ def write_json(path: Path, data: dict) -> None:
         raise OutputError(f"cannot write '{path}': {e.strerror or e}") from None
 
 
+#: the common columns of run folders written before the verdict, batch, CPU-time and memory
+#: columns existed: such a folder still opens (compare, report, the API), its missing columns
+#: read as empty, so no earlier run — a nightly's history included — is lost to an upgrade
+OLDER_COMMON_COLUMNS = tuple(
+    c
+    for c in COMMON_COLUMNS
+    if c not in ("solved", "meets_task", "batch", "solve_cpu_s", "peak_rss_mb")
+)
+
+
+def _older_common(header: list[str]) -> bool:
+    return tuple(header[: len(OLDER_COMMON_COLUMNS)]) == OLDER_COMMON_COLUMNS
+
+
+def complete_common_columns(df):
+    """``df`` (a family CSV read with pandas) with every common column: those an older run
+    folder lacks are added, empty (text "" for the verdicts, NaN for numbers), after the
+    others, so no reader has to know which version wrote the folder."""
+    import numpy as np
+
+    for c in COMMON_COLUMNS:
+        if c not in df.columns:
+            df[c] = "" if c in ("solved", "meets_task") else np.nan
+    return df
+
+
 def open_run_folder(
     run_dir, require_meta: bool = True
 ) -> tuple[Path, dict, list[Path], list[Path]]:
@@ -351,7 +377,7 @@ def open_run_folder(
                 header = fh.readline().strip().split(",")
         except OSError:
             continue
-        if tuple(header[: len(COMMON_COLUMNS)]) == tuple(COMMON_COLUMNS):
+        if tuple(header[: len(COMMON_COLUMNS)]) == tuple(COMMON_COLUMNS) or _older_common(header):
             main.append(p)
         elif all(c in header for c in KEY_COLUMNS):
             extra.append(p)

@@ -137,7 +137,10 @@ def test_fault_backends(runs, executor):
 
 def test_killed_then_resumed(runs):
     code, _, err = runs["resumed"]
-    assert code == 0, err
+    if runs["killed_early"]:
+        assert code == 0, err
+    else:  # the run ended before the kill landed: a resume has nothing to do and says so
+        assert code == 2 and "is complete; nothing to resume" in err, err
     ref = read(runs["out"] / "ref")
     got = read(runs["out"] / "killed")
     assert len(ref) == 12
