@@ -218,3 +218,31 @@ def test_a_uniformly_slower_run_is_drift_not_regression(base, tmp_path):
     assert code == 0 and js["counts"]["regression"] == 0
     assert js["drift"] == pytest.approx(1.4, rel=1e-6)
     assert any("run-wide drift × 1.400 removed" in n for n in js["notes"])
+
+
+def test_a_run_folder_from_before_the_new_columns_still_compares(base, tmp_path):
+    """A run folder written before the verdict, batch, CPU-time and memory columns (the
+    nightly's history of an earlier version) opens: compared with itself nothing changes;
+    compared with a planted ×10 of today's run, the slowdown is found on wall time."""
+    from bench.results import OLDER_COMMON_COLUMNS
+
+    gone = ["solved", "meets_task", "batch", "solve_cpu_s", "peak_rss_mb"]
+    old = edited(base, tmp_path, lambda df: df.drop(columns=gone))
+    header = (old / "testqp.csv").read_text().splitlines()[0].split(",")
+    assert tuple(header[: len(OLDER_COMMON_COLUMNS)]) == OLDER_COMMON_COLUMNS
+    code, js = changes(old, old)
+    assert code == 0 and js["matched_cases"] == 6 and js["changes"] == []
+
+    def slow(df):
+        sel = (df["instance"] == "equality") & (df["backend"] == "qpsolvers:quadprog")
+        for col in ("solve_time_s", "solve_cpu_s"):
+            df.loc[sel, col] = df.loc[sel, col].astype(float) * 10.0
+        return df
+
+    newer = tmp_path / "slow"
+    edited(base, tmp_path / "s", slow).rename(newer)
+    code, js = changes(old, newer)
+    timing = [c for c in js["changes"] if c["kind"] == "timing" and c["severity"] == "regression"]
+    assert code == 1 and [(c["key"]["instance"], c["key"]["backend"]) for c in timing] == [
+        ("equality", "qpsolvers:quadprog")
+    ]
