@@ -4,7 +4,8 @@ Levenberg–Marquardt algorithm as the numpy path (problems/ik/targets/newton.py
 * One LM step is a casadi SX function built from the robot's symbolic kinematics
   (``robot.casadi_fk()``, ``robot.casadi_jacobian()``, common subexpressions eliminated):
   ``step(q, P, c) -> (q_next, flags)`` with the target ``P = [p_d; R_d row-major]`` and
-  ``c = [a, b, tol_pos², tol_rot²]``.  Pose error ``e = [p_d − p; log3(R_d Rᵀ)]`` with
+  ``c = [a, b, tol_pos², tol_rot², combined]`` (combined ≠ 0: the stop test
+  ``‖e‖² < min(tol_pos², tol_rot²)`` instead of per component).  Pose error ``e = [p_d − p; log3(R_d Rᵀ)]`` with
   ``log3`` written branch for branch as pinocchio's (renormalisation, Taylor expansion near 0,
   the θ ≈ π branch), planar arms on rows (x, y, ω_z); damping ``λ = a·E + b`` with
   ``E = ½ eᵀe`` (Chan: a = k, b = 0; Wampler: a = 0, b = k; Sugihara: a = 1, b = k);
@@ -13,7 +14,8 @@ Levenberg–Marquardt algorithm as the numpy path (problems/ik/targets/newton.py
 * ~40 lines of our own C around it: the attempt loop (tolerance checked before each step,
   at most ``max_iter`` steps, a non-finite iterate gives up and returns the start, as in
   ``iterative_attempt``) and the target loop (initial guess, then the restarts; a converged
-  answer is wrapped by 2π into the limits, else rejected, as in ``run_targets``).  When the
+  answer is wrapped by 2π into the limits, else rejected, as in ``run_targets``; no restart
+  starts once the target's time budget is spent, ``CLOCK_MONOTONIC``).  When the
   Cholesky factorisation fails the numpy path would take a least-squares step; the C code
   then hands the whole target back to the numpy path (same iterates up to there), so the
   algorithm is identical in every case.
@@ -34,6 +36,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +44,7 @@ import numpy as np
 BACKEND = "casadi:codegen"
 CFLAGS = ("-O2", "-shared", "-fPIC")
 #: bump when the generated source's meaning changes (it is also in the hash via the source)
-VERSION = 1
+VERSION = 2
 _EPS = float(np.finfo(float).eps)
 _PREC2 = _EPS ** (1.0 / 3.0)  # pinocchio TaylorSeriesExpansion<double>::precision<2>()
 
@@ -173,7 +176,7 @@ def step_function(robot, planar: bool, name: str = "tb_lmstep"):
     n = robot.n
     q = ca.SX.sym("q", n)
     P = ca.SX.sym("P", 12)
-    c = ca.SX.sym("c", 4)
+    c = ca.SX.sym("c", 5)
     T = robot.casadi_fk()(q)
     J = robot.casadi_jacobian()(q)
     Rd = ca.reshape(P[3:], 3, 3).T  # row-major
@@ -183,10 +186,11 @@ def step_function(robot, planar: bool, name: str = "tb_lmstep"):
     if planar:
         rows = [0, 1, 5]
         ee, JJ = e[rows], J[rows, :]
-        conv = ca.logic_and(ee[0] * ee[0] + ee[1] * ee[1] <= c[2], ee[2] * ee[2] <= c[3])
+        per = ca.logic_and(ee[0] * ee[0] + ee[1] * ee[1] <= c[2], ee[2] * ee[2] <= c[3])
     else:
         ee, JJ = e, J
-        conv = ca.logic_and(ca.dot(ep, ep) <= c[2], ca.dot(eo, eo) <= c[3])
+        per = ca.logic_and(ca.dot(ep, ep) <= c[2], ca.dot(eo, eo) <= c[3])
+    conv = ca.if_else(c[4] != 0.0, ca.dot(ee, ee) < ca.fmin(c[2], c[3]), per)
     m = ee.shape[0]
     E = 0.5 * ca.dot(ee, ee)
     lam = c[0] * E + c[1]
@@ -227,7 +231,13 @@ def step_function(robot, planar: bool, name: str = "tb_lmstep"):
 _WRAPPER = r"""
 /* ---- trajbench: attempt and target loops around the casadi LM step (ik_codegen.py) ---- */
 #include <math.h>
+#include <time.h>
 #define TB_N {n}
+static long long tb_now_ns(void) {{
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (long long)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}}
 static int tb_step(const double* q, const double* P, const double* c, double* qn, double* fl) {{
   const casadi_real* arg[{sz_arg}]; casadi_real* res[{sz_res}];
   casadi_int iw[{sz_iw} + 1]; casadi_real w[{sz_w} + 1];
@@ -266,12 +276,14 @@ CASADI_SYMBOL_EXPORT int tb_attempt(const double* T, const double* qs, const dou
   return tb_attempt_p(P, qs, c, max_iter, q_out, its);
 }}
 /* info = [iterations summed, restarts used, converged inside the limits]; returns 2 when a
-   Cholesky factorisation failed (the caller solves this target with the numpy path). */
+   Cholesky factorisation failed (the caller solves this target with the numpy path).
+   No restart starts once budget_ns (> 0) have passed since the call began. */
 CASADI_SYMBOL_EXPORT int tb_target(const double* T, const double* q0, const double* qr, int R,
                                    const double* c, int max_iter, const double* qmin,
                                    const double* qmax, const double* rev, double* q_out,
-                                   int* info) {{
+                                   int* info, long long budget_ns) {{
   const double two_pi = 6.283185307179586;
+  const long long deadline = budget_ns > 0 ? tb_now_ns() + budget_ns : 0;
   double P[12], q[TB_N];
   int a = 0, ok = 0, its = 0, k, st, i;
   tb_pose(T, P);
@@ -290,7 +302,7 @@ CASADI_SYMBOL_EXPORT int tb_target(const double* T, const double* q0, const doub
       }}
       if (inside) {{ ok = 1; break; }}
     }}
-    if (a >= R) break;
+    if (a >= R || (deadline && tb_now_ns() >= deadline)) break;
     ++a;
   }}
   for (i = 0; i < TB_N; ++i) q_out[i] = q[i];
@@ -328,17 +340,22 @@ def generate_source(robot, planar: bool) -> str:
     return f"/* trajbench ik_codegen v{VERSION}, robot {robot.name} */\n" + src
 
 
-def compile_library(src: str) -> Path:
-    """Path of the compiled .so for this source (compiled now unless already cached)."""
+def library_path(src: str) -> Path:
+    """Where the compiled .so of this source is cached (sha256 of source, compiler, flags)."""
     cc = compiler()
     if cc is None:
         raise RuntimeError("casadi:codegen: no C compiler found ($CC, gcc or cc)")
     ver = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
     h = hashlib.sha256("\0".join([src, cc, ver, *CFLAGS]).encode()).hexdigest()[:24]
-    d = cache_dir()
-    so = d / f"{h}.so"
+    return cache_dir() / f"{h}.so"
+
+
+def compile_library(src: str) -> Path:
+    """Path of the compiled .so for this source (compiled now unless already cached)."""
+    so = library_path(src)
     if so.exists():
         return so
+    cc, d, h = compiler(), so.parent, so.stem
     d.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=d, prefix=".build-") as tmp:
         c_file = Path(tmp, f"{h}.c")
@@ -354,18 +371,25 @@ def compile_library(src: str) -> Path:
 
 
 class CompiledLM:
-    """ctypes handle on one robot's compiled LM (attempt and target entries)."""
+    """ctypes handle on one robot's compiled LM (attempt and target entries).  ``gen_time_s``
+    (casadi: symbolic step, CSE, C source) and ``compile_time_s`` (the C compiler, ~0 when
+    the .so was cached: ``cached``) are what getting this library cost, in seconds."""
 
     def __init__(self, robot, planar: bool):
         self.robot, self.planar, self.n = robot, planar, robot.n
-        self.path = compile_library(generate_source(robot, planar))
+        t0 = time.perf_counter()
+        src = generate_source(robot, planar)
+        t1 = time.perf_counter()
+        self.cached = library_path(src).exists()
+        self.path = compile_library(src)
         lib = ctypes.CDLL(str(self.path))
+        self.gen_time_s, self.compile_time_s = t1 - t0, time.perf_counter() - t1
         vp, ci = ctypes.c_void_p, ctypes.c_int
         self._attempt = lib.tb_attempt
         self._attempt.argtypes = [vp, vp, vp, ci, vp, vp]
         self._attempt.restype = ci
         self._target = lib.tb_target
-        self._target.argtypes = [vp, vp, vp, ci, vp, ci, vp, vp, vp, vp, vp]
+        self._target.argtypes = [vp, vp, vp, ci, vp, ci, vp, vp, vp, vp, vp, ctypes.c_longlong]
         self._target.restype = ci
         self.lib = lib
 
@@ -373,7 +397,8 @@ class CompiledLM:
         """(q, status, iterations): status 1 converged, 0 not, 2 Cholesky failed."""
         T = np.ascontiguousarray(Td, float)
         qs = np.ascontiguousarray(q_start, float)
-        cc = np.ascontiguousarray(c, float)
+        cc = np.zeros(5)
+        cc[: len(c)] = c  # [a, b, tol_p², tol_r²(, combined = 0)]
         q = np.empty(self.n)
         its = np.zeros(1, np.intc)
         st = self._attempt(

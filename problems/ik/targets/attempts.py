@@ -1,7 +1,8 @@
 """The outer loops every ``ik_targets`` method shares: per target, an attempt from the initial
 guess and then from the restart configurations until one converges inside the joint limits (a
-converged answer outside them is first wrapped by 2π, otherwise rejected); and the Newton-type
-attempt ``q ← q + step(J, e, E, q)`` of the numpy methods. ``perf_counter_ns`` per target."""
+converged answer outside them is first wrapped by 2π, otherwise rejected) while the target's
+time budget lasts (no attempt starts after it is spent); and the Newton-type attempt
+``q ← q + step(J, e, E, q)`` of the numpy methods. ``perf_counter_ns`` per target."""
 
 from __future__ import annotations
 
@@ -29,16 +30,18 @@ def run_targets(inst: IkTargetsInstance, attempt: Attempt) -> IkTargetsOutput:
     rs_out = np.zeros(N, dtype=int)
     ok_out = np.zeros(N, dtype=bool)
     clock = time.perf_counter_ns
+    budget = inst.budget_ns
     for i in range(N):
         t0 = clock()
-        q, its, a, ok = solve_target(inst, attempt, i)
+        q, its, a, ok = solve_target(inst, attempt, i, t0 + budget)
         t_out[i] = (clock() - t0) * 1e-9
         q_out[i], it_out[i], rs_out[i], ok_out[i] = q, its, a, ok
     return IkTargetsOutput(q_out, t_out, it_out, rs_out, ok_out)
 
 
-def solve_target(inst: IkTargetsInstance, attempt: Attempt, i: int):
-    """One target: attempts from q0 then the restarts -> (q, iterations, restarts, ok)."""
+def solve_target(inst: IkTargetsInstance, attempt: Attempt, i: int, deadline_ns: int = 0):
+    """One target: attempts from q0 then the restarts -> (q, iterations, restarts, ok); no
+    restart starts once ``perf_counter_ns() ≥ deadline_ns`` (0: no deadline)."""
     R = inst.q_restart.shape[1]
     qmin, qmax, rev = inst.robot.q_min, inst.robot.q_max, inst.revolute
     Td = inst.targets[i]
@@ -55,7 +58,7 @@ def solve_target(inst: IkTargetsInstance, attempt: Attempt, i: int):
             if within(q, qmin, qmax, 0.0):
                 ok = True
                 break
-        if a >= R:
+        if a >= R or (deadline_ns and time.perf_counter_ns() >= deadline_ns):
             break
         a += 1
     return q, its, a, ok
@@ -63,10 +66,13 @@ def solve_target(inst: IkTargetsInstance, attempt: Attempt, i: int):
 
 def iterative_attempt(inst: IkTargetsInstance, step: Step) -> Attempt:
     """Newton-type attempt: ``q ← q + step(J, e, E, q)`` until the error is within tolerance
-    (checked before each step) or ``max_iter`` steps; a planar arm on the rows (x, y, ω_z)."""
+    (checked before each step) or ``max_iter`` steps; a planar arm on the rows (x, y, ω_z).
+    The test is per component (‖e_p‖² ≤ tol_p², ‖e_o‖² ≤ tol_o²), or with ``stop_test =
+    combined`` rtb ik_LM's ½‖e‖² < ½·min(tol)² (strict)."""
     fkj = fk_jacobian_function(inst.robot.model)
     tp2, tr2, max_iter = inst.tol_pos**2, inst.tol_rot**2, inst.max_iter
-    planar = inst.planar
+    tmin2 = min(tp2, tr2)
+    planar, combined = inst.planar, inst.combined_stop
     rows = list(PLANAR_POSE)
 
     def attempt(Td, q_start):
@@ -79,11 +85,17 @@ def iterative_attempt(inst: IkTargetsInstance, step: Step) -> Attempt:
             pose_error(T, pd, Rd, e)
             if planar:
                 ee, JJ = e[rows], J[rows]
-                if ee[0] * ee[0] + ee[1] * ee[1] <= tp2 and ee[2] * ee[2] <= tr2:
+                if combined:
+                    if ee.dot(ee) < tmin2:
+                        return q, True, it
+                elif ee[0] * ee[0] + ee[1] * ee[1] <= tp2 and ee[2] * ee[2] <= tr2:
                     return q, True, it
             else:
                 ee, JJ = e, J
-                if ep.dot(ep) <= tp2 and eo.dot(eo) <= tr2:
+                if combined:
+                    if e.dot(e) < tmin2:
+                        return q, True, it
+                elif ep.dot(ep) <= tp2 and eo.dot(eo) <= tr2:
                     return q, True, it
             if it == max_iter:
                 break

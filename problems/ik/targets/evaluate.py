@@ -18,11 +18,15 @@ METRICS = (
     Metric("time_median_s", "s", "", "time/pose median"),
     Metric("time_mean_s", "s", "", "mean"),
     Metric("time_p95_s", "s", "", "p95"),
+    Metric("time_per_attempt_s", "s", "", "time/attempt"),
+    Metric("over_budget", "", "lower", "targets over the time budget"),
+    Metric("success_in_budget", "fraction", "higher", "reached within the budget"),
     Metric("iterations_mean", "", "", "iterations mean"),
     Metric("restarts_mean", "", "", "restarts mean"),
     Metric("err_median", "m or rad", "lower", "error median"),
     Metric("limit_violations", "", "lower", "limit violations"),
     Metric("false_claims", "", "lower", "claimed, not reached"),
+    Metric("build_time_s", "s", "", "code generation + compilation (setup)"),
 ) + QP_TIMES
 DETAIL = ExtraTable(
     name="ik_targets_detail",
@@ -37,7 +41,8 @@ DETAIL = ExtraTable(
 def target_checks(
     inst: IkTargetsInstance, q: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per target: (success, error = max(position m, orientation rad), inside limits)."""
+    """Per target: (reached, error = max(position m, orientation rad), inside limits);
+    reached = FK within tolerance and q inside the limits (the time budget is not judged here)."""
     N = inst.n_targets
     r = inst.robot
     err = np.full(N, np.inf)
@@ -63,23 +68,35 @@ def evaluate(ctx: Ctx, out: IkTargetsOutput) -> Outcome:
     ``tolerance`` and q inside the joint limits; a method that claims nothing it did not
     reach has solved its problem however few targets it reached.
     ``meets_task`` — the share of targets reached, claimed or not, is ≥ ``pass_rate``.
+    Every method gets the same ``time_budget`` per pose and stops starting attempts (TRAC-IK:
+    its timeout) when it is spent; ``over_budget`` counts the targets whose time exceeded it
+    (a last attempt started in time, a timeout overshot, or rtb's uninterruptible C++ restart
+    loop) and ``success_in_budget`` the share reached within it.
     """
     inst: IkTargetsInstance = ctx.instance
-    ok, err, inside = target_checks(inst, out.q)
+    reached, err, inside = target_checks(inst, out.q)
+    t = out.time_s
+    in_budget = t <= inst.time_budget
+    ok = reached
     N = inst.n_targets
     rate = float(ok.mean()) if N else math.nan
-    t = out.time_s
+    known = out.counts_known
+    attempts = float(np.sum(out.restarts + 1)) if known else math.nan
     metrics = {
         "targets": N,
         "success_rate": rate,
         "time_median_s": float(np.median(t)),
         "time_mean_s": float(np.mean(t)),
         "time_p95_s": float(np.percentile(t, 95)),
-        "iterations_mean": float(np.mean(out.iterations)),
-        "restarts_mean": float(np.mean(out.restarts)),
+        "time_per_attempt_s": float(np.sum(t)) / attempts if known else math.nan,
+        "over_budget": int((~in_budget).sum()),
+        "success_in_budget": float((reached & in_budget).mean()) if N else math.nan,
+        "iterations_mean": float(np.mean(out.iterations)) if known else math.nan,
+        "restarts_mean": float(np.mean(out.restarts)) if known else math.nan,
         "err_median": float(np.median(err)),
         "limit_violations": int((~inside).sum()),
-        "false_claims": int((np.asarray(out.claimed, bool) & ~ok).sum()),
+        "false_claims": int((np.asarray(out.claimed, bool) & ~reached).sum()),
+        "build_time_s": out.build_time_s,
         "qp_solver_time_s": out.qp_solver_time_s,
         "qp_call_time_s": out.qp_call_time_s,
     }
@@ -88,19 +105,24 @@ def evaluate(ctx: Ctx, out: IkTargetsOutput) -> Outcome:
             "target": i,
             "success": bool(ok[i]),
             "time_s": float(t[i]),
-            "iterations": int(out.iterations[i]),
-            "restarts": int(out.restarts[i]),
+            "iterations": int(out.iterations[i]) if known else None,
+            "restarts": int(out.restarts[i]) if known else None,
             "error": float(err[i]),
         }
         for i in range(N)
     ]
     claimed = np.asarray(out.claimed, bool)
-    false_claims = int((claimed & ~ok).sum())
+    false_claims = int((claimed & ~reached).sum())
     solved = false_claims == 0
     meets = bool(rate >= inst.pass_rate)
     msg = f"{int(ok.sum())}/{N} targets solved (method claims {int(claimed.sum())})"
+    if (~in_budget).any():
+        msg += (
+            f"; {int((~in_budget).sum())} over the {inst.time_budget:g} s budget "
+            f"({int((reached & ~in_budget).sum())} of them reached)"
+        )
     if not solved:
-        i = int(np.flatnonzero(claimed & ~ok)[0])
+        i = int(np.flatnonzero(claimed & ~reached)[0])
         why = "outside the joint limits" if not inside[i] else f"error {err[i]:.3g}"
         msg = f"not solved: {false_claims} claimed targets not reached (target {i}: {why}); " + msg
     return Outcome(
@@ -113,6 +135,9 @@ def evaluate(ctx: Ctx, out: IkTargetsOutput) -> Outcome:
         objective=float(np.median(err)),
         message=msg,
         metrics=metrics,
-        series={"dist/time_s": t.astype(float), "dist/iterations": out.iterations.astype(float)},
+        series={
+            "dist/time_s": t.astype(float),
+            "dist/iterations": out.iterations.astype(float) if known else np.full(N, np.nan),
+        },
         tables={DETAIL.name: detail},
     )

@@ -16,7 +16,7 @@ Planar arms are solved on the task (x, y, φ) (error and Jacobian rows x, y, ω_
 from bench.registry import ExtraBackend, Family, Method
 from bench.suites import QUICK_QP
 from problems.ik import codegen
-from problems.ik.targets import rtb_peer
+from problems.ik.targets import rtb_peer, tracik_peer
 from problems.ik.targets.evaluate import DETAIL, METRICS, evaluate
 from problems.ik.targets.instance import INSTANCES, PARAMS, ROBOTS, build, validate
 from problems.ik.targets.newton import (
@@ -29,6 +29,7 @@ from problems.ik.targets.newton import (
 from problems.ik.targets.nlp import prepare_nlp
 from problems.ik.targets.qp import QP_PARAMS, prepare_qp
 from problems.ik.targets.rtb_peer import RTB_PARAMS, prepare_rtb_ik_lm
+from problems.ik.targets.tracik_peer import TRACIK_PARAMS, prepare_tracik
 
 METHODS = (
     Method(
@@ -72,10 +73,22 @@ METHODS = (
         prepare=prepare_rtb_ik_lm,
         backends=(rtb_peer.BACKEND,),
         default_backend=rtb_peer.BACKEND,
-        doc="peer: roboticstoolbox-python C++ ik_LM on the same kinematics",
+        doc="peer: roboticstoolbox-python C++ ik_LM on the same kinematics, ilimit = "
+        "max_iter + 1, restarts inside C++ (slimit) or from the suite's configurations",
         params=RTB_PARAMS,
         peer=True,
         requires=("roboticstoolbox",),
+    ),
+    Method(
+        name="tracik",
+        prepare=prepare_tracik,
+        backends=(tracik_peer.BACKEND,),
+        default_backend=tracik_peer.BACKEND,
+        doc="peer: TRAC-IK (KDL Newton and NLopt SLSQP in two threads, random restarts "
+        "until the timeout = time_budget) through pytracik, on the robot's URDF chain",
+        params=TRACIK_PARAMS,
+        peer=True,
+        requires=("pytracik",),
     ),
 )
 
@@ -139,9 +152,11 @@ FAMILY = Family(
     "within the instance's position and orientation tolerance and inside the joint limits "
     "(a method that claims a pose it did not reach has not solved its problem)",
     meets_task_doc="the share of targets reached (FK within tolerance, inside the joint limits, "
-    "claimed or not) is at least the instance's pass_rate",
+    "claimed or not) is at least the instance's pass_rate (every method stops at the same time "
+    "budget per pose where it can; targets over it are counted in over_budget)",
     extra_backends=(
         ExtraBackend(rtb_peer.BACKEND, "peer", rtb_peer.probe),
         ExtraBackend(codegen.BACKEND, "codegen", codegen.probe),
+        ExtraBackend(tracik_peer.BACKEND, "peer", tracik_peer.probe),
     ),
 )

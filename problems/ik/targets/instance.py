@@ -43,6 +43,22 @@ PARAMS = (
         choices=("random", "nominal"),
     ),
     Param(
+        "time_budget",
+        "float",
+        0.005,
+        "time budget per pose, s (TRAC-IK's timeout; default its 5 ms): every method stops "
+        "starting attempts when it is spent (rtb's C++ restart loop cannot be stopped)",
+        min=1e-6,
+    ),
+    Param(
+        "stop_test",
+        "str",
+        "per_component",
+        "convergence test of the iterative methods: ‖e_p‖ ≤ tol_p and ‖e_o‖ ≤ tol_o, or "
+        "'combined' ‖e‖² < min(tol)² (roboticstoolbox ik_LM's E < ½·min(tol)²; parity runs)",
+        choices=("per_component", "combined"),
+    ),
+    Param(
         "pass_rate",
         "float",
         0.999,
@@ -93,6 +109,12 @@ class IkTargetsInstance:
     max_iter: int
     pass_rate: float
     revolute: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    time_budget: float = 0.005  # s per pose
+    combined_stop: bool = False  # stop test ‖e‖² < min(tol)² instead of per component
+
+    @property
+    def budget_ns(self) -> int:
+        return int(round(self.time_budget * 1e9))
 
     @property
     def n_targets(self) -> int:
@@ -111,6 +133,8 @@ class IkTargetsOutput:
     qp_solver_time_s: float = math.nan
     qp_call_time_s: float = math.nan
     solver_status: str = ""
+    counts_known: bool = True  # False: iterations/restarts not reported (a peer's internals)
+    build_time_s: float = math.nan  # code generation + compilation done in prepare (setup)
 
 
 def build(p: dict) -> IkTargetsInstance:
@@ -142,9 +166,23 @@ def build(p: dict) -> IkTargetsInstance:
         max_iter=p["max_iter"],
         pass_rate=p["pass_rate"],
         revolute=np.array([t == "R" for t in r.joint_types]),
+        time_budget=p["time_budget"],
+        combined_stop=p["stop_test"] == "combined",
     )
 
 
 INSTANCES = {f"{r}_{n}": {"robot": r, "targets": n} for r in ROBOTS for n in (100, 1000)}
 # small instances for sweeps over every QP backend: 20 targets, a budget of 10 restarts
 INSTANCES.update({f"{r}_20": {"robot": r, "targets": 20, "restarts": 10} for r in ROBOTS})
+#: the nightly's TRAC-IK comparison (issue 13): 10,000 targets per robot at the suite's
+#: tolerance, and at TRAC-IK's published eps 1e-5 (a per-component bound on the twist, so a
+#: per-norm tolerance of √3·1e-5: the peer runs with exactly eps = 1e-5, see tracik_peer.py)
+TRACIK_ROBOTS = ("panda", "ur5", "iiwa14", "puma560")
+EPS5_TOL = math.sqrt(3.0) * 1e-5
+INSTANCES.update({f"{r}_10000": {"robot": r, "targets": 10_000} for r in TRACIK_ROBOTS})
+INSTANCES.update(
+    {
+        f"{r}_10000_eps1e5": {"robot": r, "targets": 10_000, "tolerance": EPS5_TOL}
+        for r in TRACIK_ROBOTS
+    }
+)

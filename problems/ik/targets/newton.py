@@ -87,13 +87,14 @@ def prepare_lm(ctx: Ctx) -> Callable[[], IkTargetsOutput]:
 def _prepare_lm_codegen(ctx: Ctx, numpy_attempt: Attempt) -> Callable[[], IkTargetsOutput]:
     """``lm`` compiled (problems/ik/codegen.py): the same algorithm, one C call per target;
     a target whose Cholesky factorisation fails is solved by the numpy path (``fallbacks``
-    in solver_status).  Generating and compiling (or loading the cached .so) is setup."""
+    in solver_status).  Generating and compiling (or loading the cached .so) is setup, in
+    ``build_time_s``; the timed call per target runs all its attempts in C."""
     inst = ctx.instance
     lib = codegen.load(inst.robot, inst.planar)
     N, n = inst.n_targets, inst.robot.n
     R = inst.q_restart.shape[1]
     a, b = lm_coefficients(ctx.method_params["schedule"], lm_gain(ctx.method_params))
-    c = np.array([a, b, inst.tol_pos**2, inst.tol_rot**2])
+    c = np.array([a, b, inst.tol_pos**2, inst.tol_rot**2, float(inst.combined_stop)])
     T = np.ascontiguousarray(inst.targets, float)
     q0 = np.ascontiguousarray(inst.q0, float)
     qr = np.ascontiguousarray(inst.q_restart, float)
@@ -107,7 +108,7 @@ def _prepare_lm_codegen(ctx: Ctx, numpy_attempt: Attempt) -> Callable[[], IkTarg
     pmin, pmax, prev = qmin.ctypes.data, qmax.ctypes.data, rev.ctypes.data
     pout, pinfo = q_out.ctypes.data, info.ctypes.data
     sT, sq, sr, si = 16 * 8, n * 8, R * n * 8, 3 * info.itemsize
-    fn, max_iter = lib._target, inst.max_iter
+    fn, max_iter, budget = lib._target, inst.max_iter, inst.budget_ns
     keep = (lib, T, q0, qr, c, qmin, qmax, rev, q_out, info)  # the raw addresses' owners
 
     def solve(_keep=keep):
@@ -129,10 +130,11 @@ def _prepare_lm_codegen(ctx: Ctx, numpy_attempt: Attempt) -> Callable[[], IkTarg
                     prev,
                     pout + i * sq,
                     pinfo + i * si,
+                    budget,
                 )
                 == 2
             ):
-                q, its, rs, ok = solve_target(inst, numpy_attempt, i)
+                q, its, rs, ok = solve_target(inst, numpy_attempt, i, t0 + budget)
                 q_out[i] = q
                 info[i] = its, rs, ok
                 fallback.append(i)
@@ -144,7 +146,10 @@ def _prepare_lm_codegen(ctx: Ctx, numpy_attempt: Attempt) -> Callable[[], IkTarg
             info[:, 1].astype(int),
             info[:, 2].astype(bool),
         )
-        out.solver_status = f"{len(fallback)} targets fell back to numpy" if fallback else ""
+        out.solver_status = ("C library from the cache" if lib.cached else "C library compiled") + (
+            f"; {len(fallback)} targets fell back to numpy" if fallback else ""
+        )
+        out.build_time_s = lib.gen_time_s + lib.compile_time_s
         return out
 
     return solve
