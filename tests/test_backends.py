@@ -83,34 +83,75 @@ PROBLEMS = {
     "inequality": _inequality,
 }
 
-#: (backend, preset, problem) misses observed on this machine; "*" matches anything.
+#: (backend, preset, problem) -> reason: the misses observed on this machine, each listed
+#: (no wildcards: a new problem or preset is tested, not excused).  Every entry is a strict
+#: xfail (pyproject ``xfail_strict``) raising AssertionError from the checks below, so an entry
+#: that starts passing fails the suite and must be removed.
 _ADMM_DEFAULT = "first-order solver at its own default tolerance (≈1e-3..1e-5) misses 1e-6"
 _PROXQP_DEFAULT = "proxqp default eps_abs=1e-5, duality gap unchecked"
 _HIGHS_QP = (
     "HiGHS QP: primal feasibility tolerance has no effect on QPs (HiGHS#996); x error ≈2e-8..1e-7"
 )
+_ALL = ("unconstrained", "equality", "box", "inequality")
+_WITH_BOUNDS = ("box", "inequality")
+
+
+def _misses(backend: str, presets, problems, reason: str) -> dict[tuple[str, str, str], str]:
+    presets = (presets,) if isinstance(presets, str) else presets
+    return {(backend, s, p): reason for s in presets for p in problems}
+
+
 KNOWN_MISSES: dict[tuple[str, str, str], str] = {
-    ("qpsolvers:osqp", "default", "*"): "osqp " + _ADMM_DEFAULT,
-    ("direct:osqp", "default", "*"): "osqp " + _ADMM_DEFAULT,
-    ("casadi:osqp", "default", "*"): "osqp " + _ADMM_DEFAULT,
-    ("qpsolvers:proxqp", "default", "*"): _PROXQP_DEFAULT,
-    ("direct:proxqp", "default", "*"): _PROXQP_DEFAULT,
-    ("casadi:proxqp", "default", "*"): _PROXQP_DEFAULT,
-    ("casadi:proxqp", "*", "inequality"): "casadi's proxqp interface: duality gap not controlled "
-    "(gap 1.6e-2 at 1e-3, x error 6e-6 at 1e-9)",
-    ("casadi:proxqp", "high_accuracy", "box"): "casadi's proxqp interface: gap 2.7e-9 > 1e-9",
-    ("qpsolvers:qpalm", "default", "*"): "qpalm " + _ADMM_DEFAULT,
-    ("qpsolvers:scs", "default", "*"): "scs " + _ADMM_DEFAULT,
-    ("qpsolvers:ecos", "*", "*"): "ecos solves qpsolvers' SOCP reformulation; x accurate to "
-    "≈1e-5 and duals of the QP not controlled by its tolerances",
-    ("qpsolvers:cvxopt", "*", "box"): "cvxopt duality gap on box QP above the preset "
-    "(4.0e-3 at 1e-3, 4.05e-9 at 1e-9)",
-    ("qpsolvers:highs", "high_accuracy", "*"): _HIGHS_QP,
-    ("casadi:highs", "high_accuracy", "*"): _HIGHS_QP,
-    ("casadi:ipqp", "*", "equality"): "casadi ipqp: LDL zero pivots on equality-constrained "
-    "KKT, returns non-finite x with 'success'",
-    ("casadi:superscs", "*", "*"): "casadi superscs: wrong x (err 0.12) with success on "
-    "equality-constrained QPs; residuals just above preset elsewhere",
+    **_misses("qpsolvers:osqp", "default", _ALL, "osqp " + _ADMM_DEFAULT),
+    **_misses("direct:osqp", "default", _ALL, "osqp " + _ADMM_DEFAULT),
+    **_misses("casadi:osqp", "default", _ALL, "osqp " + _ADMM_DEFAULT),
+    # proxqp's default solves the equality-constrained QP (no inequality duals to converge)
+    **_misses("qpsolvers:proxqp", "default", ("unconstrained", *_WITH_BOUNDS), _PROXQP_DEFAULT),
+    **_misses("direct:proxqp", "default", ("unconstrained", *_WITH_BOUNDS), _PROXQP_DEFAULT),
+    **_misses("casadi:proxqp", "default", ("unconstrained", "box"), _PROXQP_DEFAULT),
+    **_misses(
+        "casadi:proxqp",
+        PRESETS,
+        ("inequality",),
+        "casadi's proxqp interface: duality gap not controlled (gap 1.6e-2 at 1e-3, x error "
+        "6e-6 at 1e-9)",
+    ),
+    **_misses(
+        "casadi:proxqp", "high_accuracy", ("box",), "casadi's proxqp interface: gap 2.7e-9 > 1e-9"
+    ),  # fmt: skip
+    **_misses("qpsolvers:qpalm", "default", _WITH_BOUNDS, "qpalm " + _ADMM_DEFAULT),
+    **_misses("qpsolvers:scs", "default", _WITH_BOUNDS, "scs " + _ADMM_DEFAULT),
+    **_misses(
+        "qpsolvers:ecos",
+        PRESETS,
+        _ALL,
+        "ecos solves qpsolvers' SOCP reformulation; x accurate to ≈1e-5 and duals of the QP "
+        "not controlled by its tolerances",
+    ),
+    ("qpsolvers:ecos", "high_accuracy", "least_squares"): "ecos solves qpsolvers' SOCP "
+    "reformulation of the least-squares problem: x error 5.4e-6 > 1e-6, dual residual 5.9e-5",
+    **_misses(
+        "qpsolvers:cvxopt",
+        ("low_accuracy", "high_accuracy"),
+        ("box",),
+        "cvxopt duality gap on box QP above the preset (4.0e-3 at 1e-3, 4.05e-9 at 1e-9)",
+    ),
+    **_misses("qpsolvers:highs", "high_accuracy", _ALL, _HIGHS_QP),
+    **_misses("casadi:highs", "high_accuracy", _ALL, _HIGHS_QP),
+    **_misses(
+        "casadi:ipqp",
+        PRESETS,
+        ("equality",),
+        "casadi ipqp: LDL zero pivots on equality-constrained KKT, returns non-finite x with "
+        "'success'",
+    ),
+    **_misses(
+        "casadi:superscs",
+        PRESETS,
+        _ALL,
+        "casadi superscs: wrong x (err 0.12) with success on equality-constrained QPs; "
+        "residuals just above preset elsewhere",
+    ),
 }
 
 #: backends that do not report infeasibility on the test problem, with the reason
@@ -118,10 +159,11 @@ NO_INFEASIBILITY_DETECTION: dict[str, str] = {}
 
 
 def _known(backend: str, preset: str, problem: str) -> str | None:
-    for (b, s, p), reason in KNOWN_MISSES.items():
-        if b in (backend, "*") and s in (preset, "*") and p in (problem, "*"):
-            return reason
-    return None
+    return KNOWN_MISSES.get((backend, preset, problem))
+
+
+def _xfail(reason: str):
+    return pytest.mark.xfail(reason=reason, raises=AssertionError, strict=True)
 
 
 QP_NAMES = qp_backend_names()
@@ -132,7 +174,7 @@ def _case_params():
         for preset in PRESETS:
             for prob in PROBLEMS:
                 reason = _known(name, preset, prob)
-                marks = [pytest.mark.xfail(reason=reason, strict=False)] if reason else []
+                marks = [_xfail(reason)] if reason else []
                 yield pytest.param(name, preset, prob, marks=marks, id=f"{name}-{preset}-{prob}")
 
 
@@ -163,15 +205,15 @@ def test_qp_known_solution(backends, name, preset, problem):
 
 
 @pytest.mark.parametrize("name", QP_NAMES)
-def test_qp_least_squares(backends, name):
+def test_qp_least_squares(backends, name, request):
     rng = np.random.default_rng(3)
     R = rng.standard_normal((8, 3)) + 2.0 * np.eye(8, 3)
     s = rng.standard_normal(8)
     x_star = np.linalg.lstsq(R, s, rcond=None)[0]
     tol = SETTINGS_TOL["high_accuracy"]
     reason = _known(name, "high_accuracy", "least_squares")
-    if reason:
-        pytest.xfail(reason)
+    if reason:  # runs the checks: a miss that stops happening fails (strict)
+        request.applymarker(_xfail(reason))
     res = backends(name, "high_accuracy").solve_ls(R, s)
     assert res.found, res.status
     assert np.abs(res.x - x_star).max() <= 1e-6  # LS conditioning: κ(RᵀR) ≈ 10

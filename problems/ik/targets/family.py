@@ -18,7 +18,14 @@ from bench.suites import QUICK_QP
 from problems.ik import codegen
 from problems.ik.targets import rtb_peer, tracik_peer
 from problems.ik.targets.evaluate import DETAIL, METRICS, evaluate
-from problems.ik.targets.instance import INSTANCES, PARAMS, ROBOTS, build, validate
+from problems.ik.targets.instance import (
+    INSTANCES,
+    PARAMS,
+    ROBOTS,
+    TRACIK_ROBOTS,
+    build,
+    validate,
+)
 from problems.ik.targets.newton import (
     DLS_PARAMS,
     LM_PARAMS,
@@ -101,6 +108,7 @@ SUITES = {
             "backends": ["numpy", rtb_peer.BACKEND],
         },
         {"instances": ["panda_100"], "methods": ["lm"], "backends": [codegen.BACKEND]},
+        {"instances": ["panda_100"], "methods": ["tracik"], "backends": [tracik_peer.BACKEND]},
         {"instances": ["panda_100"], "methods": ["qp"], "backends": QUICK_QP},
         {
             "instances": ["ur5_100"],
@@ -118,8 +126,25 @@ SUITES = {
                 "lm(schedule=wampler)",
                 "lm(schedule=sugihara)",
                 "rtb_ik_lm",
+                "rtb_ik_lm(restarts=python)",
+                "tracik",
             ],
             "repeat": 5,
+        },
+        # TRAC-IK against our best on 10,000 targets per robot, at the suite's tolerance and
+        # at TRAC-IK's eps 1e-5 (issue 13); one repeat (10,000 targets are their own sample)
+        {
+            "instances": [f"{r}_10000" for r in TRACIK_ROBOTS]
+            + [f"{r}_10000_eps1e5" for r in TRACIK_ROBOTS],
+            "methods": ["lm", "tracik", "rtb_ik_lm"],
+            "backends": [codegen.BACKEND, tracik_peer.BACKEND, rtb_peer.BACKEND],
+            "repeat": 1,
+        },
+        # the solve types that use the whole timeout on every target: 100 targets
+        {
+            "instances": [f"{r}_100" for r in TRACIK_ROBOTS],
+            "methods": ["tracik(solve_type=Distance)", "tracik(solve_type=Manip1)"],
+            "repeat": 1,
         },
         # every QP backend on 20 targets (slow or inexact QP solvers exhaust the restart
         # budget on failing targets: tens of seconds per case); the fast ones on 100
