@@ -15,7 +15,8 @@ from problems.ik.targets.family import FAMILY, SUITES
 from problems.kinematics import fk_jacobian_function, pose_error
 from problems.robots import load_robot
 
-SMALL = {"targets": 12, "restarts": 20}
+#: a time budget no test reaches: results never depend on the machine's speed or load
+SMALL = {"targets": 12, "restarts": 20, "time_budget": 60.0}
 
 
 def _inst(name, **kw):
@@ -91,23 +92,49 @@ def test_targets_initial_guess_and_restarts_identical_and_reachable():
     assert np.all(a.q_restart >= r.q_min) and np.all(a.q_restart <= r.q_max)
 
 
-def test_methods_see_the_same_start_configurations():
-    """Record every attempt's start q for two methods: the sequences coincide."""
-    inst, _ = _inst("puma560_100", targets=5)
-    seen = {}
-    for name in ("A", "B"):
-        starts = []
+def test_start_configurations_are_the_documented_draws():
+    """Reference independent of the code under test: the documented seeded draws (numpy
+    generators [seed, 1] for the initial guesses, [seed, 2] for the restarts, uniform in the
+    limits) and, for an attempt that converges inside the limits on its k-th call, exactly
+    q0[i], q_restart[i, 0], …, q_restart[i, k−2] in that order and k − 1 restarts used."""
+    inst, p = _inst("puma560_100", targets=5, restarts=4)
+    r = inst.robot
+    rng0, rngr = np.random.default_rng([p["seed"], 1]), np.random.default_rng([p["seed"], 2])
+    q0_ref = np.array([r.random_q(rng0) for _ in range(5)])
+    qr_ref = r.q_min + (r.q_max - r.q_min) * rngr.random((5, 4, r.n))
+    np.testing.assert_array_equal(inst.q0, q0_ref)
+    np.testing.assert_array_equal(inst.q_restart, qr_ref)
+    need = [1, 3, 5, 7, 2]  # the call on which target i's attempt converges (7: never)
+    starts: list[list[np.ndarray]] = [[] for _ in range(5)]
 
-        def attempt(Td, q0, _s=starts):
-            _s.append(q0.copy())
-            return q0, len(_s) % 3 == 0, 1
+    def attempt(Td, q_start):
+        i = next(k for k in range(5) if np.array_equal(Td, inst.targets[k]))
+        starts[i].append(q_start.copy())
+        return q_start, len(starts[i]) == need[i], 1
 
-        run_targets(inst, attempt)
-        seen[name] = np.array(starts)
-    assert np.array_equal(seen["A"], seen["B"])
-    assert np.array_equal(seen["A"][0], inst.q0[0]) and np.array_equal(
-        seen["A"][1], inst.q_restart[0, 0]
-    )
+    out = run_targets(inst, attempt)
+    for i in range(5):
+        k = min(need[i], 5)  # at most the initial attempt and 4 restarts
+        expect = [q0_ref[i], *qr_ref[i, : k - 1]]
+        assert len(starts[i]) == k
+        for a, b in zip(starts[i], expect):
+            np.testing.assert_array_equal(a, b)
+        assert out.restarts[i] == k - 1 and out.claimed[i] == (need[i] <= 5)
+        assert out.iterations[i] == k
+
+
+def test_time_budget_stops_the_restarts():
+    """With a budget shorter than one attempt, every method runs the initial attempt only;
+    targets over the budget are counted."""
+    ctx, solve = _prep("panda_100", "lm", targets=12, time_budget=1e-6)
+    out = solve()
+    assert np.all(out.restarts == 0)
+    oc = evaluate(ctx, out)
+    assert oc.metrics["over_budget"] == int((out.time_s > 1e-6).sum()) > 0
+    assert oc.metrics["success_in_budget"] <= oc.metrics["success_rate"]
+    if codegen.probe()[0]:
+        _, solve_c = _prep("panda_100", "lm", "casadi:codegen", targets=12, time_budget=1e-6)
+        assert np.all(solve_c().restarts == 0)
 
 
 @pytest.mark.parametrize("robot", ["planar3r", "puma560", "iiwa14", "panda", "ur5"])
@@ -122,10 +149,11 @@ def test_rtb_model_has_the_same_kinematics(robot):
     assert np.allclose(ets.qlim, np.vstack([r.q_min, r.q_max]))
 
 
-def test_peer_skipped_when_extra_missing(monkeypatch):
-    m = FAMILY.methods["rtb_ik_lm"]
+@pytest.mark.parametrize("method", ["rtb_ik_lm", "tracik"])
+def test_peer_skipped_when_extra_missing(monkeypatch, method):
+    m = FAMILY.methods[method]
     monkeypatch.setattr(m, "requires", ("roboticstoolbox_not_installed_xyz",))
-    res = run_inline("ik_targets", "panda_100", "rtb_ik_lm")
+    res = run_inline("ik_targets", "panda_100", method)
     assert res.row["status"] == "skipped"
     assert "roboticstoolbox_not_installed_xyz" in res.row["message"]
 
@@ -184,7 +212,7 @@ def test_codegen_attempt_has_the_numpy_iterates(name):
     k = 0.1
     from problems.ik.common import lm_coefficients
 
-    c = [*lm_coefficients("chan", k), inst.tol_pos**2, inst.tol_rot**2]
+    c = [*lm_coefficients("chan", k), inst.tol_pos**2, inst.tol_rot**2, 0.0]
     numpy_att = iterative_attempt(inst, newton.damped_step(lambda E: k * E))
     compared = 0
     for i in range(inst.n_targets):
@@ -282,7 +310,98 @@ def test_suites_run_lm_on_codegen():
     sel = [s for s in SUITES["quick"] if "casadi:codegen" in s.get("backends", [])]
     assert sel and "lm" in sel[0]["methods"]
     night = [s for s in SUITES["nightly"] if "lm" in s["methods"]]
-    assert night and all("backends" not in s for s in night)  # every available backend
+    assert night and "backends" not in night[0]  # every available backend
     assert {f"{r}_1000" for r in ("panda", "ur5", "iiwa14", "puma560")} <= set(
         night[0]["instances"]
     )
+    big = [s for s in night if "tracik" in s["methods"] and "panda_10000" in s["instances"]]
+    assert big and "casadi:codegen" in big[0]["backends"]  # our best against TRAC-IK
+
+
+# ------------------------------------------------------------------ peers on equal terms
+
+
+@pytest.mark.parametrize("name", ["panda_100", "puma560_100", "ur5_100", "planar3r_100"])
+def test_rtb_parity_iteration_counts(name):
+    """rtb ik_LM (ilimit = max_iter + 1, one call per attempt from our starts) against our lm
+    with the same combined stop test, schedule and gain: on every target both solve the
+    iteration and restart counts are equal, and no target is solved by one side only."""
+    pytest.importorskip("roboticstoolbox")
+    kw = {"targets": 60, "stop_test": "combined"}
+    _, solve_ours = _prep(name, "lm", "numpy", **kw)
+    _, solve_rtb = _prep(name, "rtb_ik_lm(restarts=python)", **kw)
+    a, b = solve_ours(), solve_rtb()
+    both = a.claimed & b.claimed
+    assert both.sum() >= 50
+    assert np.array_equal(a.claimed, b.claimed)
+    assert np.array_equal(a.iterations[both], b.iterations[both])
+    assert np.array_equal(a.restarts[both], b.restarts[both])
+
+
+def test_rtb_cpp_restarts_first_search_matches():
+    """rtb's own C++ restart loop (one call, slimit): its first search is exactly ours, so on
+    targets both solve from the initial guess the counts are equal."""
+    pytest.importorskip("roboticstoolbox")
+    kw = {"targets": 60, "stop_test": "combined"}
+    ctx, solve_ours = _prep("panda_100", "lm", "numpy", **kw)
+    _, solve_rtb = _prep("panda_100", "rtb_ik_lm", **kw)
+    a, b = solve_ours(), solve_rtb()
+    first = a.claimed & b.claimed & (a.restarts == 0) & (b.restarts == 0)
+    assert first.sum() >= 15
+    assert np.array_equal(a.iterations[first], b.iterations[first])
+    assert np.array_equal(a.claimed & (a.restarts == 0), b.claimed & (b.restarts == 0))
+    assert evaluate(ctx, b).solved  # everything it claims, the suite's FK confirms
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5", "iiwa14", "puma560", "stanford"])
+def test_tracik_chain_has_our_kinematics(robot):
+    """TRAC-IK's KDL FK of its chain (the robot's URDF, or the URDF written from the DH
+    model) equals ours to 1e-9, and its limits are ours."""
+    pytracik = pytest.importorskip("pytracik")
+    from problems.ik.targets.tracik_peer import make_solver
+
+    r = load_robot(robot)
+    s = make_solver(r, 0.005, 1e-6)
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        q = r.random_q(rng)
+        assert np.abs(np.asarray(pytracik.fk(s, q)) - r.fk(q)).max() < 1e-9
+    np.testing.assert_array_equal(pytracik.get_joint_lower_bounds(s), r.q_min)
+    np.testing.assert_array_equal(pytracik.get_joint_upper_bounds(s), r.q_max)
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5"])
+def test_urdf_written_from_a_urdf_model_reproduces_it(robot):
+    """The URDF writer (used for DH and user robots) on the two URDF robots: pinocchio reads
+    back the same FK, an independent path from the DH check above."""
+    import pinocchio as pin
+
+    from problems.ik.targets.urdf_export import TIP, chain_urdf
+
+    r = load_robot(robot)
+    m = pin.buildModelFromXML(chain_urdf(r))
+    d = m.createData()
+    fid = m.getFrameId(TIP)
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        q = r.random_q(rng)
+        pin.framesForwardKinematics(m, d, q)
+        assert np.abs(d.oMf[fid].homogeneous - r.fk(q)).max() < 1e-12
+
+
+@pytest.mark.parametrize("solve_type", ["Speed", "Distance"])
+def test_tracik_is_judged_by_the_suite(solve_type):
+    pytest.importorskip("pytracik")
+    ctx, solve = _prep("ur5_100", f"tracik(solve_type={solve_type})", targets=8)
+    out = solve()
+    oc = evaluate(ctx, out)
+    assert np.isnan(oc.metrics["iterations_mean"]) and np.isnan(oc.metrics["time_per_attempt_s"])
+    ok, _, _ = target_checks(ctx.instance, out.q)
+    assert round(oc.metrics["success_rate"] * 8) == ok.sum() >= 6
+    assert not np.isfinite(out.q[~out.claimed]).any()  # a failed call's q is never used
+
+
+def test_tracik_refuses_planar_robots():
+    pytest.importorskip("pytracik")
+    res = run_inline("ik_targets", "planar3r_100", "tracik", overrides={"targets": 2})
+    assert res.row["status"] == "error" and "planar" in res.row["message"]

@@ -185,6 +185,32 @@ def seed_mass_matrix(r, q):
     return M
 
 
+def seed_potential(r, q):
+    """Potential energy U(q) = −Σ m_i g·p_Ci of the link masses (seed §3.2), from the COM
+    positions placed by FK: an independent route to G(q) = ∂U/∂q."""
+    m, d = r.model, r.data
+    pin.forwardKinematics(m, d, q)
+    g = np.asarray(m.gravity.linear)
+    return -sum(
+        m.inertias[i].mass * g.dot(d.oMi[i].act(m.inertias[i].lever)) for i in range(1, r.n + 1)
+    )
+
+
+def lagrange_torque(r, q, qd, qdd, h=1e-6):
+    """τ = M q̈ + C(q, q̇) q̇ + G (seed 3.59) from the Lagrangian: M by eq. 3.54
+    (:func:`seed_mass_matrix`), the Christoffel symbols c_ijk = ½(∂M_ij/∂q_k + ∂M_ik/∂q_j −
+    ∂M_jk/∂q_i) and G = ∂U/∂q by central differences — no recursive Newton–Euler anywhere."""
+    n = r.n
+    dM = np.empty((n, n, n))  # dM[k] = ∂M/∂q_k
+    G = np.empty(n)
+    for k, e in enumerate(np.eye(n)):
+        dM[k] = (seed_mass_matrix(r, q + h * e) - seed_mass_matrix(r, q - h * e)) / (2 * h)
+        G[k] = (seed_potential(r, q + h * e) - seed_potential(r, q - h * e)) / (2 * h)
+    # V_i = Σ_jk c_ijk q̇_j q̇_k with c_ijk = ½(dM[k][i, j] + dM[j][i, k] − dM[i][j, k])
+    V = np.einsum("kij,j,k->i", dM, qd, qd) - 0.5 * np.einsum("ijk,j,k->i", dM, qd, qd)
+    return seed_mass_matrix(r, q) @ qdd + V + G
+
+
 @pytest.mark.parametrize("name", DYN)
 @FAST
 @given(u=UNIT, v=UNIT, a=UNIT)
@@ -192,7 +218,8 @@ def test_dynamics_identities(name, u, v, a):
     r = load_robot(name)
     q, qd, qdd = state_from(r, u, v, a)
     tau = r.rnea(q, qd, qdd)
-    np.testing.assert_allclose(tau, pin.rnea(r.model, r.model.createData(), q, qd, qdd), atol=1e-10)
+    scale = 1.0 + np.abs(tau).max()
+    np.testing.assert_allclose(tau, lagrange_torque(r, q, qd, qdd), atol=1e-6 * scale)
     M = r.mass_matrix(q)
     np.testing.assert_allclose(M, M.T, atol=0)
     np.testing.assert_allclose(M, seed_mass_matrix(r, q), atol=1e-10)

@@ -114,7 +114,7 @@ class IkTargetsInstance:
 
     @property
     def budget_ns(self) -> int:
-        return int(round(self.time_budget * 1e9))
+        return round(self.time_budget * 1e9)
 
     @property
     def n_targets(self) -> int:

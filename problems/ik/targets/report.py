@@ -11,40 +11,72 @@ from __future__ import annotations
 import numpy as np
 
 
+#: the peers whose median time per pose each method's is divided by: (method, column title)
+PEERS = (("tracik", "median ÷ tracik's"), ("rtb_ik_lm", "median ÷ rtb_ik_lm's"))
+TIMED_REGIONS = (
+    "What each side's timed region (the time per pose) contains, and what it does outside it. "
+    "Every method: its own initial guess per target is the instance's, and the FK check that "
+    "decides success runs after, untimed. `newton_pinv`, `dls`, `lm` · numpy, `qp`, `nlp`: the "
+    "Python loop of attempts per target (FK, Jacobian, step, 2π wrap); prepare builds the FK "
+    "function (and the QP backend / casadi NLP). `lm` · casadi:codegen: one ctypes call per "
+    "target running all attempts in C; prepare generates the C code with casadi and compiles "
+    "it (or loads the cached .so): `build_time_s`, also inside `setup_time_s`. `rtb_ik_lm`: "
+    "one `ik_LM` call per target with rtb's restarts inside C++ (`slimit`; its first search "
+    "checks exactly our iterates, each later one a check more; the time budget cannot stop "
+    "it), or one call per attempt from the suite's restart configurations "
+    "(`restarts=python`); prepare builds the ETS. `tracik`: one `pytracik.ik` call per target "
+    "(two threads started per call, random restarts until its timeout = the time budget) and "
+    "the 2π wrap into the limits; prepare parses the URDF, builds the solver, checks its FK "
+    "against ours and converts each target to a quaternion. No side's timed region includes "
+    "work the other does in prepare beyond these conversions (µs per target)."
+)
+
+
 def section(ctx) -> list:
     """Blocks of the quality section (``ctx`` is a report.section.SectionContext)."""
     df = ctx.df
     t_med = ctx.metric("time_median_s")
     cm = ctx.case_medians(df, [t_med])
-    peer = cm[cm["method"].map(ctx.is_peer)].groupby("instance")[t_med].min()
-    df = df.assign(
-        _vs_peer=df[t_med] / df["instance"].map(peer)
-        if df[t_med].notna().any() and len(peer)
-        else np.nan
-    )
+    ratios = []
+    for peer, title in PEERS:
+        med = cm[cm["method"] == peer].groupby("instance")[t_med].min()
+        if len(med) and df[t_med].notna().any():
+            col = f"_vs_{peer}"
+            df = df.assign(**{col: df[t_med] / df["instance"].map(med)})
+            ratios.append((col, title, ctx.fmt_num))
     out = [
         ctx.metric_table(
             [
                 "targets",
                 "success_rate",
+                "success_in_budget",
                 "time_median_s",
                 "time_mean_s",
                 "time_p95_s",
-                ("_vs_peer", "median ÷ peer's", ctx.fmt_num),
+                *ratios,
+                "time_per_attempt_s",
                 "iterations_mean",
                 "restarts_mean",
+                "over_budget",
                 "err_median",
                 "limit_violations",
                 "false_claims",
+                "build_time_s",
             ],
             "IK on seeded random reachable poses per case (medians over repeats): share of targets "
-            "solved (FK of the answer within tolerance and inside the joint limits, judged by the "
-            "suite), time per pose (perf_counter_ns per target, failures included), its ratio to "
-            "the peer's median on the same targets in this run, iterations and restarts, the "
-            "median final error, and the targets the method claimed but did not reach (any makes "
-            "the case not `solved`). `rtb_ik_lm` (roboticstoolbox C++ `ik_LM`) is a peer.",
+            "reached (FK of the answer within tolerance and inside the joint limits, judged by the "
+            "suite) and the share reached within the time budget per pose (every method gets the "
+            "same `time_budget`, default 5 ms, and starts no attempt after it; `over_budget` "
+            "counts the targets whose time exceeded it), time per pose (perf_counter_ns per "
+            "target, failures included), its ratio to each peer's median on the same targets in "
+            "this run (timed regions below), time per attempt (total time ÷ attempts), "
+            "iterations and restarts, the median final error, the targets the method claimed but "
+            "did not reach (any makes the case not `solved`), and `build_time_s`: code generation "
+            "+ compilation done in prepare (casadi:codegen). `rtb_ik_lm` (roboticstoolbox C++ "
+            "`ik_LM`) and `tracik` (TRAC-IK through pytracik) are peers.",
             df=df,
         ),
+        ctx.para(TIMED_REGIONS),
         ctx.para(
             "Published (other hardware, not measured here): TRAC-IK solves 99.49 % of "
             "random Panda poses at 0.50 ms mean, KDL 61.52 % at 2.17 ms "

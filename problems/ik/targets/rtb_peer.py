@@ -81,12 +81,14 @@ def prepare_rtb_ik_lm(ctx: Ctx) -> Callable[[], IkTargetsOutput]:
         "method": mp["schedule"],
     }
     ik = ets.ik_LM
+    max_it = inst.max_iter
     if mp["restarts"] == "python":
 
         def attempt(Td, q_start):
             sol = ik(Td, q0=q_start, slimit=1, **kw)
-            # rtb counts steps + 1 (its first check is iteration 1): ours counts steps
-            return np.asarray(sol.q, float), bool(sol.success), int(sol.iterations) - 1
+            # rtb counts steps + 1 (its first check is iteration 1) and, when a search fails,
+            # the unchecked step after its last check: ours counts checked steps
+            return np.asarray(sol.q, float), bool(sol.success), min(sol.iterations - 1, max_it)
 
         return lambda: run_targets(inst, attempt)
 

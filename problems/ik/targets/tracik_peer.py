@@ -14,8 +14,10 @@ from our initial guess, its own random restarts inside the call until the timeou
 * Stop test: TRAC-IK stops when every component of the twist error (target frame) is below
   ``eps``, so ``eps = min(tol_p, tol_o)/√3`` (the default, ``eps = 0``) makes its success
   imply the suite's per-norm test; the suite's FK decides success anyway.
-* Timed region: the ``pytracik.ik`` call only (it starts two threads, KDL Newton and NLopt
-  SLSQP, per call); the target's quaternion (x, y, z, w) is computed in prepare.
+* Timed region: the ``pytracik.ik`` call (it starts two threads, KDL Newton and NLopt
+  SLSQP, per call) and the 2π wrap of revolute joints into the limits that every suite
+  method gets (the bindings return some joints one turn outside: at a limit + 2π); the
+  target's quaternion (x, y, z, w) is computed in prepare.
 * Not reproducible run to run (C ``rand()``, unseeded, restarts inside); iterations and
   restarts are not reported by the library (NaN in the table).
 """
@@ -35,6 +37,7 @@ import numpy as np
 import pinocchio as pin
 
 from bench.registry import Ctx, Param
+from problems.ik.common import wrap_into_limits
 from problems.ik.targets.instance import IkTargetsOutput
 from problems.ik.targets.urdf_export import BASE, TIP, chain_urdf
 from problems.robots import Robot
@@ -152,6 +155,7 @@ def prepare_tracik(ctx: Ctx) -> Callable[[], IkTargetsOutput]:
     ]  # x, y, z, qx, qy, qz, qw
     q0 = [np.ascontiguousarray(q, float) for q in inst.q0]
     ik = pytracik.ik
+    qmin, qmax, rev = r.q_min, r.q_max, inst.revolute
 
     def solve():
         q_out = np.full((N, n), np.nan)
@@ -162,10 +166,10 @@ def prepare_tracik(ctx: Ctx) -> Callable[[], IkTargetsOutput]:
             x, y, z, qx, qy, qz, qw = poses[i]
             t0 = clock()
             res = ik(s, q0[i], x, y, z, qx, qy, qz, qw)
-            t_out[i] = (clock() - t0) * 1e-9
             if res[0] > 0:  # number of solutions found; −3: none (then q is garbage)
                 ok_out[i] = True
-                q_out[i] = res[1:]
+                q_out[i] = wrap_into_limits(res[1:], qmin, qmax, rev)
+            t_out[i] = (clock() - t0) * 1e-9
         zeros = np.zeros(N, dtype=int)
         out = IkTargetsOutput(q_out, t_out, zeros, zeros.copy(), ok_out)
         out.counts_known = False

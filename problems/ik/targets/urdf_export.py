@@ -21,14 +21,11 @@ BASE, TIP = "base_link", "tool"
 
 def rpy_of(R: np.ndarray) -> tuple[float, float, float]:
     """URDF roll, pitch, yaw of a rotation matrix (R = Rz(y) Ry(p) Rx(r)), also at |p| = π/2."""
-    sp = -R[2, 0]
-    if abs(sp) < 1.0 - 1e-12:
-        return (
-            math.atan2(R[2, 1], R[2, 2]),
-            math.asin(max(-1.0, min(1.0, sp))),
-            math.atan2(R[1, 0], R[0, 0]),
-        )
-    return 0.0, math.copysign(math.pi / 2, sp), math.atan2(-R[0, 1], R[1, 1])  # gimbal lock
+    cp = math.hypot(R[0, 0], R[1, 0])
+    p = math.atan2(-R[2, 0], cp)  # atan2, not asin: exact near |p| = π/2 too
+    if cp > 1e-12:
+        return math.atan2(R[2, 1], R[2, 2]), p, math.atan2(R[1, 0], R[0, 0])
+    return 0.0, p, math.atan2(-R[0, 1], R[1, 1])  # gimbal lock: roll folded into yaw
 
 
 def _num(v: float) -> str:
@@ -56,8 +53,10 @@ def chain_urdf(robot: Robot) -> str:
             f'    <child link="{link}"/>',
             f"    {_origin(m.jointPlacements[i].homogeneous)}",
             f'    <axis xyz="{" ".join(repr(float(a)) for a in axis)}"/>',
-            f'    <limit lower="{_num(robot.q_min[i - 1])}" upper="{_num(robot.q_max[i - 1])}" '
-            f'velocity="{_num(robot.qd_max[i - 1])}" effort="{_num(robot.tau_max[i - 1])}"/>',
+            (
+                f'    <limit lower="{_num(robot.q_min[i - 1])}" upper="{_num(robot.q_max[i - 1])}" '
+                f'velocity="{_num(robot.qd_max[i - 1])}" effort="{_num(robot.tau_max[i - 1])}"/>'
+            ),
             "  </joint>",
             f'  <link name="{link}"/>',
         ]
