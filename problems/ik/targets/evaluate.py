@@ -94,7 +94,7 @@ def evaluate(ctx: Ctx, out: IkTargetsOutput) -> Outcome:
         "iterations_mean": float(np.mean(out.iterations)) if known else math.nan,
         "restarts_mean": float(np.mean(out.restarts)) if known else math.nan,
         "err_median": float(np.median(err)),
-        "limit_violations": int((~inside).sum()),
+        "limit_violations": int((~inside & np.isfinite(out.q).all(axis=1)).sum()),
         "false_claims": int((np.asarray(out.claimed, bool) & ~reached).sum()),
         "build_time_s": out.build_time_s,
         "qp_solver_time_s": out.qp_solver_time_s,
