@@ -116,26 +116,28 @@ SUITES = {
             "backends": ["casadi:ipopt", "numpy"],
         },
     ],
+    # nightly budget (issue 17): ik_targets ≤ 4 min with --workers 2; the repeats are set per
+    # selection by what a case costs (a failing target costs its whole 5 ms time budget)
     "nightly": [
         {
             "instances": _BIG + ["planar3r_1000"],
             "methods": [
-                "newton_pinv",
-                "dls",
                 "lm",
                 "lm(schedule=wampler)",
                 "lm(schedule=sugihara)",
                 "rtb_ik_lm",
                 "rtb_ik_lm(restarts=python)",
-                "tracik",
             ],
-            "repeat": 5,
+            "repeat": 3,
         },
-        # TRAC-IK against our best on 10,000 targets per robot, at the suite's tolerance and
-        # at TRAC-IK's eps 1e-5 (issue 13); one repeat (10,000 targets are their own sample)
+        # the baselines that fail many targets (each costs the 5 ms budget): one repeat
+        {"instances": _BIG + ["planar3r_1000"], "methods": ["newton_pinv", "dls"], "repeat": 1},
+        {"instances": _BIG, "methods": ["tracik"], "repeat": 3},
+        # TRAC-IK against our best on 10,000 targets per robot at the suite's tolerance
+        # (issue 13); the same at TRAC-IK's eps 1e-5 (instances *_10000_eps1e5) runs on demand:
+        # trajbench run --family ik_targets --instance panda_10000_eps1e5 ... --executor serial
         {
-            "instances": [f"{r}_10000" for r in TRACIK_ROBOTS]
-            + [f"{r}_10000_eps1e5" for r in TRACIK_ROBOTS],
+            "instances": [f"{r}_10000" for r in TRACIK_ROBOTS],
             "methods": ["lm", "tracik", "rtb_ik_lm"],
             "backends": [codegen.BACKEND, tracik_peer.BACKEND, rtb_peer.BACKEND],
             "repeat": 1,
@@ -147,15 +149,15 @@ SUITES = {
             "repeat": 1,
         },
         # every QP backend on 20 targets (slow or inexact QP solvers exhaust the restart
-        # budget on failing targets: tens of seconds per case); the fast ones on 100
-        {"instances": ["panda_20", "puma560_20"], "methods": ["qp"], "repeat": 5},
+        # budget on failing targets); the fast ones on 100
+        {"instances": ["panda_20", "puma560_20"], "methods": ["qp"], "repeat": 1},
         {
             "instances": ["panda_100", "puma560_100"],
             "methods": ["qp"],
             "backends": ["direct:daqp", "direct:proxqp", "qpsolvers:daqp"],
-            "repeat": 5,
+            "repeat": 3,
         },
-        {"instances": [f"{r}_100" for r in ROBOTS], "methods": ["nlp"], "repeat": 5},
+        {"instances": [f"{r}_100" for r in ROBOTS], "methods": ["nlp"], "repeat": 2},
     ],
 }
 
