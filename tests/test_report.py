@@ -428,7 +428,7 @@ def test_run_json_describes_every_family(full):
             assert set(m) == {"name", "unit", "direction", "caption"} and m["caption"]
             assert m["direction"] in ("lower", "higher", "")
         assert set(rec["instances"]) == set(pd.read_csv(run / f"{name}.csv")["instance"])
-    assert recs["redundancy"]["peers"] == ["pink"] and recs["ik_targets"]["peers"] == ["rtb_ik_lm"]
+    assert recs["redundancy"]["peers"] == ["pink"] and recs["ik_targets"]["peers"] == ["rtb_ik_lm", "tracik"]
     assert recs["redundancy"]["report"] == "problems.redundancy.report"
     assert recs["testqp"]["report"] == "" and recs["testqp"]["peers"] == []
     det = recs["ik_targets"]["tables"]["ik_targets_detail"]

@@ -328,6 +328,7 @@ name = "ur10_targets"
 robot = "my_ur10"
 targets = 20
 restarts = 10
+time_budget = 60.0
 
 [[instance]]
 family = "ik_tracking"
@@ -357,6 +358,7 @@ name = "xarm_targets"
 robot = "xarm"
 targets = 20
 restarts = 10
+time_budget = 60.0
 
 [[case]]
 family = "min_time"

@@ -50,6 +50,7 @@ CASES = {
         ("planar3r_20", "qp"),
         ("planar3r_20", "nlp"),
         ("planar3r_20", "rtb_ik_lm"),
+        ("panda_20", "tracik"),  # TRAC-IK needs a 6-D pose (planar robots are refused)
     ],
 }
 
@@ -195,7 +196,7 @@ def test_a_step_off_its_problem_is_not_solved(instance, method):
 
 def test_an_ik_target_claimed_but_off_by_1e_3_is_not_solved():
     fam = get_family("ik_targets")
-    o, ctx, out = outcome("ik_targets", "panda_20", "lm")
+    o, ctx, out = outcome("ik_targets", "panda_20", "lm", time_budget=60.0)  # load-independent
     inst = ctx.instance
     assert o.solved and o.meets_task
     q = inst.q_true.copy()
