@@ -16,11 +16,16 @@ from typing import Any
 
 __all__ = [
     "BackendInfo",
+    "after_case",
+    "call_epoch",
     "casadi_plugin_infos",
     "exc_text",
     "make_from",
+    "mark_stateful",
+    "new_call",
     "package_version",
     "quiet_output",
+    "stateful_reasons",
 ]
 
 
@@ -45,6 +50,54 @@ class BackendInfo:
         }
 
 
+# ---------------------------------------------------------------- re-entrant solve() calls
+
+#: Incremented by the harness before every call of a case's ``solve()`` (bench/case.py): a
+#: backend that keeps state between its own calls (a kept solver object, its warm start)
+#: drops it when the epoch it last saw differs, so every ``solve()`` call starts from the
+#: state the first one did (docs/architecture.md, "The life of one case").
+_EPOCH = [0]
+_AFTER_CASE: list[Callable[[], None]] = []
+_STATEFUL: list[str] = []  # why a backend used in this case cannot start each call afresh
+
+
+def new_call() -> None:
+    """A new ``solve()`` call begins (one increment: cheap enough inside the timed batch)."""
+    _EPOCH[0] += 1
+
+
+def call_epoch() -> int:
+    """The current ``solve()`` call's number (see :func:`new_call`)."""
+    return _EPOCH[0]
+
+
+def mark_stateful(reason: str) -> None:
+    """A backend used in this case keeps state between ``solve()`` calls that it cannot
+    reset: the harness then times the case as single calls (bench/case.py)."""
+    if reason not in _STATEFUL:
+        _STATEFUL.append(reason)
+
+
+def stateful_reasons(clear: bool = False) -> list[str]:
+    """The reasons :func:`mark_stateful` recorded (``clear``: and forget them)."""
+    out = list(_STATEFUL)
+    if clear:
+        _STATEFUL.clear()
+    return out
+
+
+def on_after_case(hook: Callable[[], None]) -> None:
+    """Register ``hook`` to run after each case's timed solve (outside the timed region)."""
+    if hook not in _AFTER_CASE:
+        _AFTER_CASE.append(hook)
+
+
+def after_case() -> None:
+    """Run the registered after-case hooks (bench/case.py calls it after the timed solve)."""
+    for hook in _AFTER_CASE:
+        hook()
+
+
 def make_from(infos: dict[str, BackendInfo], name: str, what: str, **kw: Any):
     """Build backend ``name`` from a registry; ValueError naming the available ones otherwise."""
     info = infos.get(name)
@@ -64,14 +117,14 @@ def casadi_plugin_infos(
     """``casadi:<plugin>`` for each plugin that ``casadi.<load>`` loads; ``make(plugin, **kw)``."""
     try:
         import casadi as ca
-    except Exception as exc:  # noqa: BLE001 - a failing solver is a result
+    except Exception as exc:
         return [BackendInfo("casadi:*", kind, False, "", f"casadi not importable: {exc}")]
     ver = f"casadi {package_version('casadi') or ca.__version__}"
     out = []
     for plugin in plugins:
         try:
             getattr(ca, load)(plugin)
-        except Exception as exc:  # noqa: BLE001 - a failing solver is a result
+        except Exception as exc:
             out.append(
                 BackendInfo(
                     f"casadi:{plugin}",
@@ -124,7 +177,7 @@ def quiet_output():
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
-        except Exception:  # noqa: BLE001, S110 - a closed stream needs no flush
+        except Exception:
             pass
     libc.fflush(None)
     saved = [os.dup(1), os.dup(2)]
