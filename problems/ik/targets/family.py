@@ -16,9 +16,16 @@ Planar arms are solved on the task (x, y, φ) (error and Jacobian rows x, y, ω_
 from bench.registry import ExtraBackend, Family, Method
 from bench.suites import QUICK_QP
 from problems.ik import codegen
-from problems.ik.targets import rtb_peer
+from problems.ik.targets import rtb_peer, tracik_peer
 from problems.ik.targets.evaluate import DETAIL, METRICS, evaluate
-from problems.ik.targets.instance import INSTANCES, PARAMS, ROBOTS, build, validate
+from problems.ik.targets.instance import (
+    INSTANCES,
+    PARAMS,
+    ROBOTS,
+    TRACIK_ROBOTS,
+    build,
+    validate,
+)
 from problems.ik.targets.newton import (
     DLS_PARAMS,
     LM_PARAMS,
@@ -29,6 +36,7 @@ from problems.ik.targets.newton import (
 from problems.ik.targets.nlp import prepare_nlp
 from problems.ik.targets.qp import QP_PARAMS, prepare_qp
 from problems.ik.targets.rtb_peer import RTB_PARAMS, prepare_rtb_ik_lm
+from problems.ik.targets.tracik_peer import TRACIK_PARAMS, prepare_tracik
 
 METHODS = (
     Method(
@@ -72,10 +80,22 @@ METHODS = (
         prepare=prepare_rtb_ik_lm,
         backends=(rtb_peer.BACKEND,),
         default_backend=rtb_peer.BACKEND,
-        doc="peer: roboticstoolbox-python C++ ik_LM on the same kinematics",
+        doc="peer: roboticstoolbox-python C++ ik_LM on the same kinematics, ilimit = "
+        "max_iter + 1, restarts inside C++ (slimit) or from the suite's configurations",
         params=RTB_PARAMS,
         peer=True,
         requires=("roboticstoolbox",),
+    ),
+    Method(
+        name="tracik",
+        prepare=prepare_tracik,
+        backends=(tracik_peer.BACKEND,),
+        default_backend=tracik_peer.BACKEND,
+        doc="peer: TRAC-IK (KDL Newton and NLopt SLSQP in two threads, random restarts "
+        "until the timeout = time_budget) through pytracik, on the robot's URDF chain",
+        params=TRACIK_PARAMS,
+        peer=True,
+        requires=("pytracik",),
     ),
 )
 
@@ -88,6 +108,7 @@ SUITES = {
             "backends": ["numpy", rtb_peer.BACKEND],
         },
         {"instances": ["panda_100"], "methods": ["lm"], "backends": [codegen.BACKEND]},
+        {"instances": ["panda_100"], "methods": ["tracik"], "backends": [tracik_peer.BACKEND]},
         {"instances": ["panda_100"], "methods": ["qp"], "backends": QUICK_QP},
         {
             "instances": ["ur5_100"],
@@ -95,29 +116,48 @@ SUITES = {
             "backends": ["casadi:ipopt", "numpy"],
         },
     ],
+    # nightly budget (issue 17): ik_targets ≤ 4 min with --workers 2; the repeats are set per
+    # selection by what a case costs (a failing target costs its whole 5 ms time budget)
     "nightly": [
         {
             "instances": _BIG + ["planar3r_1000"],
             "methods": [
-                "newton_pinv",
-                "dls",
                 "lm",
                 "lm(schedule=wampler)",
                 "lm(schedule=sugihara)",
                 "rtb_ik_lm",
+                "rtb_ik_lm(restarts=python)",
             ],
-            "repeat": 5,
+            "repeat": 3,
+        },
+        # the baselines that fail many targets (each costs the 5 ms budget): one repeat
+        {"instances": _BIG + ["planar3r_1000"], "methods": ["newton_pinv", "dls"], "repeat": 1},
+        {"instances": _BIG, "methods": ["tracik"], "repeat": 3},
+        # TRAC-IK against our best on 10,000 targets per robot at the suite's tolerance
+        # (issue 13); the same at TRAC-IK's eps 1e-5 (instances *_10000_eps1e5) runs on demand:
+        # trajbench run --family ik_targets --instance panda_10000_eps1e5 ... --executor serial
+        {
+            "instances": [f"{r}_10000" for r in TRACIK_ROBOTS],
+            "methods": ["lm", "tracik", "rtb_ik_lm"],
+            "backends": [codegen.BACKEND, tracik_peer.BACKEND, rtb_peer.BACKEND],
+            "repeat": 1,
+        },
+        # the solve types that use the whole timeout on every target: 100 targets
+        {
+            "instances": [f"{r}_100" for r in TRACIK_ROBOTS],
+            "methods": ["tracik(solve_type=Distance)", "tracik(solve_type=Manip1)"],
+            "repeat": 1,
         },
         # every QP backend on 20 targets (slow or inexact QP solvers exhaust the restart
-        # budget on failing targets: tens of seconds per case); the fast ones on 100
-        {"instances": ["panda_20", "puma560_20"], "methods": ["qp"], "repeat": 5},
+        # budget on failing targets); the fast ones on 100
+        {"instances": ["panda_20", "puma560_20"], "methods": ["qp"], "repeat": 1},
         {
             "instances": ["panda_100", "puma560_100"],
             "methods": ["qp"],
             "backends": ["direct:daqp", "direct:proxqp", "qpsolvers:daqp"],
-            "repeat": 5,
+            "repeat": 3,
         },
-        {"instances": [f"{r}_100" for r in ROBOTS], "methods": ["nlp"], "repeat": 5},
+        {"instances": [f"{r}_100" for r in ROBOTS], "methods": ["nlp"], "repeat": 2},
     ],
 }
 
@@ -139,9 +179,11 @@ FAMILY = Family(
     "within the instance's position and orientation tolerance and inside the joint limits "
     "(a method that claims a pose it did not reach has not solved its problem)",
     meets_task_doc="the share of targets reached (FK within tolerance, inside the joint limits, "
-    "claimed or not) is at least the instance's pass_rate",
+    "claimed or not) is at least the instance's pass_rate (every method stops at the same time "
+    "budget per pose where it can; targets over it are counted in over_budget)",
     extra_backends=(
         ExtraBackend(rtb_peer.BACKEND, "peer", rtb_peer.probe),
         ExtraBackend(codegen.BACKEND, "codegen", codegen.probe),
+        ExtraBackend(tracik_peer.BACKEND, "peer", tracik_peer.probe),
     ),
 )
