@@ -182,7 +182,8 @@ def load(run_dir: str | Path) -> Run:
 
 def _typed(df: pd.DataFrame, units: dict[str, str]) -> pd.DataFrame:
     """Strings as str ("" when empty), verdicts and ``bool`` metrics as bool (pandas'
-    nullable boolean when a value is missing), every other column as float (NaN missing)."""
+    nullable boolean when a value is missing), the common columns as float (NaN missing),
+    every other column as float when all its values are numbers, else as str."""
     for c in df.columns:
         col = df[c]
         if c in _STR:
@@ -192,11 +193,15 @@ def _typed(df: pd.DataFrame, units: dict[str, str]) -> pd.DataFrame:
             df[c] = b.astype(bool) if b.notna().all() else b.astype("boolean")
         elif c == "repeat":
             df[c] = pd.to_numeric(col, errors="coerce").astype("Int64")
-        elif c in units or c in COMMON_COLUMNS:
+        elif c in COMMON_COLUMNS:
             df[c] = pd.to_numeric(col, errors="coerce").astype(float)
-        else:  # a column run.json does not declare: a number if every value is one
+        else:  # a metric (text ones too, e.g. synthesis' grashof) or an undeclared column:
+            # a number if every value is one, else text ("" when empty)
             num = pd.to_numeric(col, errors="coerce")
-            df[c] = num.astype(float) if num.notna().sum() == col.notna().sum() else col
+            if num.notna().sum() == col.notna().sum():
+                df[c] = num.astype(float)
+            else:
+                df[c] = col.fillna("").astype(str)
     return df
 
 

@@ -78,6 +78,24 @@ def test_frame_columns_are_typed(runs):
     assert a.path.name == "api" and a.families == ["ik_tracking"]
 
 
+def test_text_metrics_stay_text_and_numbers_become_floats():
+    # synthesis declares text metrics (grashof, nlp_kept) beside numeric ones; both as read
+    # from a CSV (every value a string, empty cells missing)
+    raw = pd.DataFrame(
+        {
+            "grashof": ["crank-rocker", np.nan, "double-rocker"],
+            "nlp_kept": [np.nan, "LS start", np.nan],
+            "struct_err_deg": ["0.25", np.nan, "1e-3"],
+            "solve_time_s": ["1e-4", "2e-4", np.nan],
+        }
+    )
+    df = api._typed(raw.copy(), {"grashof": "", "nlp_kept": "", "struct_err_deg": "deg"})
+    assert list(df["grashof"]) == ["crank-rocker", "", "double-rocker"]
+    assert list(df["nlp_kept"]) == ["", "LS start", ""]
+    assert df["struct_err_deg"].dtype == float and df["struct_err_deg"].iloc[2] == 1e-3
+    assert np.isnan(df["struct_err_deg"].iloc[1]) and np.isnan(df["solve_time_s"].iloc[2])
+
+
 def test_series_of_a_case_by_row_or_key(runs):
     a, _ = runs
     row = a.frame("ik_tracking").iloc[0]

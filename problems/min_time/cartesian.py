@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from problems.kinematics import dls_step, pose_error, task_rows
+from problems.kinematics import clik_path, task_rows
 from problems.paths import circle, in_plane_axis, line
 from problems.robots import Robot, load_robot
 
@@ -63,35 +63,26 @@ def cartesian_poses(robot: Robot, p: dict) -> tuple[np.ndarray, np.ndarray, np.n
 
 
 def clik_waypoints(robot: Robot, q0: np.ndarray, P: np.ndarray, R0: np.ndarray) -> np.ndarray:
-    """Joint samples (K, n) whose tool poses are (P_k, R0): damped least-squares CLIK
-    (seed §5.6.1) from q0, each sample converged with Newton/DLS steps to IK_TOL; ValueError
-    if a sample does not converge or leaves the joint limits."""
-    rows = list(_ik_rows(robot))
-    Q = np.empty((len(P), robot.n))
-    q = np.asarray(q0, float).copy()
-    for k, pk in enumerate(P):
-        for _ in range(IK_ITERS):
-            T, J = robot.fk_jacobian(q)
-            e = pose_error(T, pk, R0)[rows]
-            if np.max(np.abs(e)) <= IK_TOL:
-                break
-            d = dls_step(J[rows], e, IK_DAMPING**2)
-            if d is None:  # non-finite J: the loop ends as not converged
-                continue
-            q = q + d
-        else:
-            raise ValueError(
-                f"IK of the Cartesian path failed at sample {k} of {len(P)} "
-                f"(residual {np.max(np.abs(e)):.2g} after {IK_ITERS} iterations; "
-                "the path leaves the workspace or crosses a singularity)"
-            )
-        if not robot.within_limits(q):
+    """Joint samples (K, n) whose tool poses are (P_k, R0): the kernel's damped least-squares
+    CLIK (:func:`problems.kinematics.clik_path`, seed §5.6.1) from q0, each sample converged to
+    IK_TOL within IK_ITERS checks; ValueError if a sample does not converge or leaves the joint
+    limits (whichever comes first along the path)."""
+    R = np.repeat(np.asarray(R0, float)[None, :, :], len(P), axis=0)
+    path = clik_path(robot.model, _ik_rows(robot), P, R, q0, IK_TOL, IK_ITERS - 1, IK_DAMPING)
+    reached = len(P) if path.failed_at is None else path.failed_at
+    for k in range(reached):
+        if not robot.within_limits(path.q[k]):
             raise ValueError(
                 f"IK of the Cartesian path leaves robot {robot.name}'s joint "
                 f"limits at sample {k} of {len(P)}"
             )
-        Q[k] = q
-    return Q
+    if path.failed_at is not None:
+        raise ValueError(
+            f"IK of the Cartesian path failed at sample {reached} of {len(P)} "
+            f"(residual {path.residual[reached]:.2g} after {IK_ITERS} iterations; "
+            "the path leaves the workspace or crosses a singularity)"
+        )
+    return path.q
 
 
 def joint_waypoints(p: dict, robot: Robot | None = None) -> np.ndarray:
