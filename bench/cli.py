@@ -99,7 +99,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_filters(r)
     r.add_argument("--executor", default="process", choices=["serial", "process", "dask"])
     r.add_argument("--workers", type=int, help="worker processes (default: the core count)")
-    r.add_argument("--scheduler", help="Dask scheduler address tcp://HOST:PORT")
+    r.add_argument(
+        "--scheduler",
+        help="Dask scheduler address tcp://HOST:PORT, or tls://HOST:PORT with Dask's TLS "
+        "configuration (README: Dask)",
+    )
     r.add_argument("--out", default="results", help="parent folder of the run folder")
     r.add_argument("--run-id", help="run folder name (default: a timestamp)")
     r.add_argument("--resume", action="store_true", help="complete an interrupted run")

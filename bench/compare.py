@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -358,7 +357,8 @@ def compare_cases(
                 f"base median {_fmt(b.wall_median)} s > half the {time_limit:g} s limit",
             )
         )
-    elif b.statuses != n.statuses:
+        return out  # a timeout has no answer: its missing metrics are not regressions
+    if b.statuses != n.statuses:
         # more ok repeats: improvement; fewer, or one failure status turned into another: regression
         sev = "improvement" if n.statuses.get("ok", 0) > b.statuses.get("ok", 0) else "regression"
         out.append(Change("status", sev, k, "status", _status_text(b), _status_text(n)))
@@ -376,7 +376,7 @@ def compare_cases(
         )
     for what in RATES:
         rb, rn = b.rate(what), n.rate(what)
-        if math.isnan(rb) or math.isnan(rn) or abs(rn - rb) <= 1e-12 or near:
+        if math.isnan(rb) or math.isnan(rn) or abs(rn - rb) <= 1e-12:
             continue
         out.append(
             Change(
@@ -424,6 +424,19 @@ def timing_input(b: CaseStats, n: CaseStats, hist: dict | None = None):
     return fig, noise.CaseTiming(yb, yn, noise.median_se(tb), noise.median_se(tn), hs, hn)
 
 
+def _same_files(value):
+    """Instance parameters with every file-backed definition (a dict with ``sha256``) keyed by
+    its content, not its path: a run folder from another checkout names the same URDF by
+    another absolute path."""
+    if isinstance(value, dict):
+        if "sha256" in value:
+            return {k: _same_files(v) for k, v in value.items() if k != "urdf"}
+        return {k: _same_files(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_same_files(v) for v in value]
+    return value
+
+
 def definition_changes(base: Run, new: Run) -> dict:
     """{(family, instance): "param a → b, ..."} for instances whose resolved parameters differ
     between the two run.json records (both must record them)."""
@@ -431,7 +444,7 @@ def definition_changes(base: Run, new: Run) -> dict:
     for fam, insts in new.instances.items():
         for inst, params in insts.items():
             old = base.instances.get(fam, {}).get(inst)
-            if old is None or old == params:
+            if old is None or _same_files(old) == _same_files(params):
                 continue
             keys = sorted(set(old) | set(params))
             diff = [
@@ -711,18 +724,3 @@ def _notes(
         f"{MEMORY_TOL.abs:g} MiB + {MEMORY_TOL.rel:.0%}"
     )
     return notes
-
-
-def cmd_compare(a) -> int:
-    hist = None
-    if getattr(a, "history", None):
-        from .history import noise_for
-
-        hist = noise_for(a.history, load_run(a.base_dir), load_run(a.new_dir))
-    cmp = compare_runs(a.base_dir, a.new_dir, hist)
-    if getattr(a, "json", False):
-        print(json.dumps(cmp.to_dict(), indent=2, default=str))
-    else:
-        print(cmp.to_markdown())
-    sys.stdout.flush()
-    return 1 if cmp.regression else 0

@@ -406,7 +406,14 @@ def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
     run_dir = Path(ro.out) / run_id
     selection = {k: v for k, v in filters.__dict__.items() if v is not None}
     if ro.resume and (run_dir / "run.json").is_file():
+        given = json.loads(json.dumps(selection))  # tuples as JSON lists, as recorded
         selection = json.loads((run_dir / "run.json").read_text()).get("selection", {})
+        if given and given != selection:
+            raise InputError(
+                f"--resume completes nightly {run_id} with its own selection "
+                f"{json.dumps(selection) if selection else '(the whole suite)'}, not "
+                f"{json.dumps(given)}: drop the filters, or start a new nightly"
+            )
     if o.baseline:
         load_run(o.baseline)  # bad input exits 2 before anything runs
         baseline = Path(o.baseline)

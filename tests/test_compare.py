@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -151,10 +152,17 @@ def test_a_timeout_near_the_limit_is_not_a_regression_of_the_algorithm():
 
     k = ("f", "i", "m", "b", "default")
     timeout = _stats("timeout", 60.0, "no result after 60 s")
-    near = compare_cases(k, _stats("ok", 40.0), timeout, time_limit=60.0)
+    timeout.metrics = {"duration_s": math.nan}  # a timeout has no answer to measure
+    slow_ok = _stats("ok", 40.0)
+    slow_ok.metrics = {"duration_s": 1.0}
+    lower = {"duration_s": "lower"}
+    near = compare_cases(k, slow_ok, timeout, lower, time_limit=60.0)
     assert [(c.kind, c.severity) for c in near] == [("near_limit", "change")]
-    far = compare_cases(k, _stats("ok", 10.0), timeout, time_limit=60.0)
-    assert ("status", "regression") in {(c.kind, c.severity) for c in far}
+    fast_ok = _stats("ok", 10.0)
+    fast_ok.metrics = {"duration_s": 1.0}
+    far = compare_cases(k, fast_ok, timeout, lower, time_limit=60.0)
+    kinds = {(c.kind, c.severity) for c in far}
+    assert ("status", "regression") in kinds and ("quality", "regression") in kinds, kinds
     other = compare_cases(
         k,
         _stats("failed", 1.0, "max iterations"),

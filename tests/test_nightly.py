@@ -150,3 +150,14 @@ def test_bad_nightly_options_exit_2(tmp_path):
         "nightly", "--out", str(tmp_path), env={**ENV, "TRAJBENCH_SLOWDOWN": "direct:osqp=x"}
     )
     assert p.returncode == 2 and "is not <backend>=<factor>" in p.stderr
+    # a resume completes the run's own selection: other filters are refused, not dropped
+    cut = tmp_path / "n-cut"
+    cut.mkdir()
+    (cut / "run.json").write_text(
+        json.dumps({"status": "interrupted", "selection": {"family": ["synthesis"]}})
+    )
+    p = bench_run(
+        "nightly", "--out", str(tmp_path), "--resume", "--run-id", "n-cut", "--family", "ik_tracking"
+    )
+    assert p.returncode == 2 and "with its own selection" in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1

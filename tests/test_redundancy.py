@@ -152,15 +152,23 @@ INACCURATE = {
 }
 
 
-@pytest.mark.parametrize("backend", _qp_backends())
+@pytest.mark.parametrize(
+    "backend",
+    [
+        pytest.param(
+            b, marks=pytest.mark.xfail(reason=INACCURATE[b], raises=AssertionError, strict=True)
+        )
+        if b in INACCURATE
+        else b
+        for b in _qp_backends()
+    ],
+)
 def test_qp_trajectory_is_the_same_on_every_backend_at_high_accuracy(backend):
     # qd_scale 0.8: the velocity bounds are active on ~20 of the 100 steps (no slack step)
     over = {"duration": 0.5, "dt": 0.005, "qd_scale": 0.8}
     ref = run_inline(
         FAM, "panda_limits", "qp", backend="direct:daqp", settings="high_accuracy", overrides=over
     )
-    if backend in INACCURATE:
-        pytest.xfail(INACCURATE[backend])
     res = run_inline(
         FAM, "panda_limits", "qp", backend=backend, settings="high_accuracy", overrides=over
     )

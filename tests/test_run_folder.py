@@ -189,6 +189,20 @@ def test_compare_reports_a_changed_instance_definition(interrupted, tmp_path):
     assert js["counts"]["regression"] == 0
 
 
+def test_a_urdf_robot_read_from_another_checkout_is_the_same_definition():
+    """A URDF robot is recorded with its absolute path and its sha256: the same file under
+    another path (a folder from a colleague or CI) is the same definition; other content not."""
+    from bench.compare import _same_files
+
+    robot = {"name": "arm", "urdf": "/home/a/arm.urdf", "sha256": "ab12", "tool": "tool0"}
+    here = {"robot": robot, "n": 3}
+    there = {"robot": {**robot, "urdf": "/ci/build/arm.urdf"}, "n": 3}
+    edited = {"robot": {**robot, "sha256": "cd34"}, "n": 3}
+    assert _same_files(here) == _same_files(there)
+    assert _same_files(here) != _same_files(edited)
+    assert _same_files(here) != _same_files({**there, "n": 4})
+
+
 def test_scheduler_schemes():
     one_error_line(
         bench_run("run", "--family", "testqp", "--executor", "dask", "--scheduler", "ws://h:1"),

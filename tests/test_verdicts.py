@@ -23,7 +23,7 @@ from bench.registry import Ctx, families, get_family, resolve_method
 from problems.synthesis.reference import exact_least_squares, qp_bounds
 
 #: families whose evaluate sets both verdicts (the lead extends this list)
-CONVERTED = ("synthesis", "ik_tracking", "ik_targets")
+CONVERTED = ("synthesis", "ik_tracking", "ik_targets", "redundancy", "min_time")
 #: per converted family, the (instance, method) cases the check runs (each method once, on
 #: a small instance, on its default backend), plus a failure path where one exists
 CASES = {
@@ -52,6 +52,24 @@ CASES = {
         ("planar3r_20", "rtb_ik_lm"),
         ("panda_20", "tracik"),  # TRAC-IK needs a 6-D pose (planar robots are refused)
     ],
+    "redundancy": [
+        ("planar3r_line", "pinv"),
+        ("planar3r_line", "gradient_projection"),
+        ("planar3r_line", "qp"),
+        ("planar3r_line", "qp_tube"),
+        ("planar3r_line", "nlp_path(knots=30)"),
+        ("panda_line_coarse", "pink"),
+    ],
+    "min_time": [
+        ("single_joint_trapezoid", "toppra"),
+        ("single_joint_trapezoid", "convex"),
+        ("planar2r_spline", "collocation"),
+        ("planar2r_infeasible", "collocation"),  # the failure path
+        ("single_joint_trapezoid", "poly345"),
+        ("single_joint_trapezoid", "cycloidal"),
+        ("single_joint_trapezoid", "drake_toppra"),
+        ("single_joint_trapezoid", "ruckig"),
+    ],
 }
 
 
@@ -72,7 +90,8 @@ def test_a_converted_family_sets_both_verdicts(family):
     if family not in CONVERTED:
         pytest.skip(f"{family}: verdicts not converted yet (bench/case.py falls back)")
     cases = CASES[family]
-    assert {m for _, m in cases} == set(get_family(family).methods), "a method is not checked"
+    checked = {m.split("(")[0] for _, m in cases}
+    assert checked == set(get_family(family).methods), "a method is not checked"
     for inst, method in cases:
         o, _, _ = outcome(family, inst, method)
         assert isinstance(o.solved, bool) and isinstance(o.meets_task, bool), (inst, method)

@@ -142,6 +142,13 @@ SUITES = {
             "backends": [codegen.BACKEND, tracik_peer.BACKEND, rtb_peer.BACKEND],
             "repeat": 1,
         },
+        # the rtb comparison on one stop test (rtb's combined E < ½·min(tol)² on both sides)
+        {
+            "instances": [f"{r}_1000_combined" for r in TRACIK_ROBOTS],
+            "methods": ["lm", "rtb_ik_lm", "rtb_ik_lm(restarts=python)"],
+            "backends": ["numpy", codegen.BACKEND, rtb_peer.BACKEND],
+            "repeat": 3,
+        },
         # the solve types that use the whole timeout on every target: 100 targets
         {
             "instances": [f"{r}_100" for r in TRACIK_ROBOTS],

@@ -180,6 +180,14 @@ INSTANCES.update({f"{r}_20": {"robot": r, "targets": 20, "restarts": 10} for r i
 TRACIK_ROBOTS = ("panda", "ur5", "iiwa14", "puma560")
 EPS5_TOL = math.sqrt(3.0) * 1e-5
 INSTANCES.update({f"{r}_10000": {"robot": r, "targets": 10_000} for r in TRACIK_ROBOTS})
+#: rtb's ik_LM stop test on both sides (issue 13 §1): the 1,000 targets of {r}_1000 with
+#: stop_test = combined, so every method, the peer included, runs exactly rtb's E < ½·min(tol)²
+INSTANCES.update(
+    {
+        f"{r}_1000_combined": {"robot": r, "targets": 1000, "stop_test": "combined"}
+        for r in TRACIK_ROBOTS
+    }
+)
 INSTANCES.update(
     {
         f"{r}_10000_eps1e5": {"robot": r, "targets": 10_000, "tolerance": EPS5_TOL}

@@ -78,9 +78,12 @@ def section(ctx) -> list:
         ),
         ctx.para(TIMED_REGIONS),
         ctx.para(
-            "Published (other hardware, not measured here): TRAC-IK solves 99.49 % of "
-            "random Panda poses at 0.50 ms mean, KDL 61.52 % at 2.17 ms "
-            "(Beeson & Ames 2015, tolerance 1e-5, 5 ms timeout)."
+            "Published (other hardware, not measured here; TRAC-IK's README, 10,000 random "
+            "poses, eps 1e-5, 5 ms timeout, times include failures): its v1.4.6 tables give "
+            "Panda 99.49 % at 0.50 ms (KDL 61.52 % at 2.17 ms), UR5 99.64 % at 0.36 ms, "
+            "iiwa14 99.84 % at 0.35 ms; the current README Panda 99.88 % at 0.37 ms, UR5 "
+            "99.17 % at 0.37 ms, iiwa14 99.92 % at 0.28 ms (Beeson & Ames 2015 describe the "
+            "method)."
         ),
     ]
     det = ctx.detail("ik_targets_detail")
@@ -98,9 +101,16 @@ def section(ctx) -> list:
     det = det[det["repeat"] == det["repeat"].min()] if "repeat" in det else det
     insts = ctx.instances(det, ctx.max_instances)
     solvers = list(det.groupby(["method", "backend", "settings"], sort=True).groups)
-    reps = set(ctx.representatives(df))
-    if len(solvers) > 8:  # one backend per method, at most eight lines
-        solvers = [s for s in solvers if s in reps][:8]
+    n_all = len(solvers)
+    if n_all > 8:  # one backend per method, at most eight lines: the best, each peer's best
+        solvers = _eight_lines(ctx, df, [s for s in solvers if s in set(ctx.representatives(df))])
+    shown = (
+        ""
+        if len(solvers) == n_all
+        else f" Shown: {len(solvers)} of {n_all} method × backend pairs (one backend per "
+        "method; the most targets reached, then the fastest median, and the best variant of "
+        "each peer; all are in the table)."
+    )
     multi = ctx.multi_backend(det)
     fig, axes = ctx.subplots(len(insts), ncols=3, w=4.4, h=3.3)
     fig2, axes2 = ctx.subplots(len(insts), ncols=3, w=4.4, h=3.4)
@@ -151,7 +161,7 @@ def section(ctx) -> list:
             "success_vs_time",
             "Share of targets solved within a given time per pose, per method "
             "and robot (from the per-target detail table, repeat 0; a curve "
-            "that ends below 1 leaves targets unsolved). Peers marked (peer).",
+            "that ends below 1 leaves targets unsolved). Peers marked (peer)." + shown,
             verdict=ctx.verdict("reached"),
         )
     )
@@ -161,8 +171,34 @@ def section(ctx) -> list:
             "time_dist",
             "Distribution of the time per pose (solved and unsolved targets) "
             "per method and robot: box = quartiles, whiskers 1.5 IQR, points "
-            "beyond; log scale.",
+            "beyond; log scale." + shown,
             verdict="Verdict: none (every target's time, reached or not).",
         )
     )
     return out
+
+
+def _eight_lines(ctx, df, reps: list[tuple[str, str, str]]) -> list[tuple[str, str, str]]:
+    """At most eight (method, backend, settings): ranked by the share of targets reached
+    (mean over the run's rows), then the median time per pose; the best variant of each peer
+    (by method name before its parameters) kept, so a peer row is never cut."""
+
+    def score(key):
+        m, b, s = key
+        g = df[(df["method"] == m) & (df["backend"] == b) & (df["settings"] == s)]
+        rate = g["success_rate"].astype(float).mean() if "success_rate" in g else 0.0
+        t = g["time_median_s"].astype(float).median() if "time_median_s" in g else np.inf
+        return (-(rate if np.isfinite(rate) else 0.0), t if np.isfinite(t) else np.inf)
+
+    ranked = sorted(reps, key=score)
+    peers: dict[str, tuple] = {}
+    for key in ranked:
+        if ctx.is_peer(key[0]):
+            peers.setdefault(key[0].split("(")[0], key)
+    keep = list(peers.values())[:8]
+    for key in ranked:
+        if len(keep) >= 8:
+            break
+        if key not in keep:
+            keep.append(key)
+    return [k for k in ranked if k in keep]

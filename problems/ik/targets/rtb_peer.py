@@ -13,7 +13,8 @@ instance's ``stop_test = combined`` both sides run exactly this test).  Two rest
   configurations.  Its first search is exactly ours; every later search checks
   ``ilimit + 1`` iterates (rtb restarts its counter at 0), one more than ours, so the
   accounting errs in rtb's favour.  The time budget cannot reach inside the call: a target
-  reached after it counts as not reached (evaluate.py).
+  reached after it counts in ``over_budget`` and is not reached within the budget
+  (``success_in_budget``, evaluate.py), though it counts in ``success_rate``.
 * ``restarts = python``: one call per attempt (``slimit = 1``) from our own initial guess and
   restart configurations: the same seeds and the same checks as ours (the parity test's
   variant); ~7 µs of call overhead per attempt.
