@@ -17,6 +17,11 @@ timings are gated separately:
   recorded with it in run.json (else :data:`TOLERANCES`, else :data:`DEFAULT_TOL`):
   ``|new − base| > abs + rel·|base|`` in the worse direction is a regression. ``peak_rss_mb``
   is watched the same way (lower is better, :data:`MEMORY_TOL`).
+- **clock-dependent counts** (``Metric.trials``: e.g. the IK targets reached within a time
+  budget per target, whose restarts stop on the wall clock): k of n trials in each run,
+  Fisher's exact test, Benjamini–Hochberg at :data:`bench.noise.FDR` over all such changed
+  counts, and beyond the metric's tolerance. A verdict rate of such a case that moved while
+  none of its counts moved significantly for the worse is listed as a change, not a regression.
 - **timing**: the thread CPU time per call (``solve_cpu_s``) where the case's solve runs on
   the calling thread (in the least disturbed repeat of either run, CPU ≥ half the wall time,
   or half the share of the cases of its time scale, which a loaded machine lowers alike),
@@ -81,7 +86,6 @@ TOLERANCES: dict[str, Tol] = {
     "qd_peak": Tol(0.10, 1e-6, "peak joint speed (ik_tracking), rad/s"),
     "qd_limit_ratio": Tol(0.10, 1e-6, "peak joint speed over its limit (ik_tracking)"),
     "success_rate": Tol(0.0, 0.005, "share of IK targets solved (0..1)"),
-    "err_median": Tol(0.10, 1e-7, "median IK error over the targets"),
     "limit_violations": _VIOLATION,
     "design_error": Tol(0.05, 1e-9, "synthesis design-equation residual"),
     "structural_error_max_deg": Tol(0.05, 1e-3, "synthesis structural error, deg"),
@@ -177,6 +181,7 @@ class Run:
     tolerances: dict = field(default_factory=dict)  # family -> {metric: Tol} recorded
     instances: dict = field(default_factory=dict)  # family -> {instance: resolved params}
     time_limits: dict = field(default_factory=dict)  # key tuple -> its time limit, s (jobs.json)
+    trials: dict = field(default_factory=dict)  # family -> {metric: (column of n, fraction?)}
 
 
 # ---------------------------------------------------------------- loading
@@ -220,6 +225,10 @@ def load_run(run_dir) -> Run:
         for f, r in recs.items()
     }
     instances = {f: r.instances for f, r in recs.items()}
+    trials = {
+        f: {m.name: (m.trials, m.unit == "fraction") for m in r.metrics if m.direction and m.trials}
+        for f, r in recs.items()
+    }
     text = (*KEY, "status", "success", "solved", "meets_task", "message")
     cases: dict = {}
     for p in csvs:
@@ -267,7 +276,7 @@ def load_run(run_dir) -> Run:
                 best_share=_best_share(num["solve_cpu_s"][idx][okm], num["solve_time_s"][idx][okm]),
             )
     _peer_shares(cases)
-    return Run(d, meta, cases, directions, tolerances, instances, _time_limits(Path(d)))
+    return Run(d, meta, cases, directions, tolerances, instances, _time_limits(Path(d)), trials)
 
 
 def _peer_shares(cases: dict, near: int = PEERS) -> None:
@@ -333,10 +342,13 @@ def compare_cases(
     directions: dict | None = None,
     tolerances: dict | None = None,
     time_limit: float | None = None,
+    trials: dict | None = None,
 ) -> list[Change]:
-    """The deterministic changes of one case (timing is judged over all cases together);
+    """The deterministic changes of one case (timing is judged over all cases together, and
+    so are the metrics counted over clock-dependent trials: :func:`trial_tests`);
     ``directions``: metric -> "lower" | "higher" (the metrics to compare as quality, from
-    run.json), ``tolerances``: metric -> Tol recorded in run.json."""
+    run.json), ``tolerances``: metric -> Tol recorded in run.json, ``trials``: metric ->
+    (the column holding its number of trials, is a fraction) (left to :func:`trial_tests`)."""
     directions, tolerances = directions or {}, tolerances or {}
     out: list[Change] = []
     near = (
@@ -389,7 +401,7 @@ def compare_cases(
                 f"over {b.n} / {n.n} repeats",
             )
         )
-    for m in sorted(set(b.metrics) & set(n.metrics) & set(directions)):
+    for m in sorted(set(b.metrics) & set(n.metrics) & set(directions) - set(trials or {})):
         c = _value_change(
             k,
             "quality",
@@ -569,6 +581,61 @@ def _time_limit(meta: dict) -> float | None:
     return float(v) if isinstance(v, (int, float)) and v > 0 else None
 
 
+@dataclass
+class TrialTest:
+    """One clock-dependent count of a case in both runs: k of n trials (base, new)."""
+
+    key: tuple
+    metric: str
+    kb: int
+    nb: int
+    kn: int
+    nn: int
+    worse: bool  # the new share is worse in the metric's direction
+    beyond: bool  # and beyond the metric's tolerance
+    vb: float
+    vn: float
+    p: float = 1.0
+
+
+def trial_tests(
+    k: tuple, b: CaseStats, n: CaseStats, directions: dict, tolerances: dict, trials: dict
+) -> list[TrialTest]:
+    """The case's changed clock-dependent counts (Metric.trials) as binomial comparisons:
+    a fraction is k/n of the trials, a count is k; two-sided Fisher exact p of the 2×2 table
+    (scipy.stats.fisher_exact). Unchanged or unmeasured ones are left out."""
+    from scipy.stats import fisher_exact
+
+    out = []
+    for m, (col, frac) in sorted((trials or {}).items()):
+        vb, vn = b.metrics.get(m, math.nan), n.metrics.get(m, math.nan)
+        nb, nn = b.metrics.get(col, math.nan), n.metrics.get(col, math.nan)
+        if not all(math.isfinite(x) for x in (vb, vn, nb, nn)) or nb < 1 or nn < 1:
+            continue
+        kb, kn = (round(vb * nb), round(vn * nn)) if frac else (round(vb), round(vn))
+        kb, kn = min(max(kb, 0), int(nb)), min(max(kn, 0), int(nn))
+        if kb * nn == kn * nb:
+            continue
+        up = kn / nn > kb / nb
+        worse = up if directions.get(m) == "lower" else not up
+        tol = tolerances.get(m) or tolerance(m)
+        beyond = abs(vn - vb) > tol.abs + tol.rel * abs(vb)
+        p = float(fisher_exact([[kb, int(nb) - kb], [kn, int(nn) - kn]])[1])
+        out.append(TrialTest(k, m, kb, int(nb), kn, int(nn), worse, beyond, vb, vn, p))
+    return out
+
+
+def judge_trials(tests: list[TrialTest], fdr: float = noise.FDR) -> list[TrialTest]:
+    """The tests significant at false-discovery rate ``fdr`` (Benjamini–Hochberg over all of
+    them, bench/noise.py) and beyond their metric's tolerance."""
+    if not tests:
+        return []
+    adj = noise.bh_adjust(np.array([t.p for t in tests]))
+    for t, a in zip(tests, adj):
+        t.p = float(a)
+    return [t for t in tests if t.p <= fdr and t.beyond]
+
+
 def compare_runs(
     base_dir, new_dir, history: dict | None = None, fdr: float = noise.FDR
 ) -> Comparison:
@@ -590,14 +657,42 @@ def compare_runs(
     }
     limit = _time_limit(new.meta)
     timed, figure = {}, {}
+    tests: list[TrialTest] = []
+    rate_changes: dict = {}  # key -> its verdict-rate changes (cases with clock-dependent counts)
     for k in matched:
         b, n = base.cases[k], new.cases[k]
         tols = new.tolerances.get(k[0]) or base.tolerances.get(k[0]) or {}
-        cs = compare_cases(k, b, n, directions[k[0]], tols, new.time_limits.get(k, limit))
+        tri = new.trials.get(k[0]) or base.trials.get(k[0]) or {}
+        cs = compare_cases(k, b, n, directions[k[0]], tols, new.time_limits.get(k, limit), tri)
         if (k[0], k[1]) in defs:  # a changed definition: said so, never the algorithm's fault
             for c in cs:
                 if c.severity == "regression":
                     c.severity, c.detail = "change", (c.detail + "; instance definition changed")
+        elif tri:
+            tests += trial_tests(k, b, n, directions[k[0]], tols, tri)
+            rate_changes[k] = [c for c in cs if c.kind in RATES]
+            cs = [c for c in cs if c.kind not in RATES]
+        changes += cs
+    significant = judge_trials(tests)
+    regressed = {t.key for t in significant if t.worse}
+    for t in significant:
+        changes.append(
+            Change(
+                "quality",
+                "regression" if t.worse else "improvement",
+                t.key,
+                t.metric,
+                _fmt(t.vb),
+                _fmt(t.vn),
+                f"{t.kb}/{t.nb} → {t.kn}/{t.nn} trials, Fisher exact test, BH-adjusted p "
+                f"{t.p:.2g} over the {len(tests)} changed clock-dependent counts",
+            )
+        )
+    for k, cs in rate_changes.items():  # a verdict moved by counts within their noise: a change
+        for c in cs:
+            if c.severity == "regression" and k not in regressed:
+                c.severity = "change"
+                c.detail += "; its clock-dependent counts moved within their binomial noise"
         changes += cs
         ti = timing_input(b, n, history.get(k))
         if ti is not None and (k[0], k[1]) not in defs:

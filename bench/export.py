@@ -14,10 +14,13 @@ the call: the methods reuse their buffers), keeps every ``every``-th one, and wr
     DIR/data/trajbench_qp.json        how the set was made (command, commit, versions)
     DIR/results/                      where qpbenchmark's --results-path can point
 
-Call ``k`` is the k-th QP of the method's solve: the control step ``k`` in ``ik_tracking``
-and in ``redundancy`` (whose slack variant, when the hard QP fails, is call ``k`` too, with
-``slack = True``); in ``ik_targets`` the Newton iterations of every target in turn (the
-metadata gives the target and its iteration where the instance's target list says so).
+Call ``k`` is the k-th QP the method hands to its backend within one solve: in
+``ik_tracking`` the control step ``k``; in ``redundancy`` the control step ``k`` until a
+step's hard QP fails, after which its slack variant (or a cold retry) takes the next index
+and the later steps are shifted by one each; in ``ik_targets`` the Newton iterations of
+every target in turn (the metadata does not split them by target). ``ik_targets`` stops a
+target's restarts at its time budget, so its exported set can differ from run to run; the
+other two families' sets are deterministic.
 """
 
 from __future__ import annotations

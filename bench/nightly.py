@@ -546,7 +546,13 @@ def _trend_md(df, steps: list, new) -> str:
                 f"`{st.commit[:12]}` |"
             )
     if not df.empty:
-        qs = quality_steps(df, new.tolerances, new.directions)
+        undirected = {f: set(t) for f, t in new.trials.items()}  # judged by compare's test
+        qs = quality_steps(
+            df,
+            new.tolerances,
+            {f: {m: d for m, d in ds.items() if m not in undirected.get(f, ())}
+             for f, ds in new.directions.items()},
+        )
         if qs:
             lines += [
                 "",

@@ -265,13 +265,19 @@ class Metric:
     is judged by the timing gate on ``solve_time_s``). ``caption``: the short column heading
     the report prints. ``tolerance``: ``(rel, abs)``, how far the median of a directed metric
     may move before ``compare`` flags it (``|new − base| > abs + rel·|base|``); None: the
-    one in bench/compare.py ``TOLERANCES`` (recorded in run.json either way)."""
+    one in bench/compare.py ``TOLERANCES`` (recorded in run.json either way). ``trials``: for
+    a directed metric that counts (unit ``""``) or shares (unit ``"fraction"``) the outcomes of
+    ``n`` independent trials that depend on the wall clock (a time budget per IK target), the
+    metric column of the same row that holds ``n``: ``compare`` then judges its change as a
+    change of a binomial proportion (Fisher's exact test, false-discovery rate controlled over
+    all such tests) instead of against a fixed tolerance."""
 
     name: str
     unit: str = ""
     direction: str = ""
     caption: str = ""
     tolerance: tuple[float, float] | None = None
+    trials: str = ""
 
     def __post_init__(self) -> None:
         if self.tolerance is not None:
@@ -281,6 +287,10 @@ class Metric:
         if self.direction not in DIRECTIONS:
             raise ValueError(
                 f"metric {self.name}: direction {self.direction!r} not one of lower, higher, ''"
+            )
+        if self.trials and not (self.direction and self.unit in ("", "fraction")):
+            raise ValueError(
+                f"metric {self.name}: trials are for a directed count or fraction metric"
             )
 
 

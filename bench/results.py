@@ -45,6 +45,7 @@ def describe_family(fam: Family, instances: dict[str, dict]) -> dict[str, Any]:
         "metrics": [
             {"name": m.name, "unit": m.unit, "direction": m.direction, "caption": m.caption}
             | ({"tolerance": list(m.tolerance)} if m.tolerance else {})
+            | ({"trials": m.trials} if m.trials else {})
             for m in fam.metrics
         ],
         "methods": list(fam.methods),

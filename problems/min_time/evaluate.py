@@ -53,6 +53,7 @@ METRICS = (
     Metric("jerk_violation", "", "lower", "jerk viol."),
     Metric("jerk_peak", "rad/s³", "", "peak jerk"),
     Metric("solver_time_s", "s", "", "solver's own time"),
+    Metric("solver_fn_time_s", "s", "", "of which NLP functions"),
 )
 
 PRIMARY = "gap_vs_best_pct"
@@ -209,6 +210,13 @@ def evaluate(ctx: Ctx, out: MinTimeOutput) -> Outcome:
     metrics: dict[str, Any] = {
         "gridpoints": method_gridpoints(ctx),
         "solver_time_s": out.solver_time,
+        # where an NLP solver's time goes (collocation): its function and derivative
+        # evaluations (casadi's t_wall_nlp_*), the rest being Ipopt's own iterations
+        "solver_fn_time_s": (
+            sum(v for k, v in out.timings.items() if k.startswith("nlp_"))
+            if out.timings
+            else math.nan
+        ),
     }
     if out.status != "ok":
         status = out.status

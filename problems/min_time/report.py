@@ -66,6 +66,7 @@ def section(ctx) -> list:
                 "endpoint_error",
                 "jerk_peak",
                 "solver_time_s",
+                "solver_fn_time_s",
                 ("_solve_vs_toppra", "solve ÷ toppra's", _ratio),
             ],
             "Time-optimal motion along a path per case (medians over repeats): grid size, the "
@@ -79,7 +80,9 @@ def section(ctx) -> list:
             "differences of the re-sampled q̈, so the peak jerk of toppra/convex shows their "
             "unbounded jerk) and recomputing τ with the numeric RNEA, deviation from the path, "
             "endpoint error, the time the solver itself reports (Clarabel solve_time, which "
-            "counts its setup; ECOS runtime; Ipopt t_wall_total), and the median solve time "
+            "counts its setup; ECOS runtime; Ipopt t_wall_total) and, for the NLPs, how much "
+            "of it went to evaluating the NLP's functions and derivatives (casadi's "
+            "t_wall_nlp_*; the rest is Ipopt's own linear algebra), and the median solve time "
             "divided by toppra's median on the same instance and settings. solved = feasible "
             "and within the stated gap of the method's own reference; meets_task = feasible "
             "and within the instance's duration tolerance of the best verified duration. "

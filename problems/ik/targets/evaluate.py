@@ -14,18 +14,22 @@ from problems.kinematics import error_norms
 
 METRICS = (
     Metric("targets", "", "", "targets"),
-    Metric("success_rate", "fraction", "higher", "targets reached"),
+    Metric("success_rate", "fraction", "higher", "targets reached", trials="targets"),
     Metric("time_median_s", "s", "", "time/pose median"),
     Metric("time_mean_s", "s", "", "mean"),
     Metric("time_p95_s", "s", "", "p95"),
     Metric("time_per_attempt_s", "s", "", "time/attempt"),
-    Metric("over_budget", "", "lower", "targets over the time budget"),
-    Metric("success_in_budget", "fraction", "higher", "reached within the budget"),
+    Metric("over_budget", "", "lower", "targets over the time budget", trials="targets"),
+    Metric(
+        "success_in_budget", "fraction", "higher", "reached within the budget", trials="targets"
+    ),
     Metric("iterations_mean", "", "", "iterations mean"),
     Metric("restarts_mean", "", "", "restarts mean"),
-    Metric("err_median", "m or rad", "lower", "error median"),
-    Metric("limit_violations", "", "lower", "limit violations"),
-    Metric("false_claims", "", "lower", "claimed, not reached"),
+    # a diagnostic, not gated: the median over all targets moves with the set of targets
+    # reached within the time budget, which the gated shares above already judge
+    Metric("err_median", "m or rad", "", "error median"),
+    Metric("limit_violations", "", "lower", "limit violations", trials="targets"),
+    Metric("false_claims", "", "lower", "claimed, not reached", trials="targets"),
     Metric("build_time_s", "s", "", "code generation + compilation (setup)"),
 ) + QP_TIMES
 DETAIL = ExtraTable(
