@@ -673,6 +673,9 @@ def compare_runs(
             rate_changes[k] = [c for c in cs if c.kind in RATES]
             cs = [c for c in cs if c.kind not in RATES]
         changes += cs
+        ti = timing_input(b, n, history.get(k))
+        if ti is not None and (k[0], k[1]) not in defs:
+            figure[k], timed[k] = ti
     significant = judge_trials(tests)
     regressed = {t.key for t in significant if t.worse}
     for t in significant:
@@ -694,9 +697,6 @@ def compare_runs(
                 c.severity = "change"
                 c.detail += "; its clock-dependent counts moved within their binomial noise"
         changes += cs
-        ti = timing_input(b, n, history.get(k))
-        if ti is not None and (k[0], k[1]) not in defs:
-            figure[k], timed[k] = ti
     d, verdicts = noise.judge(timed, fdr=fdr)
     for k, v in verdicts.items():
         if not v.severity:

@@ -254,3 +254,40 @@ def test_a_run_folder_from_before_the_new_columns_still_compares(base, tmp_path)
     assert code == 1 and [(c["key"]["instance"], c["key"]["backend"]) for c in timing] == [
         ("equality", "qpsolvers:quadprog")
     ]
+
+
+def test_clock_dependent_counts_are_judged_as_binomial_proportions():
+    """Issue 17: IK targets reached within a time budget move with the machine's load. A move
+    within the binomial noise of n targets is no regression; a real loss of targets is."""
+    from bench.compare import CaseStats, judge_trials, trial_tests
+
+    def case(rate, over, n):
+        return CaseStats(
+            n=1, status="ok", statuses={"ok": 1}, success_rate=1.0,
+            metrics={"success_rate": rate, "over_budget": over, "targets": n},
+        )  # fmt: skip
+
+    dirs = {"success_rate": "higher", "over_budget": "lower"}
+    tri = {"success_rate": ("targets", True), "over_budget": ("targets", False)}
+    k = ("ik_targets", "panda_10000", "tracik", "trac_ik:pytracik", "default")
+    # measured on two nightlies of unchanged code: 46 → 75 targets over 5 ms of 10,000
+    noisy = trial_tests(k, case(0.9951, 46, 10000), case(0.9948, 75, 10000), dirs, {}, tri)
+    assert {t.metric for t in noisy} == {"success_rate", "over_budget"}
+    assert all(t.worse for t in noisy)
+    # one case among many unchanged ones: BH over 200 changed counts
+    k2 = k[:1] + ("ur5_1000",) + k[2:]
+    quiet = [
+        t
+        for i in range(100)
+        for t in trial_tests(k2, case(0.99, 3, 1000), case(0.99 - (i % 3) * 0.001, 3 + i % 2,
+                                                               1000), dirs, {}, tri)
+    ]  # fmt: skip
+    assert judge_trials(noisy + quiet) == []
+    # a real loss: 2 % of 10,000 targets no longer reached
+    lost = trial_tests(k, case(0.995, 46, 10000), case(0.975, 46, 10000), dirs, {}, tri)
+    (flagged,) = judge_trials(lost + quiet)
+    assert flagged.metric == "success_rate" and flagged.worse
+    assert (flagged.kb, flagged.kn, flagged.nb) == (9950, 9750, 10000)
+    # significant but within the metric's practical tolerance (0.005): not flagged
+    small = trial_tests(k, case(0.999, 46, 10000), case(0.996, 46, 10000), dirs, {}, tri)
+    assert small and small[0].p < 1e-3 and judge_trials(small) == []
