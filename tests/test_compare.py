@@ -263,7 +263,7 @@ def test_clock_dependent_counts_are_judged_as_binomial_proportions():
 
     def case(rate, over, n):
         return CaseStats(
-            n=1, status="ok", statuses={"ok": 1}, success_rate=1.0,
+            n=1, status="ok", statuses={"ok": 1}, success_rate=1.0, times=[1e-3],
             metrics={"success_rate": rate, "over_budget": over, "targets": n},
         )  # fmt: skip
 
