@@ -426,7 +426,9 @@ def test_run_json_describes_every_family(full):
         assert [m["name"] for m in rec["metrics"]] == list(cols)
         for m in rec["metrics"]:
             keys = {"name", "unit", "direction", "caption"}
-            assert set(m) - keys <= {"tolerance"} and keys <= set(m) and m["caption"]
+            assert set(m) - keys <= {"tolerance", "trials"} and keys <= set(m) and m["caption"]
+            if "trials" in m:  # a clock-dependent count of trials: the column holding n
+                assert m["direction"] and m["trials"] in {x["name"] for x in rec["metrics"]}
             assert m["direction"] in ("lower", "higher", "")
             if "tolerance" in m:  # compare's (rel, abs) for a directed metric
                 assert m["direction"] and len(m["tolerance"]) == 2

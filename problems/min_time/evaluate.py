@@ -205,7 +205,8 @@ def _solved(ctx: Ctx, inst: MinTimeInstance, T: float) -> tuple[bool, float, str
 
 
 def evaluate(ctx: Ctx, out: MinTimeOutput) -> Outcome:
-    """The suite's checks and its two verdicts (module docstring)."""
+    """The suite's checks and its two verdicts, ``solved`` and ``meets_task`` (module
+    docstring); a case without a trajectory (skipped, failed, infeasible) has neither."""
     inst: MinTimeInstance = ctx.instance
     metrics: dict[str, Any] = {
         "gridpoints": method_gridpoints(ctx),
@@ -235,7 +236,15 @@ def evaluate(ctx: Ctx, out: MinTimeOutput) -> Outcome:
         elif status == "infeasible":
             msg = msg or "the solver reports the instance infeasible"
         return Outcome(
-            status, False, out.solver_status, out.iterations, None, msg, metrics, solved=False
+            status,
+            False,
+            out.solver_status,
+            out.iterations,
+            None,
+            msg,
+            metrics,
+            solved=False,
+            meets_task=False,
         )
     chk = check_trajectory(inst, out.duration, out.sample, VIOLATION_TOL.get(ctx.settings, 1e-3))
     metrics.update(chk.metrics)

@@ -258,8 +258,8 @@ def _solved_cached(ctx: Ctx, out: RedundancyOutput, m: dict, tol: float):
 
 
 def evaluate(ctx: Ctx, out: RedundancyOutput) -> Outcome:
-    """The suite's verdicts (module doc), re-measured from the returned q trajectory and the
-    recorded subproblems, and the metric columns."""
+    """The suite's verdicts ``solved`` and ``meets_task`` (module doc), re-measured from the
+    returned q trajectory and the recorded subproblems, and the metric columns."""
     inst: RedundancyInstance = ctx.instance
     p = inst.params
     m = measure(inst, out)

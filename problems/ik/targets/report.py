@@ -183,11 +183,13 @@ def _eight_lines(ctx, df, reps: list[tuple[str, str, str]]) -> list[tuple[str, s
     (mean over the run's rows), then the median time per pose; the best variant of each peer
     (by method name before its parameters) kept, so a peer row is never cut."""
 
+    rc, tc = ctx.metric("success_rate"), ctx.metric("time_median_s")
+
     def score(key):
         m, b, s = key
         g = df[(df["method"] == m) & (df["backend"] == b) & (df["settings"] == s)]
-        rate = g["success_rate"].astype(float).mean() if "success_rate" in g else 0.0
-        t = g["time_median_s"].astype(float).median() if "time_median_s" in g else np.inf
+        rate = g[rc].astype(float).mean() if rc in g else 0.0
+        t = g[tc].astype(float).median() if tc in g else np.inf
         return (-(rate if np.isfinite(rate) else 0.0), t if np.isfinite(t) else np.inf)
 
     ranked = sorted(reps, key=score)
