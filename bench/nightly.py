@@ -11,8 +11,9 @@ what looks slower, record the history, report — a job a team can leave in cron
    repeats, same calls per sample, in one fresh worker, interleaved with a few unflagged
    *control* cases of the same time scale that measure the drift of the moment) within
    ``--confirm-budget`` seconds; a timing regression stands only when the re-run is also
-   beyond the case's noise (one-sided Student-t at :data:`CONFIRM_ALPHA`) and ≥ 10 % slower
-   after the drift. The others are listed as "not confirmed". All of it is in run.json.
+   beyond the case's noise (one-sided Student-t, its false-discovery rate over the re-run
+   cases held at :data:`CONFIRM_ALPHA` by Benjamini–Hochberg) and ≥ 10 % slower after the
+   drift. The others are listed as "not confirmed". All of it is in run.json.
 5. **Steps**: a slowdown too small for one night that has persisted over two nightlies is
    reported once, when its step is established (bench/noise.py ``established_steps``).
 6. The run's rows are appended to the history store; ``changes.md``, ``compare.json``, trend
@@ -153,7 +154,8 @@ class Confirmation:
             "rule": (
                 f"re-run in one fresh worker, flagged and control cases interleaved; confirmed "
                 f"when the re-run's median over the base median, after the controls' drift, is "
-                f"≥ × 1.10 and beyond the case's σ (one-sided Student-t p < {CONFIRM_ALPHA:g})"
+                f"≥ × 1.10 and beyond the case's σ (one-sided Student-t, Benjamini–Hochberg "
+                f"over the re-run cases at {CONFIRM_ALPHA:g})"
             ),
         }
 
@@ -257,6 +259,7 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
     conf.drift = float(_median(ds)) if ds else cmp.drift
     from scipy.stats import t
 
+    tested = []  # (key, drift-corrected log ratio of the re-run, one-sided p)
     for k in flagged:
         if k not in reached:
             conf.not_confirmed[k] = "confirmation budget spent before its re-run"
@@ -266,11 +269,18 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
         if not math.isfinite(r):
             conf.not_confirmed[k] = "the re-run has no ok repeat"
             continue
-        p = float(t.sf(r / v.sigma, noise.T_DF))
-        if math.exp(r) >= noise.MIN_FACTOR and p < CONFIRM_ALPHA:
+        tested.append((k, r, float(t.sf(r / v.sigma, noise.T_DF))))
+    # the re-run tests as many cases as the screen flagged (most of them noise on unchanged
+    # code): Benjamini–Hochberg over them, or ~5 % of the flagged would be "confirmed"
+    adj = noise.bh_adjust([p for _, _, p in tested])
+    for (k, r, p), pa in zip(tested, adj):
+        if math.exp(r) >= noise.MIN_FACTOR and pa <= CONFIRM_ALPHA:
             conf.confirmed[k] = math.exp(r)
         else:
-            conf.not_confirmed[k] = f"re-run × {math.exp(r):.2f} after the drift (p {p:.2g})"
+            conf.not_confirmed[k] = (
+                f"re-run × {math.exp(r):.2f} after the drift (p {p:.2g}, BH-adjusted "
+                f"{pa:.2g} over the {len(tested)} re-run cases)"
+            )
     return conf
 
 
