@@ -11,9 +11,10 @@ what looks slower, record the history, report — a job a team can leave in cron
    repeats, same calls per sample, in one fresh worker, interleaved with a few unflagged
    *control* cases of the same time scale that measure the drift of the moment) within
    ``--confirm-budget`` seconds; a timing regression stands only when the re-run is also
-   beyond the case's noise (one-sided Student-t, its false-discovery rate over the re-run
-   cases held at :data:`CONFIRM_ALPHA` by Benjamini–Hochberg) and ≥ 10 % slower after the
-   drift. The others are listed as "not confirmed". All of it is in run.json.
+   beyond the case's noise or the controls' scatter, whichever is larger (one-sided
+   Student-t, its false-discovery rate over the re-run cases held at :data:`CONFIRM_ALPHA`
+   by Benjamini–Hochberg), ≥ 10 % slower after the drift, and at least :data:`REPLICATE` of
+   the first pass's slowdown (in log). The others are listed as "not confirmed". All of it is in run.json.
 5. **Steps**: a slowdown too small for one night that has persisted over two nightlies is
    reported once, when its step is established (bench/noise.py ``established_steps``).
 6. The run's rows are appended to the history store; ``changes.md``, ``compare.json``, trend
@@ -44,6 +45,7 @@ TREND_RUNS = 10  # earlier runs shown in the trend plots (plus this one)
 CONFIRM_BUDGET_S = 180.0
 CONFIRM_REPEATS = 10
 CONFIRM_ALPHA = 0.05
+REPLICATE = 0.5  # a confirmed slowdown re-runs at ≥ half the first pass's (log) size
 MAX_CONTROLS = 12
 
 
@@ -135,6 +137,7 @@ class Confirmation:
     confirmed: dict = field(default_factory=dict)  # key -> ratio after the confirm drift
     not_confirmed: dict = field(default_factory=dict)  # key -> reason
     drift: float = 0.0
+    spread: float = 0.0  # robust σ of the controls' log ratios around the drift
     folder: str = ""
 
     def record(self) -> dict:
@@ -148,14 +151,16 @@ class Confirmation:
             "flagged": [k(x) for x in self.flagged],
             "controls": [k(x) for x in self.controls],
             "drift": math.exp(self.drift),
+            "controls_spread": round(self.spread, 4),
             "confirmed": {k(x): round(v, 4) for x, v in self.confirmed.items()},
             "not_confirmed": {k(x): v for x, v in self.not_confirmed.items()},
             "folder": self.folder,
             "rule": (
                 f"re-run in one fresh worker, flagged and control cases interleaved; confirmed "
                 f"when the re-run's median over the base median, after the controls' drift, is "
-                f"≥ × 1.10 and beyond the case's σ (one-sided Student-t, Benjamini–Hochberg "
-                f"over the re-run cases at {CONFIRM_ALPHA:g})"
+                f"≥ × 1.10, at least {REPLICATE:g} of the first pass's slowdown (in log), and "
+                f"beyond the larger of the case's σ and the controls' scatter (one-sided "
+                f"Student-t, Benjamini–Hochberg over the re-run cases at {CONFIRM_ALPHA:g})"
             ),
         }
 
@@ -257,6 +262,9 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
         if math.isfinite(v):
             ds.append(v)
     conf.drift = float(_median(ds)) if ds else cmp.drift
+    # the controls' scatter around that drift: the noise between two processes of the moment
+    spread = noise.robust_sigma([d - conf.drift for d in ds]) if len(ds) >= 5 else 0.0
+    conf.spread = float(spread) if math.isfinite(spread) else 0.0
     from scipy.stats import t
 
     tested = []  # (key, drift-corrected log ratio of the re-run, one-sided p)
@@ -269,17 +277,20 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
         if not math.isfinite(r):
             conf.not_confirmed[k] = "the re-run has no ok repeat"
             continue
-        tested.append((k, r, float(t.sf(r / v.sigma, noise.T_DF))))
+        sigma = max(v.sigma, conf.spread)
+        tested.append((k, r, float(t.sf(r / sigma, noise.T_DF)), math.log(v.ratio)))
     # the re-run tests as many cases as the screen flagged (most of them noise on unchanged
-    # code): Benjamini–Hochberg over them, or ~5 % of the flagged would be "confirmed"
-    adj = noise.bh_adjust([p for _, _, p in tested])
-    for (k, r, p), pa in zip(tested, adj):
-        if math.exp(r) >= noise.MIN_FACTOR and pa <= CONFIRM_ALPHA:
+    # code): Benjamini–Hochberg over them, or ~5 % of the flagged would be "confirmed"; and it
+    # must reproduce at least REPLICATE of the slowdown it confirms (a first pass inflated by
+    # one slow process re-runs at a fraction of it)
+    adj = noise.bh_adjust([p for _, _, p, _ in tested])
+    for (k, r, p, first), pa in zip(tested, adj):
+        if math.exp(r) >= noise.MIN_FACTOR and pa <= CONFIRM_ALPHA and r >= REPLICATE * first:
             conf.confirmed[k] = math.exp(r)
         else:
             conf.not_confirmed[k] = (
-                f"re-run × {math.exp(r):.2f} after the drift (p {p:.2g}, BH-adjusted "
-                f"{pa:.2g} over the {len(tested)} re-run cases)"
+                f"re-run × {math.exp(r):.2f} after the drift, first pass × {math.exp(first):.2f} "
+                f"(p {p:.2g}, BH-adjusted {pa:.2g} over the {len(tested)} re-run cases)"
             )
     return conf
 
