@@ -78,10 +78,16 @@ KINDS = BACKEND_KINDS
 
 
 def expand(tokens: tuple[str, ...] | list[str]) -> list[str]:
-    """Concrete available backend names for a method's accepted tokens (kinds or names)."""
+    """Concrete available backend names for a method's accepted tokens (kinds or names). A
+    kind never expands to the fault-injecting ``test:*`` backends: they run only where named
+    (a nightly with a planted slowdown, which needs TRAJBENCH_TEST_BACKENDS=1, would otherwise
+    add a hanging backend to every selection that lists no backends)."""
     out: list[str] = []
     for tok in tokens:
-        names = backend_names(tok) if tok in KINDS else [tok] if is_available(tok) else []
+        if tok in KINDS:
+            names = [n for n in backend_names(tok) if not n.startswith("test:")]
+        else:
+            names = [tok] if is_available(tok) else []
         out += [n for n in names if n not in out]
     return out
 
