@@ -346,7 +346,7 @@ def _picks(suite: Suite, flt: Filters) -> list[_Pick]:
                     mspec in flt.method or method.name in flt.method or label in flt.method
                 ):
                     continue
-                for b in _backends_for(method, sel.backends, all_backends):
+                for b in _backends_for(method, sel.backends, all_backends, flt.backend):
                     if flt.backend and b not in flt.backend:
                         continue
                     for s in sel.settings:
@@ -396,9 +396,16 @@ def expand(suite: Suite, flt: Filters) -> list[CaseSpec]:
     return jobs
 
 
-def _backends_for(method, listed: list[str] | None, all_backends: list[str]) -> list[str]:
-    if listed is None:
-        return bk.expand(method.backends) or [method.default_backend]
+def _backends_for(
+    method, listed: list[str] | None, all_backends: list[str], named=None
+) -> list[str]:
+    if listed is None:  # every available one; the fault-injecting test:* ones only when named
+        faults = [
+            b
+            for b in named or ()
+            if b.startswith("test:") and bk.is_available(b) and bk.accepts(method.backends, b)
+        ]
+        return (bk.expand(method.backends) + faults) or [method.default_backend]
     for b in listed:
         if b not in all_backends:
             raise InputError(
