@@ -1,6 +1,7 @@
 """An isolated worker process: runs case × repeat jobs one at a time (docs/architecture.md).
 
-The worker is a plain subprocess (``python -m bench.worker``), so it works the same under the
+The worker is a plain subprocess (``python -P -m bench.worker``, the parent's package first on
+its path), so it works the same under the
 serial and process executors and inside a Dask worker (whose own processes may be daemonic).
 Jobs and results travel as length-prefixed pickles over a private pipe; the worker's fd 1 is sent
 to /dev/null first, so a solver that prints from C cannot corrupt the protocol. A worker that dies
@@ -29,11 +30,20 @@ THREAD_VARS = (
 _HDR = struct.Struct("<Q")
 
 
+#: the folder holding this process's ``bench`` package: a worker imports the same code
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
 def worker_env() -> dict:
+    """The worker's environment: single-threaded BLAS/OpenMP, unbuffered, and this process's
+    package folder first on PYTHONPATH (the worker starts with ``-P``, so a ``bench`` folder in
+    the current directory, an old checkout for instance, is never imported instead)."""
     env = dict(os.environ)
     for v in THREAD_VARS:
         env[v] = "1"
     env["PYTHONUNBUFFERED"] = "1"
+    rest = env.get("PYTHONPATH", "")
+    env["PYTHONPATH"] = _ROOT + (os.pathsep + rest if rest else "")
     return env
 
 
@@ -72,7 +82,7 @@ class WorkerProc:
         r_job, w_job = os.pipe()
         r_res, w_res = os.pipe()
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "bench.worker", str(r_job), str(w_res)],
+            [sys.executable, "-P", "-m", "bench.worker", str(r_job), str(w_res)],
             pass_fds=(r_job, w_res),
             env=worker_env(),
             stdin=subprocess.DEVNULL,

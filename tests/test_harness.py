@@ -11,13 +11,14 @@ import random
 import resource
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from tests.helpers import DET, FAULT_STATUS, KEYR, bench_popen, fault_selection
+from tests.helpers import DET, ENV, FAULT_STATUS, KEYR, bench_popen, fault_selection
 
 # the reference run and the run killed and resumed: 2 instances × 3 backends × 2 repeats
 REF = [
@@ -302,3 +303,21 @@ def test_full_output_folder(tmp_path):
     csv = tmp_path / "full" / "testqp.csv"
     rows = _complete_rows(csv)
     assert 5 < len(rows) < 60 and csv.stat().st_size <= 6000
+
+
+def test_workers_import_the_parents_code_not_a_bench_folder_in_the_current_directory(tmp_path):
+    """A ``bench/`` folder where trajbench is run from (an old checkout, say) must not be what
+    the worker processes import: they start with ``-P`` and the parent's package first."""
+    fake = tmp_path / "bench"
+    fake.mkdir()
+    (fake / "__init__.py").write_text("raise ImportError('the wrong bench package')\n")
+    (fake / "worker.py").write_text("raise SystemExit(3)\n")
+    p = subprocess.run(
+        [sys.executable, "-P", "-m", "bench", "run", "--family", "testqp", "--instance", "box",
+         "--backend", "direct:daqp", "--executor", "process", "--workers", "1", "--no-rerun",
+         "--out", str(tmp_path / "out"), "--run-id", "r"],
+        cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    rows = pd.read_csv(tmp_path / "out" / "r" / "testqp.csv", dtype=str)
+    assert set(rows["status"]) == {"ok"}, rows[["status", "message"]]
