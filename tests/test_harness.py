@@ -83,9 +83,12 @@ def runs(tmp_path_factory):
         time.sleep(0.02)
     delay = random.uniform(0.0, 3.0)
     time.sleep(delay)
-    killed_early = procs["killed"].poll() is None
     procs["killed"].send_signal(signal.SIGKILL)
     procs["killed"].communicate()
+    # the kill cut the run short unless the run had already recorded itself complete (a
+    # process still alive at the kill may have finished its work and be exiting)
+    status = json.loads((out / "killed" / "run.json").read_text()).get("status")
+    killed_early = status != "complete"
     rows_at_kill = len(csv.read_text().splitlines()) - 1 if csv.exists() else 0
     res = {k: finish(p) for k, p in procs.items() if k != "killed"}
     resumed = finish(
