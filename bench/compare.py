@@ -595,7 +595,8 @@ class TrialTest:
     beyond: bool  # and beyond the metric's tolerance
     vb: float
     vn: float
-    p: float = 1.0
+    p: float = 1.0  # two-sided Fisher exact p
+    p_adj: float = 1.0  # Benjamini–Hochberg adjusted over all the comparison's tests
 
 
 def trial_tests(
@@ -632,8 +633,8 @@ def judge_trials(tests: list[TrialTest], fdr: float = noise.FDR) -> list[TrialTe
         return []
     adj = noise.bh_adjust(np.array([t.p for t in tests]))
     for t, a in zip(tests, adj):
-        t.p = float(a)
-    return [t for t in tests if t.p <= fdr and t.beyond]
+        t.p_adj = float(a)
+    return [t for t in tests if t.p_adj <= fdr and t.beyond]
 
 
 def compare_runs(
@@ -688,7 +689,7 @@ def compare_runs(
                 _fmt(t.vb),
                 _fmt(t.vn),
                 f"{t.kb}/{t.nb} → {t.kn}/{t.nn} trials, Fisher exact test, BH-adjusted p "
-                f"{t.p:.2g} over the {len(tests)} changed clock-dependent counts",
+                f"{t.p_adj:.2g} over the {len(tests)} changed clock-dependent counts",
             )
         )
     for k, cs in rate_changes.items():  # a verdict moved by counts within their noise: a change

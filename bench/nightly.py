@@ -571,8 +571,10 @@ def _trend_md(df, steps: list, new) -> str:
         qs = quality_steps(
             df,
             new.tolerances,
-            {f: {m: d for m, d in ds.items() if m not in undirected.get(f, ())}
-             for f, ds in new.directions.items()},
+            {
+                f: {m: d for m, d in ds.items() if m not in undirected.get(f, ())}
+                for f, ds in new.directions.items()
+            },
         )
         if qs:
             lines += [

@@ -157,7 +157,14 @@ def test_bad_nightly_options_exit_2(tmp_path):
         json.dumps({"status": "interrupted", "selection": {"family": ["synthesis"]}})
     )
     p = bench_run(
-        "nightly", "--out", str(tmp_path), "--resume", "--run-id", "n-cut", "--family", "ik_tracking"
+        "nightly",
+        "--out",
+        str(tmp_path),
+        "--resume",
+        "--run-id",
+        "n-cut",
+        "--family",
+        "ik_tracking",
     )
     assert p.returncode == 2 and "with its own selection" in p.stderr, p.stderr
     assert "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1

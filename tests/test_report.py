@@ -433,7 +433,10 @@ def test_run_json_describes_every_family(full):
             if "tolerance" in m:  # compare's (rel, abs) for a directed metric
                 assert m["direction"] and len(m["tolerance"]) == 2
         assert set(rec["instances"]) == set(pd.read_csv(run / f"{name}.csv")["instance"])
-    assert recs["redundancy"]["peers"] == ["pink"] and recs["ik_targets"]["peers"] == ["rtb_ik_lm", "tracik"]
+    assert recs["redundancy"]["peers"] == ["pink"] and recs["ik_targets"]["peers"] == [
+        "rtb_ik_lm",
+        "tracik",
+    ]
     assert recs["redundancy"]["report"] == "problems.redundancy.report"
     assert recs["testqp"]["report"] == "" and recs["testqp"]["peers"] == []
     det = recs["ik_targets"]["tables"]["ik_targets_detail"]

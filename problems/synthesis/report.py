@@ -153,11 +153,11 @@ def _linkages(ctx, multi: bool, ls_methods: tuple[str, ...]) -> list:
                 ax.plot([p[0, 0], p[-1, 0]], [p[0, 1], p[-1, 1]], "k--", lw=0.7, alpha=0.5)
             cm = s.get("curve2d/coupler_midpoint")
             if cm is not None and np.ndim(cm) == 2:
-                ax.plot(cm[:, 0], cm[:, 1], color="0.6", lw=0.8)
+                ax.plot(cm[:, 0], cm[:, 1], color="0.6", lw=0.8, label="coupler midpoint path")
             ax.set_aspect("equal", adjustable="datalim")
             ax.set_title(ctx.label(r[0], r[1], multi), fontsize=9)
             ax.grid(alpha=0.3)
-        ctx.legend(axes[-1], 5)
+        ctx.legend(axes[-1], 6)
         out.append(
             ctx.figure(
                 fig,

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 #: the peers whose median time per pose each method's is divided by: (method, column title)
 PEERS = (("tracik", "median ÷ tracik's"), ("rtb_ik_lm", "median ÷ rtb_ik_lm's"))
 TIMED_REGIONS = (
