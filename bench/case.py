@@ -11,7 +11,9 @@ k × first ≥ 10 ms, chosen once per case in a worker and recorded in the ``bat
 timed :data:`BATCHES` times, and ``solve_time_s`` is the fastest batch / k; longer solves are
 single calls (the first one). Beside the wall
 time, ``solve_cpu_s`` is the thread CPU time (``thread_time_ns``) per call, far less sensitive
-to a neighbour's load for a single-threaded solve. The last output is evaluated. Every call
+to a neighbour's load for a single-threaded solve, and ``solve_proc_cpu_s`` the worker process's
+CPU time (``process_time_ns``: every thread, those the solver starts included; qpalm, for one,
+runs each solve on a thread it starts and joins) per call. The last output is evaluated. Every call
 starts from the same state (methods reset their own, QP backends drop theirs at each new call:
 bench/backends/base.py ``new_call``); a method that says ``Method.single_shot``, or a case whose
 backend reports state it cannot reset (``mark_stateful``), is timed as single calls
@@ -28,7 +30,8 @@ from typing import Any
 
 from .registry import Ctx, Family, Outcome, get_family, resolve_method
 
-_INSTANCE_CACHE: dict[tuple, Any] = {}
+_INSTANCE_CACHE: dict[tuple, Any] = {}  # insertion order = least recently used first
+INSTANCE_CACHE_SIZE = 96  # the nightly has 82 instances; a worker sees each once per round
 #: a timed sample lasts at least this long (seconds) when its solve is shorter
 TARGET_SAMPLE_S = 0.010
 #: the calls per sample k may take (a coarse ladder: k changes seldom between runs)
@@ -105,9 +108,11 @@ def thaw(v: Any) -> Any:
 def get_instance(family: Family, name: str, params: dict) -> Any:
     """Build (or reuse, per process) the instance object; building is never timed."""
     key = (family.name, name, params_key(params))
-    if key not in _INSTANCE_CACHE:
-        if len(_INSTANCE_CACHE) > 64:
-            _INSTANCE_CACHE.clear()
+    if key in _INSTANCE_CACHE:
+        _INSTANCE_CACHE[key] = _INSTANCE_CACHE.pop(key)  # most recently used last
+    else:
+        while len(_INSTANCE_CACHE) >= INSTANCE_CACHE_SIZE:
+            del _INSTANCE_CACHE[next(iter(_INSTANCE_CACHE))]  # the least recently used
         _INSTANCE_CACHE[key] = family.build(dict(params))
     return _INSTANCE_CACHE[key]
 
@@ -135,17 +140,20 @@ def base_row(spec: CaseSpec, run_id: str, label: str | None = None) -> dict:
         "batch": math.nan,
         "solve_cpu_s": math.nan,
         "peak_rss_mb": math.nan,
+        "solve_proc_cpu_s": math.nan,
     }
 
 
 @dataclass(frozen=True)
 class TimedSolve:
-    """One timed sample: the calls in it, wall and thread CPU time per call, the last output."""
+    """One timed sample: the calls in it, wall, thread CPU and process CPU time per call, the
+    last output."""
 
     batch: int
     wall_s: float
     cpu_s: float
     output: Any
+    proc_s: float = math.nan
 
 
 def choose_batch(first_call_s: float) -> int:
@@ -164,29 +172,29 @@ def timed_solve(
     makes it single calls too."""
     from .backends.base import new_call, stateful_reasons
 
-    wall, cpu = time.perf_counter_ns, time.thread_time_ns
+    wall, cpu, proc = time.perf_counter_ns, time.thread_time_ns, time.process_time_ns
     stateful_reasons(clear=True)
     new_call()
-    c0, t0 = cpu(), wall()
+    p0, c0, t0 = proc(), cpu(), wall()
     output = solve()
-    t1, c1 = wall(), cpu()
+    t1, c1, p1 = wall(), cpu(), proc()
     if single_shot or stateful_reasons():
         k = 1
     else:
         k = batch or _BATCH.get(key) or choose_batch((t1 - t0) * 1e-9)
     if k <= 1:
-        return TimedSolve(1, (t1 - t0) * 1e-9, (c1 - c0) * 1e-9, output)
+        return TimedSolve(1, (t1 - t0) * 1e-9, (c1 - c0) * 1e-9, output, (p1 - p0) * 1e-9)
     if batch is None:
         _BATCH.setdefault(key, k)
-    best_w = best_c = math.inf
+    best_w = best_c = best_p = math.inf
     for _ in range(BATCHES):
-        c2, t2 = cpu(), wall()
+        p2, c2, t2 = proc(), cpu(), wall()
         for _ in range(k):
             new_call()
             output = solve()
-        t3, c3 = wall(), cpu()
-        best_w, best_c = min(best_w, t3 - t2), min(best_c, c3 - c2)
-    return TimedSolve(k, best_w * 1e-9 / k, best_c * 1e-9 / k, output)
+        t3, c3, p3 = wall(), cpu(), proc()
+        best_w, best_c, best_p = min(best_w, t3 - t2), min(best_c, c3 - c2), min(best_p, p3 - p2)
+    return TimedSolve(k, best_w * 1e-9 / k, best_c * 1e-9 / k, output, best_p * 1e-9 / k)
 
 
 def execute(spec: CaseSpec, run_id: str = "") -> CaseResult:
@@ -245,6 +253,7 @@ def execute(spec: CaseSpec, run_id: str = "") -> CaseResult:
         row["setup_time_s"] = (t1 - t0) * 1e-9
         row["solve_time_s"] = ts.wall_s
         row["solve_cpu_s"] = ts.cpu_s
+        row["solve_proc_cpu_s"] = ts.proc_s
         row["batch"] = ts.batch
         out: Outcome = family.evaluate(ctx, ts.output)
     except Exception as e:  # recorded, never raised: the run goes on

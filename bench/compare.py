@@ -22,10 +22,12 @@ timings are gated separately:
   Fisher's exact test, Benjamini–Hochberg at :data:`bench.noise.FDR` over all such changed
   counts, and beyond the metric's tolerance. A verdict rate of such a case that moved while
   none of its counts moved significantly for the worse is listed as a change, not a regression.
-- **timing**: the thread CPU time per call (``solve_cpu_s``) where the case's solve runs on
-  the calling thread (in the least disturbed repeat of either run, CPU ≥ half the wall time,
-  or half the share of the cases of its time scale, which a loaded machine lowers alike),
-  else the wall time (``solve_time_s``), median over the ``ok`` repeats. The run-wide drift is removed, each
+- **timing**: the CPU time per call where the case's solve keeps the CPU busy (in the least
+  disturbed repeat of either run, CPU ≥ half the wall time, or half the share of the cases of
+  its time scale, which a loaded machine lowers alike), else the wall time (``solve_time_s``),
+  median over the ``ok`` repeats. The CPU time is the worker process's (``solve_proc_cpu_s``:
+  every thread, those a solver starts included) where both runs recorded it, else the thread
+  CPU time (``solve_cpu_s``). The run-wide drift is removed, each
   case's noise is taken from its own history when there is one (else from cases of the same
   time scale), and the false-discovery rate is controlled over all timed cases
   (Benjamini–Hochberg): bench/noise.py. A change counts only when it is ≥ 10 % after the drift.
@@ -131,12 +133,14 @@ class CaseStats:
     metrics: dict = field(default_factory=dict)  # metric -> median over finite repeats
     solved_rate: float = math.nan
     meets_task_rate: float = math.nan
-    cpu_times: list = field(default_factory=list)  # solve_cpu_s of the ok repeats
+    cpu_times: list = field(default_factory=list)  # the CPU time (cpu_kind) of the ok repeats
+    thread_times: list = field(default_factory=list)  # solve_cpu_s of the ok repeats
+    cpu_kind: str = "thread"  # "process" (solve_proc_cpu_s recorded) or "thread"
     wall_median: float = math.nan  # median wall_time_s of the whole job (the time limit's)
     peak_rss_mb: float = math.nan  # median over the ok repeats
     batch: float = math.nan  # median calls per sample
     failure: str = ""  # the most common message of the repeats that are not ok
-    best_share: float = math.nan  # largest solve_cpu_s / solve_time_s over the ok repeats
+    best_share: float = math.nan  # largest CPU time / solve_time_s over the ok repeats
     peer_share: float = 1.0  # median best_share of the run's cases of its time scale
 
     def rate(self, what: str) -> float:
@@ -248,7 +252,14 @@ def load_run(run_dir) -> Run:
             df[c] = pd.to_numeric(col.astype(float) if col.dtype == bool else col, errors="coerce")
         num = {
             c: pd.to_numeric(df[c], errors="coerce") if c in df else pd.Series(np.nan, df.index)
-            for c in ("solve_time_s", "solve_cpu_s", "wall_time_s", "peak_rss_mb", "batch")
+            for c in (
+                "solve_time_s",
+                "solve_cpu_s",
+                "solve_proc_cpu_s",
+                "wall_time_s",
+                "peak_rss_mb",
+                "batch",
+            )
         }
         for key, g in df.groupby(list(KEY), sort=False):
             st = g["status"].value_counts()
@@ -259,6 +270,10 @@ def load_run(run_dir) -> Run:
                 mets[c] = float(v.median()) if len(v) else math.nan
             bad = g.loc[~okm, "message"] if "message" in g else []
             idx = g.index
+            thread = num["solve_cpu_s"][idx][okm]
+            proc = num["solve_proc_cpu_s"][idx][okm]
+            kind = "process" if okm.any() and proc.notna().all() else "thread"
+            cpu = proc if kind == "process" else thread
             cases[tuple(key)] = CaseStats(
                 n=len(g),
                 status=str(st.index[0]),
@@ -268,12 +283,14 @@ def load_run(run_dir) -> Run:
                 metrics=mets,
                 solved_rate=_rate(g["solved"]) if "solved" in g else math.nan,
                 meets_task_rate=_rate(g["meets_task"]) if "meets_task" in g else math.nan,
-                cpu_times=num["solve_cpu_s"][idx][okm].dropna().tolist(),
+                cpu_times=cpu.dropna().tolist(),
+                thread_times=thread.dropna().tolist(),
+                cpu_kind=kind,
                 wall_median=float(num["wall_time_s"][idx].median()),
                 peak_rss_mb=float(num["peak_rss_mb"][idx][okm].median()),
                 batch=float(num["batch"][idx][okm].median()),
                 failure=Counter(bad).most_common(1)[0][0] if len(bad) else "",
-                best_share=_best_share(num["solve_cpu_s"][idx][okm], num["solve_time_s"][idx][okm]),
+                best_share=_best_share(cpu, num["solve_time_s"][idx][okm]),
             )
     _peer_shares(cases)
     return Run(d, meta, cases, directions, tolerances, instances, _time_limits(Path(d)), trials)
@@ -422,18 +439,28 @@ def compare_cases(
     return out
 
 
-def timing_input(b: CaseStats, n: CaseStats, hist: dict | None = None):
+def timing_input(b: CaseStats, n: CaseStats, hist: dict | None = None, level: dict | None = None):
     """The timing gate's view of one case: (figure, noise.CaseTiming) or None when it is not
-    timed in both runs. ``hist``: {figure: (σ, runs)} of its history."""
+    timed in both runs. ``hist``: {figure: (σ, runs)} of its history; ``level``: {figure:
+    (log level, m)}, the median of its last m nightlies up to the base run, on the base run's
+    scale (bench/history.py ``levels_for``), which then stands for the base run."""
     fig = b.timing_figure(n)
     if fig == "cpu" and not (b.cpu_times and n.cpu_times):
         fig = "wall"  # one side has no CPU time (a run folder from before the column)
     tb, tn = b.sample(fig), n.sample(fig)
+    mixed = fig == "cpu" and b.cpu_kind != n.cpu_kind
+    if mixed:  # one run from before solve_proc_cpu_s: thread CPU time on both sides
+        tb, tn = b.thread_times, n.thread_times
     yb, yn = noise.log_median(tb), noise.log_median(tn)
     if not (math.isfinite(yb) and math.isfinite(yn)):
         return None
     hs, hn = (hist or {}).get(fig, (math.nan, 0))
-    return fig, noise.CaseTiming(yb, yn, noise.median_se(tb), noise.median_se(tn), hs, hn)
+    se_b, m = noise.median_se(tb), 1
+    lv = None if mixed else (level or {}).get(fig)
+    if lv is not None and math.isfinite(lv[0]) and lv[1] >= 2 and math.isfinite(hs):
+        yb, m = float(lv[0]), int(lv[1])
+        se_b /= math.sqrt(m)
+    return fig, noise.CaseTiming(yb, yn, se_b, noise.median_se(tn), hs, hn, m)
 
 
 def _same_files(value):
@@ -477,6 +504,7 @@ class Comparison:
     matched: int
     drift: float = 0.0
     timing: dict = field(default_factory=dict)  # key -> (figure, noise.TimingVerdict)
+    base_y: dict = field(default_factory=dict)  # key -> (log base time the gate used, runs)
 
     @property
     def regressions(self) -> list[Change]:
@@ -638,17 +666,23 @@ def judge_trials(tests: list[TrialTest], fdr: float = noise.FDR) -> list[TrialTe
 
 
 def compare_runs(
-    base_dir, new_dir, history: dict | None = None, fdr: float = noise.FDR
+    base_dir,
+    new_dir,
+    history: dict | None = None,
+    fdr: float = noise.FDR,
+    levels: dict | None = None,
 ) -> Comparison:
     """Compare two run folders (or loaded Runs). ``history``: {key: {figure: (σ, runs)}}, each
     case's spread over earlier nightlies on this machine (bench/history.py ``noise_for``);
     ``fdr``: the timing gate's false-discovery rate (the nightly screens at a higher one and
-    confirms what it flags)."""
+    confirms what it flags); ``levels``: {key: {figure: (log level, m)}}, each case's median
+    over its last m nightlies up to the base run (``levels_for``; the nightly's base)."""
     base, new = (
         base_dir if isinstance(base_dir, Run) else load_run(base_dir),
         new_dir if isinstance(new_dir, Run) else load_run(new_dir),
     )
     history = history or {}
+    levels = levels or {}
     changes: list[Change] = []
     notes: list[str] = []
     matched = sorted(set(base.cases) & set(new.cases))
@@ -674,7 +708,7 @@ def compare_runs(
             rate_changes[k] = [c for c in cs if c.kind in RATES]
             cs = [c for c in cs if c.kind not in RATES]
         changes += cs
-        ti = timing_input(b, n, history.get(k))
+        ti = timing_input(b, n, history.get(k), levels.get(k))
         if ti is not None and (k[0], k[1]) not in defs:
             figure[k], timed[k] = ti
     significant = judge_trials(tests)
@@ -702,18 +736,18 @@ def compare_runs(
     for k, v in verdicts.items():
         if not v.severity:
             continue
-        b, n = base.cases[k], new.cases[k]
-        fig = figure[k]
+        fig, c = figure[k], timed[k]
+        lvl = f", base: median of {c.base_runs} nightlies" if c.base_runs > 1 else ""
         changes.append(
             Change(
                 "timing",
                 v.severity,
                 k,
                 f"solve {'CPU' if fig == 'cpu' else 'wall'} time median",
-                _fmt(float(np.median(b.sample(fig)))),
-                _fmt(float(np.median(n.sample(fig)))),
-                f"× {v.ratio:.2f} after the drift (× {v.raw_ratio:.2f} measured), σ {v.sigma:.3f} "
-                f"({v.source}), BH-adjusted p {v.p_adj:.2g}",
+                _fmt(math.exp(c.y_base)),
+                _fmt(math.exp(c.y_new)),
+                f"× {v.ratio:.2f} after the drift (× {v.raw_ratio:.2f} measured{lvl}), "
+                f"σ {v.sigma:.3f} ({v.source}), BH-adjusted p {v.p_adj:.2g}",
             )
         )
     for (fam, inst), what in sorted(defs.items()):
@@ -759,9 +793,35 @@ def compare_runs(
             )
         )
     notes += _notes(base, new, d, verdicts, figure, directions, fdr)
+    lv = Counter(c.base_runs for c in timed.values() if c.base_runs > 1)
+    if lv:
+        notes.append(
+            f"timing base: for {sum(lv.values())} cases the median of their last "
+            + " or ".join(str(m) for m in sorted(lv))
+            + " nightlies up to the baseline (drift-corrected, on the baseline's scale), "
+            "instead of the baseline run alone"
+        )
     return Comparison(
-        base, new, changes, notes, len(matched), d, {k: (figure[k], v) for k, v in verdicts.items()}
+        base,
+        new,
+        changes,
+        notes,
+        len(matched),
+        d,
+        {k: (figure[k], v) for k, v in verdicts.items()},
+        {k: (c.y_base, c.base_runs) for k, c in timed.items()},
     )
+
+
+def _cpu_kinds(base: Run, new: Run, figure: dict) -> str:
+    """Which CPU time the cases judged on CPU time used: process (both runs recorded it) or
+    thread."""
+    kinds = Counter(
+        "process" if base.cases[k].cpu_kind == new.cases[k].cpu_kind == "process" else "thread"
+        for k, f in figure.items()
+        if f == "cpu" and k in base.cases and k in new.cases
+    )
+    return ", ".join(f"{v} {k}" for k, v in kinds.most_common()) or "none"
 
 
 def _notes(
@@ -799,8 +859,8 @@ def _notes(
     )
     figs = Counter(figure.values())
     notes.append(
-        f"timing: {len(verdicts)} cases timed in both runs ({figs.get('cpu', 0)} on thread CPU "
-        f"time, {figs.get('wall', 0)} on wall time); run-wide drift × {math.exp(d):.3f} removed "
+        f"timing: {len(verdicts)} cases timed in both runs ({figs.get('cpu', 0)} on CPU time "
+        f"({_cpu_kinds(base, new, figure)}), {figs.get('wall', 0)} on wall time); run-wide drift × {math.exp(d):.3f} removed "
         f"(median ratio over them); noise from "
         + ", ".join(f"{s} ({v})" for s, v in src.most_common())
         + f"; flagged when ≥ × {noise.MIN_FACTOR:g} after the drift and significant with the "

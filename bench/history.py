@@ -250,6 +250,12 @@ def _figure_column(fig: str) -> str:
 
 def corrected_series(df, fig: str) -> tuple[dict, list[str]]:
     """{key: {run_id: drift-corrected log median}} and the run order, from history rows."""
+    table, runs, _ = _corrected(df, fig)
+    return table, runs
+
+
+def _corrected(df, fig: str) -> tuple[dict, list[str], dict]:
+    """:func:`corrected_series` and the drift removed from each run ({run_id: d})."""
     col = _figure_column(fig)
     runs = list(dict.fromkeys(df["run_id"]))
     table: dict = {}
@@ -262,7 +268,44 @@ def corrected_series(df, fig: str) -> tuple[dict, list[str]]:
     for k, rs in table.items():
         for run in rs:
             rs[run] -= d.get(run, 0.0)
-    return table, runs
+    return table, runs, d
+
+
+LEVEL_RUNS = 3  # the nightly's timing base: the median of the last 3 nightlies, baseline included
+
+
+def levels_for(out_dir, base, new, runs: int = LEVEL_RUNS) -> dict:
+    """The nightly's timing base, from the history store (``base``, ``new``: compare.Run):
+    {key: {figure: (log level, m)}}, the median of the case's drift-corrected log medians over
+    the last ``runs`` earlier nightlies comparable with ``new``, up to and including the
+    baseline run, put back on the baseline's scale (+ its drift); m the nightlies behind it,
+    only m ≥ 2, none when the baseline is not in the history.
+
+    The window of a case starts again at the last nightly that flagged its timing (a
+    confirmed regression, an improvement, a step): from there on its level is the new one, so
+    a slowdown reported once is not reported again the next night against a median that
+    still holds the level from before it."""
+    df = history_of(out_dir, new.meta, exclude=str(new.meta.get("run_id", "")))
+    bid = str(base.meta.get("run_id", base.dir.name))
+    if df.empty or bid not in set(df["run_id"]):
+        return {}
+    order = list(dict.fromkeys(df["run_id"]))
+    window = order[: order.index(bid) + 1][-runs:]
+    df = df[df["run_id"].isin(window)]
+    pos = {r: i for i, r in enumerate(window)}
+    start: dict = {}  # key -> index in the window of its last flagged nightly
+    for k, r, f in zip(zip(*(df[c] for c in KEY)), df["run_id"], df["timing_flag"]):
+        if f in ("regression", "improvement", "step"):
+            start[tuple(k)] = max(start.get(tuple(k), 0), pos[r])
+    out: dict = {}
+    for fig in ("cpu", "wall"):
+        table, _, d = _corrected(df, fig)
+        shift = d.get(bid, 0.0)
+        for k, rs in table.items():
+            ys = [rs[r] for r in window[start.get(k, 0) :] if r in rs]
+            if len(ys) >= 2:
+                out.setdefault(k, {})[fig] = (float(np.median(ys)) + shift, len(ys))
+    return out
 
 
 def _pooled(table: dict) -> dict:

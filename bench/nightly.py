@@ -6,15 +6,22 @@ what looks slower, record the history, report — a job a team can leave in cron
    run (``--family``/``--repeat``/... given) only ever compares with smoke runs of the same
    selection, and a full nightly never with a smoke run.
 2. The suite runs through the same code path as ``trajbench run`` (:func:`bench.run.start_run`).
-3. ``bench.compare`` compares the two, each case's noise taken from the history store.
+3. ``bench.compare`` compares the two, each case's noise taken from the history store, and its
+   base time the median of its last :data:`bench.history.LEVEL_RUNS` nightlies up to the
+   baseline (drift-corrected) once the store holds the three earlier nightlies that also give
+   the case its own noise: one slow or fast baseline
+   night no longer decides a case. A case's window starts again at the last nightly that
+   flagged its timing, so a slowdown is reported once.
 4. **Confirmation**: every case the timing gate flags is re-run (``--confirm-repeats``
    repeats, same calls per sample, in one fresh worker, interleaved with a few unflagged
    *control* cases of the same time scale that measure the drift of the moment) within
    ``--confirm-budget`` seconds; a timing regression stands only when the re-run is also
-   beyond the case's noise or the controls' scatter, whichever is larger (one-sided
+   significantly more than 10 % slower after the drift: a minimum-effect test, H0 "at most
+   × 1.10" against the larger of the case's noise and the controls' scatter (one-sided
    Student-t, its false-discovery rate over the re-run cases held at :data:`CONFIRM_ALPHA`
-   by Benjamini–Hochberg), ≥ 10 % slower after the drift, and at least :data:`REPLICATE` of
-   the first pass's slowdown (in log). The others are listed as "not confirmed". All of it is in run.json.
+   by Benjamini–Hochberg). The re-run is the unbiased estimate of a flagged case (the first
+   pass flagged it for being high), so it alone decides. The others are listed as "not
+   confirmed". All of it is in run.json.
 5. **Steps**: a slowdown too small for one night that has persisted over two nightlies is
    reported once, when its step is established (bench/noise.py ``established_steps``).
 6. The run's rows are appended to the history store; ``changes.md``, ``compare.json``, trend
@@ -45,7 +52,6 @@ TREND_RUNS = 10  # earlier runs shown in the trend plots (plus this one)
 CONFIRM_BUDGET_S = 180.0
 CONFIRM_REPEATS = 10
 CONFIRM_ALPHA = 0.05
-REPLICATE = 0.5  # a confirmed slowdown re-runs at ≥ half the first pass's (log) size
 MAX_CONTROLS = 12
 
 
@@ -158,9 +164,9 @@ class Confirmation:
             "rule": (
                 f"re-run in one fresh worker, flagged and control cases interleaved; confirmed "
                 f"when the re-run's median over the base median, after the controls' drift, is "
-                f"≥ × 1.10, at least {REPLICATE:g} of the first pass's slowdown (in log), and "
-                f"beyond the larger of the case's σ and the controls' scatter (one-sided "
-                f"Student-t, Benjamini–Hochberg over the re-run cases at {CONFIRM_ALPHA:g})"
+                f"significantly more than × {noise.MIN_FACTOR:g} (minimum-effect test against "
+                f"the larger of the case's σ and the controls' scatter, one-sided Student-t, "
+                f"Benjamini–Hochberg over the re-run cases at {CONFIRM_ALPHA:g})"
             ),
         }
 
@@ -255,10 +261,13 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
     def y(run, k, fig):
         return noise.log_median(run.cases[k].sample(fig)) if k in run.cases else math.nan
 
+    def y_base(k, fig):  # the base the first pass used (the baseline, or its nightlies' level)
+        return cmp.base_y[k][0] if k in cmp.base_y else y(cmp.base, k, fig)
+
     ds = []
     for k in conf.controls:
         fig = cmp.timing[k][0]
-        v = y(crun, k, fig) - y(cmp.base, k, fig)
+        v = y(crun, k, fig) - y_base(k, fig)
         if math.isfinite(v):
             ds.append(v)
     conf.drift = float(_median(ds)) if ds else cmp.drift
@@ -273,19 +282,20 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
             conf.not_confirmed[k] = "confirmation budget spent before its re-run"
             continue
         fig, v = cmp.timing[k]
-        r = y(crun, k, fig) - y(cmp.base, k, fig) - conf.drift
+        r = y(crun, k, fig) - y_base(k, fig) - conf.drift
         if not math.isfinite(r):
             conf.not_confirmed[k] = "the re-run has no ok repeat"
             continue
         sigma = max(v.sigma, conf.spread)
-        tested.append((k, r, float(t.sf(r / sigma, noise.T_DF)), math.log(v.ratio)))
+        # H0: at most MIN_FACTOR slower. A re-run "just over × 1.10" (a first pass inflated by
+        # one slow process re-runs near the base) is not evidence of a slowdown that counts
+        z = (r - math.log(noise.MIN_FACTOR)) / sigma
+        tested.append((k, r, float(t.sf(z, noise.T_DF)), math.log(v.ratio)))
     # the re-run tests as many cases as the screen flagged (most of them noise on unchanged
-    # code): Benjamini–Hochberg over them, or ~5 % of the flagged would be "confirmed"; and it
-    # must reproduce at least REPLICATE of the slowdown it confirms (a first pass inflated by
-    # one slow process re-runs at a fraction of it)
+    # code): Benjamini–Hochberg over them, or ~5 % of the flagged would be "confirmed"
     adj = noise.bh_adjust([p for _, _, p, _ in tested])
     for (k, r, p, first), pa in zip(tested, adj):
-        if math.exp(r) >= noise.MIN_FACTOR and pa <= CONFIRM_ALPHA and r >= REPLICATE * first:
+        if pa <= CONFIRM_ALPHA:
             conf.confirmed[k] = math.exp(r)
         else:
             conf.not_confirmed[k] = (
@@ -398,6 +408,7 @@ def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
         append_history,
         folder_bytes,
         latest_before,
+        levels_for,
         nightly_runs,
         noise_for,
         prune,
@@ -469,7 +480,8 @@ def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
     if baseline is not None:
         base = load_run(baseline)
         hist = noise_for(ro.out, base, new)
-        cmp = compare_runs(base, new, hist, fdr=noise.SCREEN_FDR)
+        levels = levels_for(ro.out, base, new)
+        cmp = compare_runs(base, new, hist, fdr=noise.SCREEN_FDR, levels=levels)
         conf = confirm(cmp, run_dir, run_id, o.confirm_budget, o.confirm_repeats)
         apply_confirmation(cmp, conf)
         steps = steps_for(ro.out, new)
@@ -637,8 +649,10 @@ def _machine_md(meta: dict, describe) -> str:
             "- the baseline is the latest earlier nightly of the same selection with the same "
             "fingerprint (CPU model, id and count, memory, kernel, Python, BLAS, host)",
             f"- `solve_time_s`: {t.get('solve_time_s', 'wall time per call')}",
-            f"- `solve_cpu_s`: {t.get('solve_cpu_s', '–')}; the nightly's timing gate uses it "
-            "where the solve runs on the calling thread, else the wall time",
+            f"- `solve_cpu_s`: {t.get('solve_cpu_s', '–')}",
+            f"- `solve_proc_cpu_s`: {t.get('solve_proc_cpu_s', '–')}; the nightly's timing gate "
+            "uses it (or `solve_cpu_s` when a run lacks it) where the solve keeps the CPU busy, "
+            "else the wall time",
             f"- `peak_rss_mb`: {t.get('peak_rss_mb', '–')}",
         ]
     )

@@ -3,6 +3,10 @@ beyond it: the statistics behind ``compare``'s timing gate (docs/architecture.md
 
 Per case, y = log(median solve time over the repeats). Between a base run and a new run:
 
+0. **Base.** y_base is the base run's, or, in the nightly when the history holds them, the
+   median of the case's drift-corrected log medians over the last nightlies up to the base
+   run (bench/history.py ``levels_for``, on the base run's scale): one slow or fast baseline
+   night no longer decides a case.
 1. **Drift.** The run-wide drift D = median over every case timed in both of (y_new − y_base)
    (the machine was busier that night, the CPU clock lower) is removed: r = y_new − y_base − D.
 2. **Noise.** The spread of r under unchanged code, per case:
@@ -10,7 +14,7 @@ Per case, y = log(median solve time over the repeats). Between a base run and a 
      it has at least :data:`MIN_HISTORY` points: the robust spread (1.4826 · MAD) of its past
      drift-corrected y, shrunk towards the pooled spread of cases of the same time scale with
      the weight of :data:`PRIOR_RUNS` runs (few points give a poor spread), times √2 (both runs
-     carry it);
+     carry it; √(1 + π/(2m)) when the base is the median of m nightlies);
    - else from this comparison: the robust spread of r over the :data:`NEIGHBOURS` cases
      nearest in time scale (a microsecond solve is noisier than a one-second one);
    - never below the case's own repeat scatter (standard error of both medians) nor
@@ -82,6 +86,7 @@ class CaseTiming:
     se_new: float = 0.0
     hist_sigma: float = math.nan  # robust spread of its past drift-corrected log medians
     hist_n: int = 0  # past runs behind hist_sigma
+    base_runs: int = 1  # runs behind y_base: 1 the base run, m > 1 the median of m nightlies
 
 
 @dataclass(frozen=True)
@@ -166,7 +171,10 @@ def judge(cases: dict, d: float | None = None, fdr: float = FDR) -> tuple[float,
         c = cases[k]
         rep = math.hypot(c.se_base, c.se_new)
         if math.isfinite(c.hist_sigma):
-            s, where = math.sqrt(2.0) * c.hist_sigma, f"history of {c.hist_n} runs"
+            # the new run carries σ², the base σ² (one run) or (π/2)·σ²/m (a median of m)
+            base_var = 1.0 if c.base_runs <= 1 else (math.pi / 2.0) / c.base_runs
+            s = c.hist_sigma * math.sqrt(1.0 + base_var)
+            where = f"history of {c.hist_n} runs"
         elif math.isfinite(scale.get(k, math.nan)):
             s, where = scale[k], "spread of cases of its time scale"
         else:

@@ -69,10 +69,12 @@ COMMON_COLUMNS = (
     "objective",
     "message",
     # timing at the source and memory (bench/case.py): the calls per timed sample, the thread
-    # CPU time per call beside solve_time_s (wall, per call), the peak RSS growth
+    # CPU time per call beside solve_time_s (wall, per call), the peak RSS growth, the process
+    # CPU time per call (last: folders written before it still open, bench/results.py)
     "batch",
     "solve_cpu_s",
     "peak_rss_mb",
+    "solve_proc_cpu_s",
 )
 PARAM_TYPES = (
     "int",

@@ -323,12 +323,19 @@ def write_json(path: Path, data: dict) -> None:
 OLDER_COMMON_COLUMNS = tuple(
     c
     for c in COMMON_COLUMNS
-    if c not in ("solved", "meets_task", "batch", "solve_cpu_s", "peak_rss_mb")
+    if c not in ("solved", "meets_task", "batch", "solve_cpu_s", "peak_rss_mb", "solve_proc_cpu_s")
 )
 
 
+#: the common columns of run folders written before ``solve_proc_cpu_s`` existed
+PREVIOUS_COMMON_COLUMNS = tuple(c for c in COMMON_COLUMNS if c != "solve_proc_cpu_s")
+
+
 def _older_common(header: list[str]) -> bool:
-    return tuple(header[: len(OLDER_COMMON_COLUMNS)]) == OLDER_COMMON_COLUMNS
+    return any(
+        tuple(header[: len(cols)]) == cols
+        for cols in (PREVIOUS_COMMON_COLUMNS, OLDER_COMMON_COLUMNS)
+    )
 
 
 def complete_common_columns(df):

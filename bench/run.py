@@ -102,6 +102,9 @@ def timing_record() -> dict:
         "in column 'batch', chosen once per case in a worker) and solve_time_s = the fastest "
         "batch's time / k",
         "solve_cpu_s": "thread CPU time per call (thread_time_ns), the fastest of the same batches",
+        "solve_proc_cpu_s": "the worker process's CPU time per call (process_time_ns: every "
+        "thread, those the solver starts included), the fastest of the same batches; the "
+        "timing gate's CPU figure",
         "batches": BATCHES,
         "target_sample_s": TARGET_SAMPLE_S,
         "batch_steps": list(BATCH_STEPS),

@@ -102,22 +102,39 @@ def run_job(
 
 
 def by_instance(jobs: list[CaseSpec]) -> list[list[CaseSpec]]:
-    """Jobs grouped by instance, in order: a worker caches the instances it has built."""
+    """Jobs grouped by instance and round (the repeat index), rounds in order: a worker caches
+    the instances it has built, and a case's repeats run in different rounds (see
+    :func:`in_rounds`)."""
     groups: dict[tuple, list[CaseSpec]] = {}
     for j in jobs:
-        groups.setdefault((j.family, j.instance, j.params), []).append(j)
-    return list(groups.values())
+        groups.setdefault((j.repeat, j.family, j.instance, j.params), []).append(j)
+    return [groups[k] for k in sorted(groups, key=lambda k: k[0])]
+
+
+def in_rounds(bundles: list[list[CaseSpec]]) -> list[list[CaseSpec]]:
+    """Bundles round by round, the largest first within a round.
+
+    Repeat r of every case runs in round r, so a case's repeats are spread over the whole run
+    rather than back to back: a few seconds in which the machine is slower (a neighbour's
+    burst, a lower clock) reach one repeat of the cases running then, which the median over
+    the repeats ignores, instead of every repeat of a few cases (measured: two runs of
+    unchanged code, 21 of one instance's cases ×1.5–1.9 slower in one of them). asv's
+    interleaved rounds and pyperf's several processes answer the same noise.
+    """
+    return sorted(bundles, key=lambda b: (b[0].repeat, -len(b)))
 
 
 class _Bundles:
-    """Jobs grouped by instance, so a worker builds each instance once (its cache is per process).
+    """Jobs grouped by instance and round (:func:`in_rounds`), so a worker builds each
+    instance once per round at most (its cache is per process).
 
-    A thread keeps drawing from its own bundle; an idle thread takes the largest unstarted
-    bundle, and when none is left it steals from the end of the fullest running one.
+    A thread keeps drawing from its own bundle; an idle thread takes the next unstarted bundle
+    (rounds in order, the largest first), and when none is left it steals from the end of the
+    fullest running one.
     """
 
     def __init__(self, jobs: list[CaseSpec]):
-        self.unstarted = sorted(by_instance(jobs), key=len, reverse=True)
+        self.unstarted = in_rounds(by_instance(jobs))
         self.running: list[list[CaseSpec]] = []
         self.lock = threading.Lock()
 
@@ -195,15 +212,16 @@ def _dask_task(specs: list[CaseSpec], run_id: str) -> list[CaseResult]:
     holder = getattr(_DASK_LOCAL, "holder", None)
     if holder is None:
         holder = _DASK_LOCAL.holder = [None]
-    timed_out = TimedOut()  # within a chunk: a case's repeats travel together
+    timed_out = TimedOut()  # a chunk holds one round: the parent skips later repeats
     return [run_job(holder, spec, run_id, timed_out) for spec in specs]
 
 
 def _chunks(jobs: list[CaseSpec], slots: int) -> list[list[CaseSpec]]:
-    """Jobs grouped by instance (one build per worker), cut so there are enough to balance."""
+    """Jobs grouped by instance and round (one build per worker), cut so there are enough to
+    balance; rounds in order (:func:`in_rounds`)."""
     size = max(1, min(16, len(jobs) // (6 * max(1, slots))))
     out = [g[i : i + size] for g in by_instance(jobs) for i in range(0, len(g), size)]
-    return sorted(out, key=len, reverse=True)
+    return in_rounds(out)
 
 
 def _dask_client(n: int, scheduler: str | None):

@@ -14,7 +14,11 @@ In ``--out``, in this order, with ``--workers`` worker processes (default 2):
    cases were flagged against the cases of that backend whose base solve is ≥ 20 µs;
 3. from another copy, two nightlies with ``×1.2`` (``--persist``): whether the second flags a
    step (or a confirmed regression) on that backend;
-4. from the last two unchanged nightlies, a replay: each QP backend's cases shifted by a
+4. with ``--curve F1,F2,...``: one planted nightly per factor, each from a copy of ``--out``
+   after the unchanged nightlies (reused when ``gate.json`` already records them): how many
+   of the backend's cases each factor flags, and how many of the others — the smallest
+   factor found in ≥ 90 % of the backend's cases ≥ 20 µs in one night, measured;
+5. from the last two unchanged nightlies, a replay: each QP backend's cases shifted by a
    factor in the comparison's own drift-corrected residuals, judged by the nightly's first
    pass (bench/noise.py); the smallest factor that flags ≥ 90 % of a backend's cases ≥ 20 µs,
    median over the backends (the confirmation pass is not replayed: it re-runs cases).
@@ -102,8 +106,28 @@ def folder_sizes(out: Path) -> dict:
     return {d.name: round(folder_bytes(d) / 2**20, 1) for d in sorted(out.iterdir()) if d.is_dir()}
 
 
-def planted_check(out: Path, base_id: str, run_id: str, backend: str) -> dict:
-    """Which cases the planted run flagged (regression, confirmed) against those it should."""
+def typical_times(out: Path, run_ids: list[str]) -> dict:
+    """{case key: median over the given runs of its median wall time per call}: a case's
+    typical solve time, steadier than one run's (which decides whether it is ≥ 20 µs)."""
+    import numpy as np
+
+    from bench.compare import load_run
+
+    per: dict = {}
+    for rid in run_ids:
+        if not (out / rid / "run.json").is_file():
+            continue
+        for k, c in load_run(out / rid).cases.items():
+            if c.status == "ok" and len(c.times):
+                per.setdefault(k, []).append(float(np.median(c.times)))
+    return {k: float(np.median(v)) for k, v in per.items()}
+
+
+def planted_check(
+    out: Path, base_id: str, run_id: str, backend: str, typical: dict | None = None
+) -> dict:
+    """Which cases the planted run flagged (regression, confirmed) against those it should:
+    the backend's cases whose typical solve (``typical``, else the base run's) is ≥ 20 µs."""
     from bench.compare import load_run
 
     base = load_run(out / base_id)
@@ -116,13 +140,19 @@ def planted_check(out: Path, base_id: str, run_id: str, backend: str) -> dict:
     should = set()
     for k, c in base.cases.items():
         if k[3] == backend and c.status == "ok" and len(c.times):
-            if float(sorted(c.times)[len(c.times) // 2]) >= MIN_SOLVE_S:
+            t = (typical or {}).get(k, float(sorted(c.times)[len(c.times) // 2]))
+            if t >= MIN_SOLVE_S:
                 should.add(k)
+    others = [k for k in base.cases if k[3] != backend]
     return {
         "should": len(should),
+        "backend_cases": sum(1 for k in base.cases if k[3] == backend),
+        "flagged_of_backend": sum(1 for k in flagged if k[3] == backend),
+        "other_cases": len(others),
         "flagged_of_those": len(should & flagged),
         "missed": sorted(" · ".join(k) for k in should - flagged),
         "flagged_elsewhere": sorted(" · ".join(k) for k in flagged - should),
+        "flagged_other_backends": sorted(" · ".join(k) for k in flagged if k[3] != backend),
     }
 
 
@@ -169,6 +199,30 @@ def replay(out: Path, base_id: str, new_id: str, factors) -> dict:
     }
 
 
+def curve(out: Path, args, last: str) -> list:
+    """One planted nightly per factor of ``--curve``, each from a copy of ``out``."""
+    typical = typical_times(out, [f"u{i}" for i in range(1, args.unchanged + 1)])
+    rows = []
+    for f in [float(x) for x in args.curve.split(",")]:
+        c_out = out.parent / f"{out.name}-curve-{f:g}"
+        shutil.rmtree(c_out, ignore_errors=True)
+        shutil.copytree(out, c_out)
+        print(f"planted × {f:g} on {args.slow} in {c_out}", flush=True)
+        env = {"TRAJBENCH_TEST_BACKENDS": "1", "TRAJBENCH_SLOWDOWN": f"{args.slow}={f:g}"}
+        rec = nightly(c_out, "c1", args, env)
+        rec["factor"] = f
+        rec["check"] = planted_check(c_out, last, "c1", args.slow, typical)
+        ch = rec["check"]
+        print(
+            f"    × {f:g}: {ch['flagged_of_those']} of {ch['should']} cases ≥ 20 µs flagged, "
+            f"{ch['flagged_of_backend']} of the backend's {ch['backend_cases']}, "
+            f"{len(ch['flagged_other_backends'])} of the other backends' {ch['other_cases']}",
+            flush=True,
+        )
+        rows.append(rec)
+    return rows
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="an empty folder for the nightlies")
@@ -180,15 +234,32 @@ def main() -> int:
     ap.add_argument("--factor", type=float, default=1.5)
     ap.add_argument("--persist", type=float, default=1.2)
     ap.add_argument("--skip-planted", action="store_true")
+    ap.add_argument(
+        "--curve",
+        help="comma-separated factors: one planted nightly each (from a copy of --out after "
+        "the unchanged nightlies, reused when gate.json records them): the share of the "
+        "backend's cases flagged per factor",
+    )
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     res: dict = {"args": vars(args), "unchanged": []}
+    last, prev = f"u{args.unchanged}", f"u{args.unchanged - 1}"
+    gate = out / "gate.json"
+    if args.curve and gate.is_file() and (out / last / "run.json").is_file():
+        res = json.loads(gate.read_text())  # the unchanged nightlies are there: reuse them
+        print(f"reusing the {args.unchanged} unchanged nightlies in {out}", flush=True)
+        res["curve"] = curve(out, args, last)
+        gate.write_text(json.dumps(res, indent=2, default=str))
+        print(json.dumps(res["curve"], indent=1))
+        return 0
     print(f"unchanged code, {args.unchanged} nightlies in {out}", flush=True)
     for i in range(1, args.unchanged + 1):
         res["unchanged"].append(nightly(out, f"u{i}", args))
     res["sizes_mb"] = folder_sizes(out)
-    last, prev = f"u{args.unchanged}", f"u{args.unchanged - 1}"
+    typical = typical_times(out, [f"u{i}" for i in range(1, args.unchanged + 1)])
+    if args.curve:
+        res["curve"] = curve(out, args, last)
     if args.unchanged >= 2:
         res["replay"] = replay(out, prev, last, [1.05, 1.1, 1.15, 1.2, 1.3, 1.5, 2, 3, 5])
     if not args.skip_planted:
@@ -200,7 +271,7 @@ def main() -> int:
         rec = nightly(
             p_out, "p1", args, {**env, "TRAJBENCH_SLOWDOWN": f"{args.slow}={args.factor}"}
         )
-        rec["check"] = planted_check(p_out, last, "p1", args.slow)
+        rec["check"] = planted_check(p_out, last, "p1", args.slow, typical)
         res["planted"] = rec
         q_out = out.parent / f"{out.name}-persist"
         shutil.rmtree(q_out, ignore_errors=True)
@@ -208,9 +279,10 @@ def main() -> int:
         print(f"planted × {args.persist:g} on {args.slow}, two nightlies, in {q_out}", flush=True)
         slow = {**env, "TRAJBENCH_SLOWDOWN": f"{args.slow}={args.persist}"}
         q1 = nightly(q_out, "q1", args, slow)
-        q1["check"] = planted_check(q_out, last, "q1", args.slow)
+        q1["check"] = planted_check(q_out, last, "q1", args.slow, typical)
         q2 = nightly(q_out, "q2", args, slow)
-        q2["check"] = planted_check(q_out, "q1", "q2", args.slow)  # flagged: steps over q1, q2
+        # flagged: steps over q1, q2
+        q2["check"] = planted_check(q_out, "q1", "q2", args.slow, typical)
         res["persist"] = [q1, q2]
     (out / "gate.json").write_text(json.dumps(res, indent=2, default=str))
     print("\nsummary")

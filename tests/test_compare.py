@@ -69,7 +69,11 @@ def test_planted_failure_and_slowdown(base, tmp_path):
         failing = (df["instance"] == "box") & (df["backend"] == "direct:daqp")
         df.loc[failing, ["status", "success", "message"]] = ["failed", "False", "planted"]
         slow = (df["instance"] == "equality") & (df["backend"] == "qpsolvers:quadprog")
-        for col in ("solve_time_s", "solve_cpu_s"):  # wall and CPU time both, as a real one
+        for col in (
+            "solve_time_s",
+            "solve_cpu_s",
+            "solve_proc_cpu_s",
+        ):  # wall and CPU time both, as a real one
             df.loc[slow, col] = df.loc[slow, col].astype(float) * 10.0
         return df
 
@@ -217,7 +221,7 @@ def test_a_uniformly_slower_run_is_drift_not_regression(base, tmp_path):
     """Every case 40 % slower (a busier night): the drift is removed and said, nothing flagged."""
 
     def slower(df):
-        for col in ("solve_time_s", "solve_cpu_s"):
+        for col in ("solve_time_s", "solve_cpu_s", "solve_proc_cpu_s"):
             df[col] = df[col].astype(float) * 1.4
         return df
 
@@ -233,7 +237,7 @@ def test_a_run_folder_from_before_the_new_columns_still_compares(base, tmp_path)
     compared with a planted ×10 of today's run, the slowdown is found on wall time."""
     from bench.results import OLDER_COMMON_COLUMNS
 
-    gone = ["solved", "meets_task", "batch", "solve_cpu_s", "peak_rss_mb"]
+    gone = ["solved", "meets_task", "batch", "solve_cpu_s", "peak_rss_mb", "solve_proc_cpu_s"]
     old = edited(base, tmp_path, lambda df: df.drop(columns=gone))
     header = (old / "testqp.csv").read_text().splitlines()[0].split(",")
     assert tuple(header[: len(OLDER_COMMON_COLUMNS)]) == OLDER_COMMON_COLUMNS
@@ -242,7 +246,7 @@ def test_a_run_folder_from_before_the_new_columns_still_compares(base, tmp_path)
 
     def slow(df):
         sel = (df["instance"] == "equality") & (df["backend"] == "qpsolvers:quadprog")
-        for col in ("solve_time_s", "solve_cpu_s"):
+        for col in ("solve_time_s", "solve_cpu_s", "solve_proc_cpu_s"):
             df.loc[sel, col] = df.loc[sel, col].astype(float) * 10.0
         return df
 
@@ -290,3 +294,27 @@ def test_clock_dependent_counts_are_judged_as_binomial_proportions():
     # significant but within the metric's practical tolerance (0.005): not flagged
     small = trial_tests(k, case(0.999, 46, 10000), case(0.996, 46, 10000), dirs, {}, tri)
     assert small and small[0].p < 1e-3 and judge_trials(small) == []
+
+
+def test_cpu_figure_is_process_cpu_time_where_both_runs_recorded_it(base, tmp_path):
+    """The gate's CPU figure is the process CPU time (every thread of the worker): a solve
+    whose work moved onto a thread it starts is slower there, not on the calling thread. A
+    run folder from before that column is compared on thread CPU time with either side."""
+
+    def proc_slower(df):
+        sel = (df["instance"] == "equality") & (df["backend"] == "qpsolvers:quadprog")
+        for col in ("solve_time_s", "solve_proc_cpu_s"):  # the calling thread's CPU unchanged
+            df.loc[sel, col] = df.loc[sel, col].astype(float) * 10.0
+        return df
+
+    new = edited(base, tmp_path / "n", proc_slower)
+    code, js = changes(base, new)
+    timing = [c for c in js["changes"] if c["kind"] == "timing" and c["severity"] == "regression"]
+    assert code == 1 and [(c["key"]["instance"], c["key"]["backend"]) for c in timing] == [
+        ("equality", "qpsolvers:quadprog")
+    ]
+    assert any("6 process" in n for n in js["notes"])
+    previous = edited(base, tmp_path / "p", lambda df: df.drop(columns=["solve_proc_cpu_s"]))
+    code, js = changes(previous, new)  # thread CPU time on both sides: unchanged
+    assert code == 0 and not [c for c in js["changes"] if c["kind"] == "timing"]
+    assert any("6 thread" in n for n in js["notes"])

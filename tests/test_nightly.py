@@ -168,3 +168,26 @@ def test_bad_nightly_options_exit_2(tmp_path):
     )
     assert p.returncode == 2 and "with its own selection" in p.stderr, p.stderr
     assert "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_the_base_is_the_level_of_the_last_nightlies_and_a_slowdown_is_reported_once(
+    nightlies, tmp_path
+):
+    """n3 planted ×20 on direct:osqp and reported it. With n1–n3 in the history, n4's base
+    is each case's median over those three nightlies, not n3 alone; for the three cases n3
+    reported, the window starts again at n3, so the same slowdown (planted again) is not
+    reported a second time."""
+    import shutil
+
+    out, _ = nightlies
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy)
+    suite = out.parent / f"{out.name}-suite.toml"
+    p = nightly(copy, suite, "n4", env={**ENV, "TRAJBENCH_SLOWDOWN": "direct:osqp=20"})
+    assert p.returncode == 0, p.stdout + p.stderr[-3000:]
+    cmp = json.loads((copy / "n4" / "compare.json").read_text())
+    assert not [c for c in cmp["changes"] if c["severity"] == "regression"]
+    osqp = [c for c in cmp["changes"] if c["kind"] == "timing" and "osqp" in c["key"]["backend"]]
+    assert osqp == []
+    note = "timing base: for 12 cases the median of their last 3 nightlies"
+    assert any(n.startswith(note) for n in cmp["notes"]), cmp["notes"]

@@ -148,3 +148,14 @@ def test_bh_is_scipys():
     adj = noise.bh_adjust(p)
     assert adj[0] == pytest.approx(0.01) and adj[1] == pytest.approx(0.04)
     assert np.all(np.diff(adj) >= -1e-12)
+
+
+def test_a_base_that_is_the_median_of_several_nightlies_carries_less_noise():
+    """σ of the log ratio: √2·σ_h against one base run, √(1 + π/(2m))·σ_h against the median
+    of m nightlies (the nightly's base, bench/history.py levels_for)."""
+    one = {0: noise.CaseTiming(0.0, 0.1, 0.0, 0.0, 0.05, 8)}
+    three = {0: noise.CaseTiming(0.0, 0.1, 0.0, 0.0, 0.05, 8, 3)}
+    s1 = noise.judge(one, d=0.0)[1][0].sigma
+    s3 = noise.judge(three, d=0.0)[1][0].sigma
+    assert s1 == pytest.approx(0.05 * math.sqrt(2))
+    assert s3 == pytest.approx(0.05 * math.sqrt(1 + math.pi / 6))
