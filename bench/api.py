@@ -30,6 +30,7 @@ from .results import (
     complete_common_columns,
     family_records,
     open_run_folder,
+    table_name,
 )
 
 __all__ = [
@@ -228,18 +229,18 @@ class Run:
         """The families with rows in this run (their CSVs), in run.json's order."""
         _, meta, csvs, _ = self._open()
         order = list(meta.get("families") or {})
-        have = [p.stem for p in csvs]
+        have = [table_name(p) for p in csvs]
         return [f for f in order if f in have] + [f for f in have if f not in order]
 
     @property
     def tables(self) -> list[str]:
         """The extra tables of the run (e.g. ``ik_targets_detail``)."""
-        return [p.stem for p in self._open()[3]]
+        return [table_name(p) for p in self._open()[3]]
 
     def frame(self, family: str) -> pd.DataFrame:
         """That family's rows, one per case × repeat, with typed columns (see :func:`_typed`)."""
         _, meta, csvs, _ = self._open()
-        path = next((p for p in csvs if p.stem == family), None)
+        path = next((p for p in csvs if table_name(p) == family), None)
         if path is None:
             raise InputError(
                 f"run '{self.path}' has no rows of family '{family}'; it has "
@@ -252,7 +253,7 @@ class Run:
 
     def detail(self, table: str) -> pd.DataFrame:
         """An extra table (``ik_targets_detail``, ...), typed like :meth:`frame`."""
-        path = next((p for p in self._open()[3] if p.stem == table), None)
+        path = next((p for p in self._open()[3] if table_name(p) == table), None)
         if path is None:
             raise InputError(
                 f"run '{self.path}' has no table '{table}'; it has {', '.join(self.tables) or 'none'}"

@@ -389,6 +389,15 @@ def steps_for(out_dir, new) -> list[EstablishedStep]:
         both = pd.concat([df[[*KEY, "run_id", _figure_column(fig)]], pd.DataFrame(rows)])
         table, runs = corrected_series(both, fig)
         pooled = {k: v for k, v in _pooled(table).items()}
+        # each case's repeat scatter: the standard error of one run's log median, typical
+        # over its runs (a floor for the spread a step is judged against)
+        ses: dict = {}
+        for kk, ts in zip(zip(*(df[c] for c in KEY)), df[col]):
+            if ts is not None and len(ts):
+                ses.setdefault(tuple(kk), []).append(noise.median_se(list(ts)))
+        for kk, ts in cur.items():
+            ses.setdefault(kk, []).append(noise.median_se(ts))
+        floor = {kk: float(np.median(v)) for kk, v in ses.items()}
         series, order = {}, {}
         for k in keys:
             rs = table.get(k, {})
@@ -397,7 +406,7 @@ def steps_for(out_dir, new) -> list[EstablishedStep]:
             seq = [r for r in runs if r in rs]
             series[k] = [rs[r] for r in seq]
             order[k] = seq
-        for k, st in noise.established_steps(series, pooled).items():
+        for k, st in noise.established_steps(series, pooled, floor).items():
             seq = order[k]
             first = seq[st.index]
             after = seq[st.index : -1]
@@ -444,18 +453,58 @@ def prune(out_dir, suite: str, keep: int, current: Path | None = None) -> list[P
         )
         for p in gone:
             shutil.rmtree(p) if p.is_dir() else p.unlink()
+        packed = [_gzip_table(p) for p in _large_tables(r.dir)]
         (r.dir / "pruned.json").write_text(
             json.dumps(
                 {
                     "removed": sorted(p.name for p in gone),
                     "bytes": size,
                     "why": f"--keep {keep}: recordings and series kept for the newest runs only",
+                    "compressed": [
+                        {"table": str(p.relative_to(r.dir)), "bytes": b, "gzip_bytes": g}
+                        for p, b, g in packed
+                    ],
                 },
                 indent=2,
             )
         )
         done.append(r.dir)
     return done
+
+
+PACK_BYTES = 1 << 20  # an older folder's extra tables of 1 MiB and more are gzipped
+
+
+def _large_tables(run_dir: Path) -> list[Path]:
+    """The extra tables (``ik_targets_detail.csv``, ...) of ``run_dir`` and its confirmation
+    pass of at least :data:`PACK_BYTES`: every row kept, gzipped (the readers open ``.csv.gz``
+    alike); the family CSVs stay plain (``compare`` reads them)."""
+    from .registry import InputError
+    from .results import open_run_folder
+
+    out = []
+    for d in (run_dir, run_dir / "confirm"):
+        try:
+            _, _, _, extra = open_run_folder(d, require_meta=False)
+        except InputError:
+            continue
+        out += [p for p in extra if p.suffix == ".csv" and p.stat().st_size >= PACK_BYTES]
+    return out
+
+
+def _gzip_table(p: Path) -> tuple[Path, int, int]:
+    """``p`` → ``p.gz`` (written aside, then swapped in, then ``p`` removed): (path, bytes
+    before, bytes after)."""
+    import gzip
+
+    gz = p.with_name(p.name + ".gz")
+    tmp = p.with_name(p.name + ".gz.tmp")
+    with p.open("rb") as src, gzip.open(tmp, "wb", compresslevel=6) as dst:
+        shutil.copyfileobj(src, dst, 1 << 20)
+    tmp.replace(gz)
+    before = p.stat().st_size
+    p.unlink()
+    return gz, before, gz.stat().st_size
 
 
 def folder_bytes(path) -> int:

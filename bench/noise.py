@@ -226,22 +226,34 @@ class Step:
 
     index: int  # position of the first point after the step
     factor: float  # exp(median after − median before)
-    z: float  # the weakest nightly after the step, in σ beyond the level before it
+    z: float  # the weakest nightly after the step, in standard errors beyond level × MIN_FACTOR
     p_adj: float
     n_before: int
     n_after: int
 
 
-def established_steps(series: dict, pooled: dict | None = None) -> dict:
+def _median_var(n: int) -> float:
+    """Variance of the median of n normal points over σ²/n: 1 for n ≤ 2 (the mean), π/2
+    beyond (its large-n value, an upper bound for small n)."""
+    return 1.0 if n <= 2 else math.pi / 2.0
+
+
+def established_steps(series: dict, pooled: dict | None = None, floor: dict | None = None) -> dict:
     """The upward or downward steps established at the end of each series: ``series``
     {key: drift-corrected log medians, oldest first, the current run last}. A step is the
     last change point (bench/changepoints.py) that has at least :data:`STEP_MIN_AFTER` points
-    after it (and :data:`MIN_HISTORY` before), whose size is ≥ :data:`MIN_FACTOR` and significant
-    for every nightly after it against the pre-step spread (the weakest one decides; the
-    p-value is that of all of them; Benjamini–Hochberg over the keys at :data:`FDR`)."""
+    after it (and :data:`MIN_HISTORY` before), whose size is ≥ :data:`MIN_FACTOR` and
+    significant for every nightly after it: each nightly beyond the level before by more than
+    :data:`MIN_FACTOR` (a minimum-effect test), in units of the error of one nightly and of
+    that level, σ·√(1 + v/n_before) (v: :func:`_median_var`); the weakest one decides, the
+    p-value is that of all of them, Benjamini–Hochberg over the keys at :data:`FDR`. σ is the pre-step spread (shrunk towards ``pooled``), never below the
+    case's own repeat scatter (``floor``: {key: standard error of one run's log median}) nor
+    :data:`SIGMA_FLOOR`: three tight nightlies before a step say little of a case whose
+    repeats scatter by 15 %."""
     from .changepoints import change_points
 
     pooled = pooled or {}
+    floor = floor or {}
     cand = {}
     for k, ys in series.items():
         y = np.asarray(ys, float)
@@ -261,13 +273,21 @@ def established_steps(series: dict, pooled: dict | None = None) -> dict:
         if nb < MIN_HISTORY or na < STEP_MIN_AFTER:
             continue
         sb, _ = history_sigma(y[:cp], pooled.get(k, math.nan))
-        s = max(sb if math.isfinite(sb) else s0, SIGMA_FLOOR)
+        fl = floor.get(k, 0.0)
+        s = max(sb if math.isfinite(sb) else s0, fl if math.isfinite(fl) else 0.0, SIGMA_FLOOR)
         before = float(np.median(y[:cp]))
         step = float(np.median(y[cp:]) - before)
-        # every nightly after the step must be beyond the level before it: the weakest one
-        # decides, and the p-value is that of all of them (independent runs)
-        dev = (y[cp:] - before) / s
-        z = float(dev.min()) if step > 0 else float(-dev.max())
+        # every nightly after the step must be beyond the level before it, judged with the
+        # error of that level too (it is the median of a few nightlies): the weakest one
+        # decides, and the p-value is that of all of them
+        # and beyond MIN_FACTOR, not just beyond that level (a minimum-effect test, as the
+        # nightly's confirmation: a persistent shift of about 10 % is what unchanged code
+        # shows between processes)
+        err = s * math.sqrt(1.0 + _median_var(nb) / nb)
+        if step > 0:
+            z = float((y[cp:] - before - math.log(MIN_FACTOR)).min() / err)
+        else:
+            z = float((before - y[cp:] - math.log(MIN_FACTOR)).min() / err)
         cand[k] = (cp, step, z, nb, na)
     if not cand:
         return {}

@@ -12,6 +12,7 @@ tables, report entry and every instance's resolved parameters — so that the re
 from __future__ import annotations
 
 import csv
+import gzip
 import io
 import json
 import math
@@ -350,6 +351,16 @@ def complete_common_columns(df):
     return df
 
 
+def table_name(p: Path) -> str:
+    """The table a CSV holds: ``ik_targets_detail`` for ``ik_targets_detail.csv`` and for the
+    ``.csv.gz`` that ``--keep`` leaves of it in an older nightly's folder."""
+    name = Path(p).name
+    for ext in (".csv.gz", ".csv"):
+        if name.endswith(ext):
+            return name[: -len(ext)]
+    return Path(p).stem
+
+
 def open_run_folder(
     run_dir, require_meta: bool = True
 ) -> tuple[Path, dict, list[Path], list[Path]]:
@@ -379,11 +390,11 @@ def open_run_folder(
     elif require_meta:
         raise InputError(f"'{d}' is not a run folder: it has no run.json")
     main, extra = [], []
-    for p in sorted(d.glob("*.csv")):
+    for p in sorted([*d.glob("*.csv"), *d.glob("*.csv.gz")]):
         try:
-            with p.open() as fh:
+            with gzip.open(p, "rt") if p.suffix == ".gz" else p.open() as fh:
                 header = fh.readline().strip().split(",")
-        except OSError:
+        except (OSError, EOFError):
             continue
         if tuple(header[: len(COMMON_COLUMNS)]) == tuple(COMMON_COLUMNS) or _older_common(header):
             main.append(p)

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from bench.registry import COMMON_COLUMNS, Metric
-from bench.results import FamilyRecord, family_records, open_run_folder
+from bench.results import FamilyRecord, family_records, open_run_folder, table_name
 
 KEY = ["family", "instance", "method", "backend", "settings"]
 SOLVER = ["method", "backend", "settings"]
@@ -107,9 +107,9 @@ def load_run(run_dir) -> Run:
     for p in csvs:
         df = _read_csv(p)
         if len(df):
-            frames[p.stem] = df
+            frames[table_name(p)] = df
     for p in tables:
-        extra[p.stem] = _read_csv(p)
+        extra[table_name(p)] = _read_csv(p)
     return Run(d, meta, frames, extra, family_records(meta))
 
 

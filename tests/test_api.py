@@ -38,7 +38,9 @@ def _timing(df: pd.DataFrame) -> list[str]:
     return [
         c
         for c in df.columns
-        if c == "run_id" or "time" in c or c in ("solve_cpu_s", "solve_proc_cpu_s", "peak_rss_mb", "batch")
+        if c == "run_id"
+        or "time" in c
+        or c in ("solve_cpu_s", "solve_proc_cpu_s", "peak_rss_mb", "batch")
     ]
 
 

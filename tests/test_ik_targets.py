@@ -391,9 +391,7 @@ def test_urdf_written_from_a_urdf_model_reproduces_it(robot):
 def test_tracik_is_judged_by_the_suite(solve_type):
     pytest.importorskip("pytracik")
     # Distance and Manip1 use their whole timeout on every call: a short budget, not SMALL's
-    ctx, solve = _prep(
-        "ur5_100", f"tracik(solve_type={solve_type})", targets=8, time_budget=0.05
-    )
+    ctx, solve = _prep("ur5_100", f"tracik(solve_type={solve_type})", targets=8, time_budget=0.05)
     out = solve()
     oc = evaluate(ctx, out)
     assert np.isnan(oc.metrics["iterations_mean"]) and np.isnan(oc.metrics["time_per_attempt_s"])

@@ -123,18 +123,23 @@ def _series(rng, n_before, n_after, factor, sigma=0.03):
 
 
 def test_a_step_is_established_after_two_nightlies_and_not_before():
-    """× 1.2 on 30 of 400 cases: after one night not established, after two every one is;
-    the other cases have none."""
+    """A step must be beyond × 1.10 on every night after it (a minimum-effect test): × 1.2 on
+    30 of 400 cases whose nightly σ is 2 % (the measured spread of 20 µs QP solves) is
+    established after two nightlies for ≥ 90 % of them, × 1.3 at σ 3 % for all but one; never
+    after one night; the other cases have none."""
     rng = np.random.default_rng(4)
     stepped = set(range(30))
-    two = {k: _series(rng, 8, 2, 1.2 if k in stepped else 1.0) for k in range(400)}
+    two = {k: _series(rng, 8, 2, 1.2 if k in stepped else 1.0, 0.02) for k in range(400)}
     found = noise.established_steps(two)
-    assert set(found) == stepped
-    for k in stepped:
+    assert set(found) <= stepped and len(found) >= 27
+    for k in found:
         assert found[k].index == 8 and found[k].n_after == 2
         assert found[k].factor == pytest.approx(1.2, rel=0.06)
     one = {k: ys[:-1] for k, ys in two.items()}  # the night of the step itself
     assert noise.established_steps(one) == {}
+    big = {k: _series(rng, 8, 2, 1.3 if k in stepped else 1.0) for k in range(400)}
+    found3 = set(noise.established_steps(big))
+    assert found3 <= stepped and len(found3) >= 29
 
 
 def test_no_step_in_heavy_tailed_unchanged_history():
@@ -159,3 +164,18 @@ def test_a_base_that_is_the_median_of_several_nightlies_carries_less_noise():
     s3 = noise.judge(three, d=0.0)[1][0].sigma
     assert s1 == pytest.approx(0.05 * math.sqrt(2))
     assert s3 == pytest.approx(0.05 * math.sqrt(1 + math.pi / 6))
+
+
+def test_a_step_after_three_tight_nightlies_is_judged_against_the_cases_repeat_scatter():
+    """casadi:qpoases on a synthesis smoke history of unchanged code (timed in single calls,
+    repeats ±15 %: the standard error of one night's median is 0.07) had three nightlies
+    within 2 % of each other. Two nights 20 % above them would be a step against those three
+    nights' own spread; against the case's repeat scatter they are noise. A steady case with
+    the same × 1.2 step is still found after two nightlies."""
+    before, after = [-7.795, -7.843, -7.799], [-7.600, -7.620]
+    steady = [0.0, 0.005, -0.004, math.log(1.2), math.log(1.2) + 0.004]
+    series = {"qpoases": before + after, "steady": steady}
+    found = noise.established_steps(series, floor={"qpoases": 0.07, "steady": 0.01})
+    assert set(found) == {"steady"}
+    # without the floor the three tight nights alone would have made it a step
+    assert "qpoases" in noise.established_steps({"qpoases": before + after})

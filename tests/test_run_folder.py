@@ -281,3 +281,40 @@ def test_no_pickle_in_the_run_folder_code():
     for mod in ("run.py", "results.py", "compare.py", "history.py", "nightly.py"):
         src = (Path(__file__).resolve().parents[1] / "bench" / mod).read_text()
         assert "import pickle" not in src and "pickle.load" not in src, mod
+
+
+def test_keep_gzips_an_older_folders_large_tables_and_every_reader_still_opens_them(
+    tmp_path, monkeypatch
+):
+    """``--keep`` packs an older nightly's extra tables (ik_targets_detail.csv, the bulk of a
+    pruned folder) into .csv.gz: every row is still there for the API, the report's loader
+    and compare, and pruned.json says what was packed."""
+    import shutil
+
+    import pandas as pd
+
+    from bench import history
+    from bench import api
+    from report.aggregate import load_run as report_load
+
+    out = tmp_path / "out"
+    sel = ["--family", "ik_targets", "--instance", "panda_20", "--method", "lm"]
+    p = bench_run("run", *sel, "--out", str(out), "--run-id", "old", "--executor", "serial")
+    assert p.returncode == 0, p.stderr
+    shutil.copytree(out / "old", out / "new")
+    meta = json.loads((out / "new" / "run.json").read_text())
+    meta.update(run_id="new", date="9999-01-01T00:00:00+00:00")
+    (out / "new" / "run.json").write_text(json.dumps(meta))
+    before = api.load(out / "old").detail("ik_targets_detail")
+    monkeypatch.setattr(history, "PACK_BYTES", 0)  # the test's table is small
+    assert history.prune(out, meta["suite"], keep=1, current=out / "new") == [out / "old"]
+    assert not (out / "old" / "ik_targets_detail.csv").exists()
+    assert (out / "old" / "ik_targets_detail.csv.gz").is_file()
+    packed = json.loads((out / "old" / "pruned.json").read_text())["compressed"]
+    assert [c["table"] for c in packed] == ["ik_targets_detail.csv.gz"]
+    after = api.load(out / "old").detail("ik_targets_detail")
+    pd.testing.assert_frame_equal(before, after)
+    assert "ik_targets_detail" in api.load(out / "old").tables
+    assert len(report_load(out / "old").extra["ik_targets_detail"]) == len(before)
+    c = bench_run("compare", str(out / "old"), str(out / "new"), "--json")
+    assert c.returncode == 0, c.stdout + c.stderr
