@@ -121,6 +121,7 @@ class Change:
     base: str = ""
     new: str = ""
     detail: str = ""
+    clock: bool = False  # a clock-dependent count (Metric.trials): the nightly re-runs it
 
 
 @dataclass
@@ -724,6 +725,7 @@ def compare_runs(
                 _fmt(t.vn),
                 f"{t.kb}/{t.nb} → {t.kn}/{t.nn} trials, Fisher exact test, BH-adjusted p "
                 f"{t.p_adj:.2g} over the {len(tests)} changed clock-dependent counts",
+                clock=True,
             )
         )
     for k, cs in rate_changes.items():  # a verdict moved by counts within their noise: a change

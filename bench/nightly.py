@@ -12,7 +12,12 @@ what looks slower, record the history, report — a job a team can leave in cron
    the case its own noise: one slow or fast baseline
    night no longer decides a case. A case's window starts again at the last nightly that
    flagged its timing, so a slowdown is reported once.
-4. **Confirmation**: every case the timing gate flags is re-run (``--confirm-repeats``
+4. **Confirmation**: a clock-dependent count (``Metric.trials``: IK targets reached within a
+   wall-clock budget) found worse is re-counted on a re-run of its case and stands only when
+   the re-run is worse too (Fisher exact test against the base, Benjamini–Hochberg at
+   :data:`CONFIRM_ALPHA`); such counts move with the load of the moment beyond their
+   binomial noise (measured: TRAC-IK's targets over 5 ms on panda_10000, 240 → 380 of 10,000
+   between two nightlies of unchanged code). Every case the timing gate flags is re-run (``--confirm-repeats``
    repeats, same calls per sample, in one fresh worker, interleaved with a few unflagged
    *control* cases of the same time scale that measure the drift of the moment) within
    ``--confirm-budget`` seconds; a timing regression stands only when the re-run is also
@@ -142,6 +147,10 @@ class Confirmation:
     controls: list = field(default_factory=list)
     confirmed: dict = field(default_factory=dict)  # key -> ratio after the confirm drift
     not_confirmed: dict = field(default_factory=dict)  # key -> reason
+    # clock-dependent counts (Metric.trials) the main pass found worse: (key, metric) -> text
+    counts_flagged: list = field(default_factory=list)
+    counts_confirmed: dict = field(default_factory=dict)
+    counts_not_confirmed: dict = field(default_factory=dict)
     drift: float = 0.0
     spread: float = 0.0  # robust σ of the controls' log ratios around the drift
     folder: str = ""
@@ -160,6 +169,11 @@ class Confirmation:
             "controls_spread": round(self.spread, 4),
             "confirmed": {k(x): round(v, 4) for x, v in self.confirmed.items()},
             "not_confirmed": {k(x): v for x, v in self.not_confirmed.items()},
+            "counts_flagged": [f"{k(x)} {m}" for x, m in self.counts_flagged],
+            "counts_confirmed": {f"{k(x)} {m}": v for (x, m), v in self.counts_confirmed.items()},
+            "counts_not_confirmed": {
+                f"{k(x)} {m}": v for (x, m), v in self.counts_not_confirmed.items()
+            },
             "folder": self.folder,
             "rule": (
                 f"re-run in one fresh worker, flagged and control cases interleaved; confirmed "
@@ -208,10 +222,17 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
     flagged = [c.key for c in cmp.changes if c.kind == "timing" and c.severity == "regression"]
     flagged.sort(key=lambda k: -cmp.timing[k][1].ratio)
     conf.flagged = flagged
-    if not flagged:
+    conf.counts_flagged = [
+        (c.key, c.what) for c in cmp.changes if c.clock and c.severity == "regression"
+    ]
+    counted = list(dict.fromkeys(k for k, _ in conf.counts_flagged))
+    if not flagged and not counted:
         return conf
     if budget_s <= 0:
         conf.not_confirmed = {k: "no confirmation pass (--confirm-budget 0)" for k in flagged}
+        conf.counts_not_confirmed = {
+            km: "no confirmation pass (--confirm-budget 0)" for km in conf.counts_flagged
+        }
         return conf
     conf.controls = _controls(cmp, flagged, MAX_CONTROLS)
     meta = json.loads((run_dir / "run.json").read_text())
@@ -230,6 +251,15 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
     t0 = time.monotonic()
     reached: set = set()
     try:
+        # the clock-dependent counts first: each such case re-run as often as the nightly ran
+        # it (at most 3), its trials counted again (a case re-run for its timing anyway is
+        # counted on those re-runs)
+        for k in [k for k in counted if k in first and k not in wanted]:
+            for r in range(min(3, max(1, cmp.new.cases[k].n))):
+                if time.monotonic() - t0 > budget_s:
+                    break
+                spec = replace(first[k], repeat=r, series=False)
+                writer.write(run_job(holder, spec, f"{run_id}-confirm-counts"))
         for r in range(repeats):
             for k in wanted:
                 if time.monotonic() - t0 > budget_s:
@@ -252,11 +282,14 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
         if holder[0] is not None:
             holder[0].close()
     conf.elapsed_s = time.monotonic() - t0
+    _confirm_counts(cmp, conf, cdir, counted)
     cmeta.update(
         status="complete", finished=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     )
     write_json(cdir / "run.json", cmeta)
     crun = load_run(cdir)
+    if not flagged:
+        return conf
 
     def y(run, k, fig):
         return noise.log_median(run.cases[k].sample(fig)) if k in run.cases else math.nan
@@ -305,8 +338,72 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
     return conf
 
 
+def _confirm_counts(cmp, conf: Confirmation, cdir: Path, counted: list) -> None:
+    """The clock-dependent counts the main pass found worse, judged again on the re-run: the
+    same Fisher exact test of the base's k/n against the re-run's, worse, beyond the metric's
+    tolerance, Benjamini–Hochberg over the re-run counts at :data:`CONFIRM_ALPHA`. Such a
+    count (targets reached within a wall-clock budget) moves with the load of the moment
+    beyond its binomial noise, so one night's drop is re-measured before it fails."""
+    from .compare import load_run, trial_tests
+
+    if not conf.counts_flagged:
+        return
+    rows = {}
+    try:
+        crun = load_run(cdir)
+    except InputError:
+        crun = None
+    for k, m in conf.counts_flagged:
+        fam = k[0]
+        c = crun.cases.get(k) if crun is not None else None
+        if c is None:
+            conf.counts_not_confirmed[(k, m)] = "confirmation budget spent before its re-run"
+            continue
+        tests = trial_tests(
+            k,
+            cmp.base.cases[k],
+            c,
+            cmp.new.directions.get(fam) or cmp.base.directions.get(fam) or {},
+            cmp.new.tolerances.get(fam) or cmp.base.tolerances.get(fam) or {},
+            cmp.new.trials.get(fam) or cmp.base.trials.get(fam) or {},
+        )
+        rows[(k, m)] = next((t for t in tests if t.metric == m), None)
+    got = [km for km, t in rows.items() if t is not None]
+    adj = noise.bh_adjust([rows[km].p for km in got]) if got else []
+    for km, pa in zip(got, adj):
+        t = rows[km]
+        text = f"re-run {t.kn}/{t.nn} against the base's {t.kb}/{t.nb} (BH-adjusted p {pa:.2g})"
+        if t.worse and t.beyond and pa <= CONFIRM_ALPHA:
+            conf.counts_confirmed[km] = text
+        else:
+            conf.counts_not_confirmed[km] = text
+    for km, t in rows.items():
+        if t is None:
+            conf.counts_not_confirmed[km] = "the re-run's count equals the base's"
+
+
 def apply_confirmation(cmp, conf: Confirmation) -> None:
-    """Turn the unconfirmed timing regressions into "not confirmed" changes."""
+    """Turn the unconfirmed timing regressions and clock-dependent counts into "not
+    confirmed" changes; a verdict of a case none of whose worse counts stood is a change."""
+    for c in cmp.changes:
+        if not c.clock or c.severity != "regression":
+            continue
+        km = (c.key, c.what)
+        if km in conf.counts_confirmed:
+            c.detail += f"; confirmed: {conf.counts_confirmed[km]}"
+        elif km in conf.counts_not_confirmed:
+            c.severity = "not confirmed"
+            c.detail += f"; not confirmed: {conf.counts_not_confirmed[km]}"
+    stood = {k for k, _ in conf.counts_confirmed}
+    for k in {k for k, _ in conf.counts_flagged} - stood:
+        for c in cmp.changes:
+            if (
+                c.key == k
+                and c.kind in ("success", "solved", "meets_task")
+                and (c.severity == "regression")
+            ):
+                c.severity = "change"
+                c.detail += "; its clock-dependent counts were not confirmed by the re-run"
     for c in cmp.changes:
         if c.kind != "timing" or c.severity != "regression":
             continue
@@ -493,6 +590,13 @@ def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
                 f"{len(conf.controls)} controls in {conf.elapsed_s:.0f} s (budget "
                 f"{conf.budget_s:g} s): {len(conf.confirmed)} confirmed, "
                 f"{len(conf.not_confirmed)} not confirmed"
+            )
+        if conf.counts_flagged:
+            cmp.notes.append(
+                f"confirmation of clock-dependent counts: {len(conf.counts_flagged)} worse, "
+                f"their cases re-run: {len(conf.counts_confirmed)} confirmed, "
+                f"{len(conf.counts_not_confirmed)} not confirmed (Fisher exact test against the "
+                f"base again, Benjamini–Hochberg at {CONFIRM_ALPHA:g})"
             )
         cmp.notes.append(
             f"history: {len(hist)} cases with a noise estimate from earlier nightlies; "

@@ -191,3 +191,74 @@ def test_the_base_is_the_level_of_the_last_nightlies_and_a_slowdown_is_reported_
     assert osqp == []
     note = "timing base: for 12 cases the median of their last 3 nightlies"
     assert any(n.startswith(note) for n in cmp["notes"]), cmp["notes"]
+
+
+COUNT_SUITE = """
+name = "ik-counts"
+repeat = 1
+timeout = 120
+
+[[instance]]
+family = "ik_targets"
+name = "tight"
+robot = "panda"
+targets = 30
+time_budget = 1e-6
+
+[[case]]
+family = "ik_targets"
+instances = ["tight"]
+methods = ["lm"]
+backends = ["numpy"]
+"""
+
+
+def test_a_worse_clock_dependent_count_is_re_counted_before_it_fails(tmp_path):
+    """ik_targets' targets over the per-pose budget move with the load of the moment, so
+    the nightly re-counts a worse count on a re-run of its case. A 1 µs budget puts every
+    target over it in every run; a baseline edited to claim none over it makes the new run's
+    30 of 30 worse, and the re-run confirms it (30 of 30 again): a regression, exit 1."""
+    import pandas as pd
+
+    suite = tmp_path / "suite.toml"
+    suite.write_text(COUNT_SUITE)
+    out = tmp_path / "out"
+    nightly(out, suite, "c1")
+    p = out / "c1" / "ik_targets.csv"
+    df = pd.read_csv(p, dtype=str, keep_default_na=False)
+    assert set(df["over_budget"].astype(float)) == {30.0}  # every target over 1 µs
+    df["over_budget"] = "0"
+    df.to_csv(p, index=False)
+    r = nightly(out, suite, "c2")
+    assert r.returncode == 1, r.stdout + r.stderr[-3000:]
+    cmp = json.loads((out / "c2" / "compare.json").read_text())
+    regs = [c for c in cmp["changes"] if c["severity"] == "regression"]
+    assert [(c["kind"], c["what"]) for c in regs] == [("quality", "over_budget")], regs
+    assert "confirmed: re-run 30/30 against the base's 0/30" in regs[0]["detail"]
+    conf = meta(out, "c2")["nightly"]["confirmation"]
+    assert list(conf["counts_confirmed"]) == [
+        "ik_targets · tight · lm · numpy · default over_budget"
+    ]
+
+
+def test_a_clock_dependent_count_the_re_run_does_not_confirm_is_not_a_regression():
+    """The other side of the same rule, on the comparison's own objects: a worse count the
+    re-run did not reproduce is "not confirmed", and the verdict it had moved becomes a
+    change."""
+    from bench.compare import Change, Comparison
+    from bench.nightly import Confirmation, apply_confirmation
+
+    k = ("ik_targets", "panda_10000", "tracik", "trac_ik:pytracik", "default")
+    cmp = Comparison(
+        base=None, new=None, notes=[], matched=1,
+        changes=[
+            Change("quality", "regression", k, "over_budget", "240", "380", "Fisher", clock=True),
+            Change("success", "regression", k, "success rate", "100%", "0%", ""),
+        ],
+    )  # fmt: skip
+    conf = Confirmation(180.0, 10)
+    conf.counts_flagged = [(k, "over_budget")]
+    conf.counts_not_confirmed = {(k, "over_budget"): "re-run 251/10000 against the base's 240"}
+    apply_confirmation(cmp, conf)
+    assert [c.severity for c in cmp.changes] == ["not confirmed", "change"]
+    assert "not confirmed: re-run 251/10000" in cmp.changes[0].detail
