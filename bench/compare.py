@@ -55,6 +55,7 @@ from .results import complete_common_columns, family_records, open_run_folder
 KEY = ("family", "instance", "method", "backend", "settings")
 RATES = ("success", "solved", "meets_task")  # the verdicts, compared as rates over the repeats
 CPU_SHARE = 0.5  # the CPU time is gated when its share of the wall time is ≥ half its peers'
+OFF_THREAD = 0.95  # thread / process CPU time below this: the solve works on threads it starts
 PEERS = 50  # cases of the nearest time scale whose CPU shares are a case's peers
 
 
@@ -137,6 +138,7 @@ class CaseStats:
     cpu_times: list = field(default_factory=list)  # the CPU time (cpu_kind) of the ok repeats
     thread_times: list = field(default_factory=list)  # solve_cpu_s of the ok repeats
     cpu_kind: str = "thread"  # "process" (solve_proc_cpu_s recorded) or "thread"
+    key_backend: str = ""  # the case's backend (its noise pool when it works off-thread)
     wall_median: float = math.nan  # median wall_time_s of the whole job (the time limit's)
     peak_rss_mb: float = math.nan  # median over the ok repeats
     batch: float = math.nan  # median calls per sample
@@ -172,6 +174,14 @@ class CaseStats:
             if c is not None and math.isfinite(c.best_share) and math.isfinite(c.peer_share)
         ]
         return "cpu" if rel and max(rel) >= CPU_SHARE else "wall"
+
+    def thread_share(self) -> float:
+        """Median thread CPU time over median process CPU time (1 when not both recorded):
+        below 1 the solve works on threads it starts."""
+        if self.cpu_kind != "process" or not self.thread_times or not self.cpu_times:
+            return 1.0
+        p = float(np.median(self.cpu_times))
+        return float(np.median(self.thread_times)) / p if p > 0 else 1.0
 
     def sample(self, figure: str) -> list:
         return self.cpu_times if figure == "cpu" else self.times
@@ -287,6 +297,7 @@ def load_run(run_dir) -> Run:
                 cpu_times=cpu.dropna().tolist(),
                 thread_times=thread.dropna().tolist(),
                 cpu_kind=kind,
+                key_backend=str(key[3]),
                 wall_median=float(num["wall_time_s"][idx].median()),
                 peak_rss_mb=float(num["peak_rss_mb"][idx][okm].median()),
                 batch=float(num["batch"][idx][okm].median()),
@@ -461,7 +472,12 @@ def timing_input(b: CaseStats, n: CaseStats, hist: dict | None = None, level: di
     if lv is not None and math.isfinite(lv[0]) and lv[1] >= 2 and math.isfinite(hs):
         yb, m = float(lv[0]), int(lv[1])
         se_b /= math.sqrt(m)
-    return fig, noise.CaseTiming(yb, yn, se_b, noise.median_se(tn), hs, hn, m)
+    # a solve whose work runs on threads it starts (thread CPU time well below the process's)
+    # pools its noise with its own backend's cases: measured, qpalm's cases moved with a
+    # spread of 0.094 in log between two nightlies of unchanged code, the others' 0.022
+    off = fig == "cpu" and min(b.thread_share(), n.thread_share()) < OFF_THREAD
+    group = f"off-thread {b.key_backend}" if off else ""
+    return fig, noise.CaseTiming(yb, yn, se_b, noise.median_se(tn), hs, hn, m, group)
 
 
 def _same_files(value):

@@ -87,6 +87,7 @@ class CaseTiming:
     hist_sigma: float = math.nan  # robust spread of its past drift-corrected log medians
     hist_n: int = 0  # past runs behind hist_sigma
     base_runs: int = 1  # runs behind y_base: 1 the base run, m > 1 the median of m nightlies
+    group: str = ""  # noise pool: "" (solves on the calling thread), else its own (see below)
 
 
 @dataclass(frozen=True)
@@ -110,9 +111,27 @@ def drift(cases: dict) -> float:
 
 def scale_sigmas(cases: dict, d: float) -> dict:
     """σ of the drift-corrected log ratio per case from the :data:`NEIGHBOURS` cases nearest in
-    time scale (log base median); {} when fewer than :data:`MIN_CASES` cases."""
+    time scale (log base median) within its noise pool (``CaseTiming.group``: a solve that runs
+    on threads it starts is exposed to the scheduler and pools with its own backend's cases;
+    a pool of fewer than :data:`MIN_CASES` joins the main one); {} when fewer than
+    :data:`MIN_CASES` cases in all."""
     keys = [k for k, c in cases.items() if math.isfinite(c.y_new - c.y_base)]
     if len(keys) < MIN_CASES:
+        return {}
+    pools: dict = {}
+    for k in keys:
+        pools.setdefault(cases[k].group, []).append(k)
+    small = [g for g, ks in pools.items() if g and len(ks) < MIN_CASES]
+    for g in small:
+        pools.setdefault("", []).extend(pools.pop(g))
+    out = {}
+    for ks in pools.values():
+        out.update(_scale_sigmas(cases, ks, d))
+    return out
+
+
+def _scale_sigmas(cases: dict, keys: list, d: float) -> dict:
+    if len(keys) < 2:
         return {}
     yb = np.array([cases[k].y_base for k in keys])
     r = np.array([cases[k].y_new - cases[k].y_base - d for k in keys])

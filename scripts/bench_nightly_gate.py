@@ -234,6 +234,7 @@ def main() -> int:
     ap.add_argument("--factor", type=float, default=1.5)
     ap.add_argument("--persist", type=float, default=1.2)
     ap.add_argument("--skip-planted", action="store_true")
+    ap.add_argument("--skip-persist", action="store_true", help="the planted ×1.5 night only")
     ap.add_argument(
         "--curve",
         help="comma-separated factors: one planted nightly each (from a copy of --out after "
@@ -273,6 +274,7 @@ def main() -> int:
         )
         rec["check"] = planted_check(p_out, last, "p1", args.slow, typical)
         res["planted"] = rec
+    if not args.skip_planted and not args.skip_persist:
         q_out = out.parent / f"{out.name}-persist"
         shutil.rmtree(q_out, ignore_errors=True)
         shutil.copytree(out, q_out)

@@ -179,3 +179,29 @@ def test_a_step_after_three_tight_nightlies_is_judged_against_the_cases_repeat_s
     assert set(found) == {"steady"}
     # without the floor the three tight nights alone would have made it a step
     assert "qpoases" in noise.established_steps({"qpoases": before + after})
+
+
+def test_a_backend_that_works_off_thread_pools_its_noise_with_its_own_cases():
+    """Measured between two nightlies of unchanged code: qpalm's 33 cases (each solve on a
+    thread it starts) moved with a spread of 0.094 in log, the 1,550 on-thread cases 0.022.
+    Pooled together, qpalm's × 1.3 is "significant"; pooled apart it is its noise, while an
+    on-thread case's × 1.3 is still flagged."""
+    rng = np.random.default_rng(7)
+    cases = {}
+    for i in range(600):
+        y = math.log(1e-3) + rng.normal(0, 0.5)
+        cases[("on", i)] = noise.CaseTiming(y, y + rng.normal(0, 0.022), 0.0, 0.0)
+    for i in range(33):
+        y = math.log(1e-3) + rng.normal(0, 0.5)
+        cases[("qpalm", i)] = noise.CaseTiming(
+            y, y + rng.normal(0, 0.094), 0.0, 0.0, group="off-thread qpsolvers:qpalm"
+        )
+    for k in (("on", 0), ("qpalm", 0)):
+        c = cases[k]
+        cases[k] = noise.CaseTiming(c.y_base, c.y_base + math.log(1.3), 0.0, 0.0, group=c.group)
+    _, v = noise.judge(cases, fdr=noise.SCREEN_FDR)
+    assert v[("on", 0)].severity == "regression"
+    assert v[("qpalm", 0)].severity == ""
+    assert v[("qpalm", 0)].sigma > 3 * v[("on", 0)].sigma
+    flat = {k: noise.CaseTiming(c.y_base, c.y_new, 0.0, 0.0) for k, c in cases.items()}
+    assert noise.judge(flat, fdr=noise.SCREEN_FDR)[1][("qpalm", 0)].severity == "regression"
