@@ -282,7 +282,7 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
         if holder[0] is not None:
             holder[0].close()
     conf.elapsed_s = time.monotonic() - t0
-    _confirm_counts(cmp, conf, cdir, counted)
+    _confirm_counts(cmp, conf, cdir)
     cmeta.update(
         status="complete", finished=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     )
@@ -338,7 +338,7 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
     return conf
 
 
-def _confirm_counts(cmp, conf: Confirmation, cdir: Path, counted: list) -> None:
+def _confirm_counts(cmp, conf: Confirmation, cdir: Path) -> None:
     """The clock-dependent counts the main pass found worse, judged again on the re-run: the
     same Fisher exact test of the base's k/n against the re-run's, worse, beyond the metric's
     tolerance, Benjamini–Hochberg over the re-run counts at :data:`CONFIRM_ALPHA`. Such a
