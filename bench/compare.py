@@ -138,7 +138,6 @@ class CaseStats:
     cpu_times: list = field(default_factory=list)  # the CPU time (cpu_kind) of the ok repeats
     thread_times: list = field(default_factory=list)  # solve_cpu_s of the ok repeats
     cpu_kind: str = "thread"  # "process" (solve_proc_cpu_s recorded) or "thread"
-    key_backend: str = ""  # the case's backend (its noise pool when it works off-thread)
     wall_median: float = math.nan  # median wall_time_s of the whole job (the time limit's)
     peak_rss_mb: float = math.nan  # median over the ok repeats
     batch: float = math.nan  # median calls per sample
@@ -297,7 +296,6 @@ def load_run(run_dir) -> Run:
                 cpu_times=cpu.dropna().tolist(),
                 thread_times=thread.dropna().tolist(),
                 cpu_kind=kind,
-                key_backend=str(key[3]),
                 wall_median=float(num["wall_time_s"][idx].median()),
                 peak_rss_mb=float(num["peak_rss_mb"][idx][okm].median()),
                 batch=float(num["batch"][idx][okm].median()),
@@ -451,11 +449,18 @@ def compare_cases(
     return out
 
 
-def timing_input(b: CaseStats, n: CaseStats, hist: dict | None = None, level: dict | None = None):
+def timing_input(
+    b: CaseStats,
+    n: CaseStats,
+    hist: dict | None = None,
+    level: dict | None = None,
+    backend: str = "",
+):
     """The timing gate's view of one case: (figure, noise.CaseTiming) or None when it is not
     timed in both runs. ``hist``: {figure: (σ, runs)} of its history; ``level``: {figure:
     (log level, m)}, the median of its last m nightlies up to the base run, on the base run's
-    scale (bench/history.py ``levels_for``), which then stands for the base run."""
+    scale (bench/history.py ``levels_for``), which then stands for the base run; ``backend``:
+    the case's, its noise pool when its solve works off-thread."""
     fig = b.timing_figure(n)
     if fig == "cpu" and not (b.cpu_times and n.cpu_times):
         fig = "wall"  # one side has no CPU time (a run folder from before the column)
@@ -476,7 +481,7 @@ def timing_input(b: CaseStats, n: CaseStats, hist: dict | None = None, level: di
     # pools its noise with its own backend's cases: measured, qpalm's cases moved with a
     # spread of 0.094 in log between two nightlies of unchanged code, the others' 0.022
     off = fig == "cpu" and min(b.thread_share(), n.thread_share()) < OFF_THREAD
-    group = f"off-thread {b.key_backend}" if off else ""
+    group = f"off-thread {backend}" if off else ""
     return fig, noise.CaseTiming(yb, yn, se_b, noise.median_se(tn), hs, hn, m, group)
 
 
@@ -725,7 +730,7 @@ def compare_runs(
             rate_changes[k] = [c for c in cs if c.kind in RATES]
             cs = [c for c in cs if c.kind not in RATES]
         changes += cs
-        ti = timing_input(b, n, history.get(k), levels.get(k))
+        ti = timing_input(b, n, history.get(k), levels.get(k), backend=k[3])
         if ti is not None and (k[0], k[1]) not in defs:
             figure[k], timed[k] = ti
     significant = judge_trials(tests)

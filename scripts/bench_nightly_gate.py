@@ -168,7 +168,7 @@ def replay(out: Path, base_id: str, new_id: str, factors) -> dict:
     hist = noise_for(out, base, new)
     timed = {}
     for k in sorted(set(base.cases) & set(new.cases)):
-        ti = timing_input(base.cases[k], new.cases[k], hist.get(k))
+        ti = timing_input(base.cases[k], new.cases[k], hist.get(k), backend=k[3])
         if ti is not None:
             timed[k] = ti[1]
     backends = sorted({k[3] for k in timed if k[3].split(":")[0] in ("direct", "qpsolvers")})
