@@ -392,6 +392,11 @@ class Family:
     # one line of what a resolved instance applies beyond its parameters (min_time: the
     # limits in force), printed by ``trajbench list instances``
     describe: Callable[[dict], str] | None = None
+    # the family's generator of held-out instances: ``generate(rng, robot) -> params``, one
+    # instance's parameters (every family parameter explicit, TOML-serialisable) drawn from
+    # the numpy Generator ``rng`` for ``robot`` (a robot name or definition); it raises
+    # ValueError with the reason when the robot cannot run the family
+    generate: Callable[[np.random.Generator, Any], dict] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.methods, dict):
