@@ -40,6 +40,7 @@ __all__ = [
     "TrajbenchError",
     "compare",
     "export_qp_testset",
+    "generate",
     "load",
     "reload_plugins",
     "run",
@@ -139,6 +140,28 @@ def run(
     if report:
         result.report()
     return result
+
+
+def generate(
+    family: str | Iterable[str] | None = None,
+    robot: str | dict | Iterable[str | dict] | None = None,
+    *,
+    count: int = 1,
+    seed: int = 0,
+    settings: dict | None = None,
+):
+    """Generated held-out instances, as ``trajbench generate`` draws them
+    (bench/generate.py): ``count`` per family × robot from ``seed`` (family: names, default
+    every family with a generator; robot: names or definitions, default the roster;
+    settings: parameter values set on every instance of the families that have them). The
+    :class:`bench.generate.GeneratedSet` it returns gives ``.toml()`` (a suite file),
+    ``.suite()`` (to run), ``.instances`` and ``.skipped`` (with the reasons)."""
+    from .generate import generate_set
+
+    robots = [robot] if isinstance(robot, (str, dict)) else robot
+    if robots is not None:
+        robots = [x for r in robots for x in (names(r) if isinstance(r, str) else [r])]
+    return generate_set(names(family), robots, count=count, seed=seed, settings=settings)
 
 
 def start(opts, argv: list[str]) -> Run:

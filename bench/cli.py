@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import re
 import sys
@@ -120,6 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--json", action="store_true", help="print JSON instead of Markdown")
     c.add_argument("--history", help="--out of the nightlies: take each case's noise from them")
     _add_export(sub)
+    _add_generate(sub)
     n = sub.add_parser(
         "nightly",
         help="run the nightly suite, compare with the last, report",
@@ -153,6 +153,58 @@ def _add_export(sub) -> None:
     e.add_argument(
         "--runtime-limit", type=float, default=1.0, help="qpbenchmark's time limit per QP, s"
     )
+
+
+def _add_generate(sub) -> None:
+    """``trajbench generate``: a TOML suite of generated held-out instances on stdout."""
+    g = sub.add_parser(
+        "generate",
+        help="write a TOML suite of seeded generated instances to stdout",
+        description="Draw COUNT instances per family and robot from each family's seeded "
+        "generator, each checked by the family's own validation, and write them as a TOML "
+        "suite of fully resolved instances (every parameter written out; trajbench run "
+        "--suite FILE runs it without the generator). Instance names are "
+        "family-robot-sSEED-INDEX; the same seed gives the same file. A robot a family "
+        "cannot run is skipped with one line on stderr.",
+    )
+    g.add_argument(
+        "--family", action="append", help="families (default: every one with a generator)"
+    )
+    g.add_argument(
+        "--robot",
+        action="append",
+        help="robot names, comma-separated (default: the roster, problems/robots/roster.py)",
+    )
+    g.add_argument("--count", type=int, default=1, help="instances per family and robot (1)")
+    g.add_argument("--seed", type=int, default=0, help="the set's seed (0)")
+    g.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a parameter value for every instance of the families that have it "
+        "(TOML syntax: targets=1000)",
+    )
+    g.add_argument("--name", default="generated", help="the suite's name (generated)")
+
+
+def cmd_generate(a, argv: list[str]) -> int:
+    """``generate``: :func:`bench.api.generate`; the TOML on stdout, skips on stderr."""
+    from .generate import generate_set, parse_setting
+
+    settings = dict(parse_setting(s) for s in a.set)
+    gs = generate_set(
+        _flat(a.family),
+        _flat(a.robot),
+        count=a.count,
+        seed=a.seed,
+        settings=settings,
+        command="trajbench " + " ".join(argv),
+    )
+    for s in gs.skipped:
+        print(f"trajbench: {s.line()}", file=sys.stderr)
+    sys.stdout.write(gs.toml(a.name))
+    return 0
 
 
 def cmd_export(a, argv: list[str]) -> int:
@@ -209,21 +261,9 @@ def _unrecognized(parser: argparse.ArgumentParser, cmd: str | None, extra: list[
 
 def _toml(v) -> str:
     """A parameter value as TOML (what a suite file would say)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return (
-            ("-inf" if v < 0 else "inf") if math.isinf(v) else "nan" if math.isnan(v) else repr(v)
-        )
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {_toml(x)}" for k, x in v.items() if x is not None) + " }"
-    raise TypeError(f"no TOML form for {v!r}")
+    from .generate import toml_value
+
+    return toml_value(v)
 
 
 def _list_instances(fams) -> None:
@@ -477,6 +517,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_compare(a)
         if a.cmd == "export":
             return cmd_export(a, argv)
+        if a.cmd == "generate":
+            return cmd_generate(a, argv)
         if a.cmd == "nightly":
             from .nightly import cmd_nightly
 

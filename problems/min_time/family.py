@@ -35,6 +35,7 @@ from problems.min_time.evaluate import (
     SOLVED_DOC,
     evaluate,
 )
+from problems.min_time.generate import generate
 from problems.min_time.instance import (
     INSTANCES,
     JERK_INSTANCES,
@@ -183,6 +184,7 @@ FAMILY = Family(
     instances=INSTANCES,
     suites=SUITES,
     validate=validate,
+    generate=generate,
     report="problems.min_time.report",
     primary=PRIMARY,
     solved_doc=SOLVED_DOC,

@@ -12,6 +12,7 @@ from bench.registry import Family, Method
 from bench.suites import QUICK_QP
 from problems.synthesis.evaluate import METRICS, evaluate
 from problems.synthesis.exact import prepare_exact
+from problems.synthesis.generate import generate
 from problems.synthesis.instance import INSTANCES, PARAMS, build, validate
 from problems.synthesis.least_squares import (
     QP_LS_PARAMS,
@@ -120,6 +121,7 @@ FAMILY = Family(
     instances=INSTANCES,
     suites=SUITES,
     validate=validate,
+    generate=generate,
     report="problems.synthesis.report",
     primary="structural_error_max_deg",
     solved_doc="the method solved the problem it poses, re-measured at the preset's tolerance ε: "

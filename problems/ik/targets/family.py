@@ -18,6 +18,7 @@ from bench.suites import QUICK_QP
 from problems.ik import codegen
 from problems.ik.targets import rtb_peer, tracik_peer
 from problems.ik.targets.evaluate import DETAIL, METRICS, evaluate
+from problems.ik.targets.generate import generate
 from problems.ik.targets.instance import (
     INSTANCES,
     PARAMS,
@@ -179,6 +180,7 @@ FAMILY = Family(
     instances=INSTANCES,
     suites=SUITES,
     validate=validate,
+    generate=generate,
     tables=(DETAIL,),
     report="problems.ik.targets.report",
     primary="success_rate",

@@ -11,6 +11,7 @@ described in :mod:`problems.ik.tracking.instance`.
 from bench.registry import Family, Method
 from bench.suites import QUICK_QP
 from problems.ik.tracking.evaluate import METRICS, evaluate
+from problems.ik.tracking.generate import generate
 from problems.ik.tracking.instance import INSTANCES, PARAMS, build, validate
 from problems.ik.tracking.inverses import (
     ADAPTIVE_PARAMS,
@@ -102,6 +103,7 @@ FAMILY = Family(
     instances=INSTANCES,
     suites=SUITES,
     validate=validate,
+    generate=generate,
     report="problems.ik.tracking.report",
     primary="qd_limit_ratio",
     solved_doc="the integrated state stayed finite and every step's q̇ solves the step problem "
