@@ -92,8 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--suite",
         default=None,
-        help="quick, nightly, all or a path to a .toml file (default: all when a filter "
-        "selects, else quick)",
+        help="quick, nightly, all, generated or a path to a .toml file (default: all when a "
+        "filter selects, else quick)",
     )
     _add_filters(r)
     r.add_argument("--executor", default="process", choices=["serial", "process", "dask"])
@@ -428,17 +428,32 @@ def cmd_list(a) -> int:
     elif a.what == "backends":
         _list_backends(a.all)
     elif a.what == "suites":
-        from .suites import builtin_suite
+        from .suites import NIGHTLY_GENERATED_REPEAT, builtin_suite
 
         for name in ("quick", "nightly"):
-            s = builtin_suite(name)
+            s = builtin_suite(name, generated=False)
             print(
                 f"{name}: {len(s.selections)} selections over "
                 f"{len({x.family for x in s.selections})} families, repeat {s.repeat}"
+                + (
+                    f" (and the generated suite's cases, repeat {NIGHTLY_GENERATED_REPEAT})"
+                    if name == "nightly"
+                    else ""
+                )
             )
         print(
             "all: every built-in instance × method × available backend (what the filters of "
             "run select from when --suite is not given)"
+        )
+        from problems.robots.roster import roster_names
+
+        from .generate import GENERATED_SEED, GENERATED_TIME
+
+        print(
+            f"generated: one generated instance (seed {GENERATED_SEED}) of every family with a "
+            f"generator on every roster robot that can run it ({len(roster_names())} robots), "
+            f"every method at its defaults on its default backend ({GENERATED_TIME}); the "
+            "nightly runs it too"
         )
         print("or a TOML file: trajbench run --suite my-suite.toml (see README)")
     elif a.what == "robots":

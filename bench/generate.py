@@ -1,8 +1,8 @@
 """Generated held-out instances (issue 24 §1): each family's seeded generator
 (``Family.generate``, ``problems/<family>/generate.py``) over a list of robots, turned into a
-suite of fully resolved instances — a :class:`bench.suites.Suite` to run, or the TOML text of
-one (``trajbench generate ... > suite.toml``), which ``trajbench run --suite suite.toml`` runs
-without the generator.
+suite of fully resolved instances: the TOML text of one (``trajbench generate ... >
+suite.toml``), which ``trajbench run --suite suite.toml`` runs without the generator, or the
+suite itself (:func:`bench.suites.generated_suite`, the built-in suite ``generated``).
 
 Seeds. Instance ``index`` of family F on robot R under ``seed`` S is drawn from its own
 stream, ``numpy.random.default_rng([S, index, draw, crc32(F), crc32(R)])``: it does not
@@ -31,7 +31,6 @@ from typing import Any
 import numpy as np
 
 from .registry import Family, InputError, families, get_family
-from .suites import Selection, Suite
 
 #: draws of one instance before it is left out (each checked by the family's validate)
 MAX_DRAWS = 10
@@ -40,6 +39,8 @@ MAX_DRAWS = 10
 #: nightly's cases are the same instances every night, so compare matches them; the seeds
 #: that develop or judge a method are others, README "Generated instances")
 GENERATED_SEED = 2024
+#: what the generated suite costs (measured: README "Generated instances")
+GENERATED_TIME = "about N min with --workers 2"
 
 
 @dataclass(frozen=True)
@@ -81,18 +82,17 @@ class GeneratedSet:
     skipped: list[Skip] = field(default_factory=list)
     command: str = ""
 
-    def suite(self, name: str = "generated", repeat: int = 1, timeout: float = 600.0) -> Suite:
-        """The set as a suite: every family's every method at its defaults, each on its
-        default backend, on every instance of that family."""
-        user = {(g.family, g.name): g.params for g in self.instances}
-        return Suite(name, self.selections(), repeat=repeat, user_instances=user, timeout=timeout)
-
-    def selections(self) -> list[Selection]:
+    def selections(self) -> list[dict]:
+        """Per family and default backend, the ``[[case]]`` of the set: every method of the
+        family at its defaults, on its default backend only, on every instance drawn."""
         out = []
         for fam_name in dict.fromkeys(g.family for g in self.instances):
             names = [g.name for g in self.instances if g.family == fam_name]
             for backend, methods in _default_backend_groups(get_family(fam_name)).items():
-                out.append(Selection(fam_name, names, methods, [backend]))
+                out.append(
+                    {"family": fam_name, "instances": names, "methods": methods,
+                     "backends": [backend]}
+                )  # fmt: skip
         return out
 
     def toml(self, name: str = "generated") -> str:
@@ -123,10 +123,7 @@ class GeneratedSet:
                 v = v["name"] if isinstance(v, dict) and k == "robot" else v
                 lines.append(f"{k} = {toml_value(v)}")
         for sel in self.selections():
-            lines += ["", "[[case]]", f"family = {toml_value(sel.family)}"]
-            lines.append(f"instances = {toml_value(sel.instances)}")
-            lines.append(f"methods = {toml_value(sel.methods)}")
-            lines.append(f"backends = {toml_value(sel.backends)}")
+            lines += ["", "[[case]]"] + [f"{k} = {toml_value(v)}" for k, v in sel.items()]
         return "\n".join(lines) + "\n"
 
 
@@ -317,8 +314,8 @@ def _refuse_empty(out: GeneratedSet, fams: list[Family], named: bool) -> None:
             )
 
 
-def generated_suite(name: str = "generated", repeat: int = 1, timeout: float = 600.0) -> Suite:
-    """The built-in suite ``generated``: :data:`GENERATED_SEED`, one instance of every family
-    with a generator on every roster robot that can run it, every method at its defaults."""
-    gs = generate_set(seed=GENERATED_SEED, count=1)
-    return gs.suite(name, repeat=repeat, timeout=timeout)
+def generated_set() -> GeneratedSet:
+    """The set of the built-in suite ``generated`` (and the nightly's generated share):
+    :data:`GENERATED_SEED`, one instance of every family with a generator on every roster
+    robot that can run it."""
+    return generate_set(seed=GENERATED_SEED, count=1, command="the built-in suite generated")

@@ -32,7 +32,7 @@ from .registry import (
 )
 from .settings import PRESETS
 
-BUILTIN = ("quick", "nightly", "all")
+BUILTIN = ("quick", "nightly", "all", "generated")
 #: The quick suite's QP backends for every family's ``qp`` method: one solver through its own
 #: API, one through qpsolvers, one casadi conic plugin (the three paths a QP can take).
 QUICK_QP = ["direct:daqp", "qpsolvers:proxqp", "casadi:qpoases"]
@@ -83,9 +83,14 @@ class Filters:
         return " ".join(parts)
 
 
-def builtin_suite(name: str, flt: Filters | None = None) -> Suite:
-    """``quick`` and ``nightly`` as the families declare them; ``all``: every built-in
-    instance × method × available backend at the settings ``flt`` names (default: default)."""
+def builtin_suite(name: str, flt: Filters | None = None, generated: bool = True) -> Suite:
+    """``quick`` and ``nightly`` as the families declare them (the nightly with the generated
+    set too, :data:`NIGHTLY_GENERATED_REPEAT` repeats, unless ``generated`` is false: its
+    instances are drawn, which takes a while); ``all``: every built-in instance × method ×
+    available backend at the settings ``flt`` names (default: default); ``generated``:
+    :func:`generated_suite`."""
+    if name == "generated":
+        return generated_suite()
     sels: list[Selection] = []
     for fam in families().values():
         if name == "all":
@@ -110,6 +115,13 @@ def builtin_suite(name: str, flt: Filters | None = None) -> Suite:
                     s.get("repeat"),
                 )
             )
+    user: dict[tuple[str, str], dict] = {}
+    if name == "nightly" and generated:  # the same instances every night (bench/generate.py)
+        gen = generated_suite()
+        for sel in gen.selections:
+            sel.repeat = NIGHTLY_GENERATED_REPEAT
+        sels += gen.selections
+        user = gen.user_instances
     # the nightly's limit keeps one pathological solver from eating the night; a timed-out case
     # is not repeated (bench/runner.py)
     return Suite(
@@ -117,7 +129,38 @@ def builtin_suite(name: str, flt: Filters | None = None) -> Suite:
         sels,
         repeat=5 if name == "nightly" else 1,
         timeout=60.0 if name == "nightly" else 600.0,
+        user_instances=user,
     )
+
+
+#: repeats of the generated set's cases in the nightly (each family's built-in share has its own)
+NIGHTLY_GENERATED_REPEAT = 3
+_GENERATED: Suite | None = None
+
+
+def generated_suite() -> Suite:
+    """The built-in suite ``generated`` (bench/generate.py ``generated_set``: a fixed seed, one
+    instance of every family on every roster robot that can run it, every method at its
+    defaults on its default backend); drawn once per process."""
+    global _GENERATED
+    if _GENERATED is None:
+        from .generate import generated_set
+
+        _GENERATED = suite_of(generated_set(), "generated")
+    return Suite(
+        _GENERATED.name,
+        [Selection(**vars(s)) for s in _GENERATED.selections],
+        user_instances=dict(_GENERATED.user_instances),
+    )
+
+
+def suite_of(gs, name: str, repeat: int = 1, timeout: float = 600.0) -> Suite:
+    """A :class:`bench.generate.GeneratedSet` as a suite (the cases its TOML would hold)."""
+    sels = [
+        Selection(c["family"], c["instances"], c["methods"], c["backends"]) for c in gs.selections()
+    ]
+    user = {(g.family, g.name): g.params for g in gs.instances}
+    return Suite(name, sels, repeat=repeat, user_instances=user, timeout=timeout)
 
 
 def load_suite(name_or_file: str | None, flt: Filters | None = None) -> Suite:
@@ -469,7 +512,7 @@ def _empty_message(suite: Suite, flt: Filters) -> str:
     elsewhere = []
     for other in ("quick", "nightly"):
         if other != suite.name:
-            n = _cases(_picks(builtin_suite(other, flt), flt))
+            n = _cases(_picks(builtin_suite(other, flt, generated=False), flt))
             if n:
                 elsewhere.append(f"--suite {other} holds {n} such case{'s' * (n != 1)}")
     n_all = _cases(_picks(builtin_suite("all", flt), flt))
