@@ -83,3 +83,23 @@ def state_from(r, u, v, a) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     qd = (np.asarray(v[: r.n]) - 0.5) * 2 * r.qd_max
     qdd = (np.asarray(a[: r.n]) - 0.5) * 10
     return q_from(r, u), qd, qdd
+
+
+def method_with(method: str, **params) -> str:
+    """A method spec with ``params`` added: ``method_with("convex", gridpoints=200)`` is
+    ``convex(gridpoints=200)``, ``method_with("lm(k=1)", x=2)`` is ``lm(k=1,x=2)``."""
+    if not params:
+        return method
+    extra = ",".join(f"{k}={v}" for k, v in params.items())
+    return f"{method[:-1]},{extra})" if method.endswith(")") else f"{method}({extra})"
+
+
+def with_grid(family: str, method: str, gridpoints: int | None) -> str:
+    """``method`` with ``gridpoints=N`` when it declares that parameter (a method's own
+    discretisation, min_time), else unchanged."""
+    from bench.registry import get_family
+
+    m = get_family(family).methods[method.split("(")[0].strip()]
+    if gridpoints is None or not any(p.name == "gridpoints" for p in m.params):
+        return method
+    return method_with(method, gridpoints=gridpoints)

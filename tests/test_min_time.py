@@ -23,12 +23,15 @@ from problems.min_time.trajectory import (
     cycloidal,
     poly345,
 )
+from tests.helpers import with_grid
 
 FAM = "min_time"
 
 
-def row(instance, method, backend=None, **over):
-    return run_inline(FAM, instance, method, backend=backend, overrides=over or None).row
+def row(instance, method, backend=None, gridpoints=None, **over):
+    """One case in-process; ``gridpoints`` is the method's parameter (its discretisation)."""
+    spec = with_grid(FAM, method, gridpoints)
+    return run_inline(FAM, instance, spec, backend=backend, overrides=over or None).row
 
 
 # ---------------------------------------------------------------- primitives (seed §5.2–§5.5)
@@ -135,11 +138,7 @@ def test_collocation_close_to_toppra():
 
 @pytest.mark.parametrize(
     "instance",
-    [
-        i
-        for i in mt.INSTANCES
-        if not i.startswith("panda_grid") and "infeasible" not in i and i not in mt.JERK_INSTANCES
-    ],
+    [i for i in mt.INSTANCES if "infeasible" not in i and i not in mt.JERK_INSTANCES],
 )
 def test_baselines_never_faster_than_toppra(instance):
     t = row(instance, "toppra")

@@ -14,12 +14,15 @@ from bench.case import run_inline
 from bench.registry import Ctx, get_family, resolve_method
 from problems.min_time import instance as mt
 from problems.robots import load_robot
+from tests.helpers import with_grid
 
 FAM = "min_time"
 
 
-def row(instance, method, backend=None, **over):
-    return run_inline(FAM, instance, method, backend=backend, overrides=over or None).row
+def row(instance, method, backend=None, gridpoints=None, **over):
+    """One case in-process; ``gridpoints`` is the method's parameter (its discretisation)."""
+    spec = with_grid(FAM, method, gridpoints)
+    return run_inline(FAM, instance, spec, backend=backend, overrides=over or None).row
 
 
 def ctx_for(instance, method, backend=None, **over):
@@ -68,7 +71,7 @@ def test_drake_torque_excess_at_the_final_grid_point_is_caught():
     final point's: decelerating into the end, the re-sampled torque exceeds the limit (by 1 %
     at N = 200 on planar2r_spline), and the suite's check says so."""
     pytest.importorskip("pydrake")
-    d = row("planar2r_spline", "drake_toppra")
+    d = row("planar2r_spline", "drake_toppra", gridpoints=200)
     assert d["status"] == "ok" and not d["solved"]
     assert d["torque_violation"] > 5e-3 and "torque_violation" in d["message"]
 

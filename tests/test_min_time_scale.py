@@ -19,13 +19,16 @@ from problems.min_time import socp
 from problems.min_time.checks import check_trajectory
 from problems.min_time.path_data import path_coefficients, second_order_rows, time_scale
 from problems.min_time.reference import known_optimum, rest_to_rest_time
+from tests.helpers import method_with, with_grid
 
 FAM = "min_time"
 NOCG = "collocation(codegen=false)"
 
 
-def row(instance, method, backend=None, **over):
-    return run_inline(FAM, instance, method, backend=backend, overrides=over or None).row
+def row(instance, method, backend=None, gridpoints=None, **over):
+    """One case in-process; ``gridpoints`` is the method's parameter (its discretisation)."""
+    spec = with_grid(FAM, method, gridpoints)
+    return run_inline(FAM, instance, spec, backend=backend, overrides=over or None).row
 
 
 def build(instance, **over):
@@ -107,8 +110,8 @@ def test_known_optima_of_toppra_problems():
 
 @pytest.mark.parametrize("instance", ["panda_accel", "planar2r_spline", "ur5_line"])
 def test_socp_row_pruning_keeps_the_optimum(instance):
-    inst = build(instance, gridpoints=300)
-    s = inst.grid
+    inst = build(instance)
+    s = np.linspace(0.0, 1.0, 300)
     rows = second_order_rows(inst, path_coefficients(inst, s))
     B = time_scale(rows)
     full = socp.two_point_rows(rows, s, B, prune=False, loose_vmax=np.inf)
@@ -124,7 +127,7 @@ def test_socp_row_pruning_keeps_the_optimum(instance):
     assert T[1] == pytest.approx(T[0], rel=1e-7)
 
 
-@pytest.mark.parametrize("instance", ["ur5_line", "panda_grid200"])
+@pytest.mark.parametrize("instance", ["ur5_line", "panda_spline"])
 def test_convex_backends_match_toppra_on_the_same_grid(instance):
     t = row(instance, "toppra", gridpoints=200)
     for be in ("direct:clarabel-socp", "direct:ecos-socp", "casadi:ipopt"):
@@ -182,7 +185,6 @@ def test_raw_toppra_is_wrong_on_small_joint_3_and_normalised_toppra_right():
 @pytest.mark.parametrize("instance", ["panda_line_accel", "planar2r_spline", "ur5_line"])
 def test_same_answer_at_every_scale(instance):
     over = {"torque_scale": 0.0} if mt.INSTANCES[instance].get("torque_scale") else {}
-    over["gridpoints"] = 200
     for method, be, rel in (
         ("toppra", None, 1e-6),
         ("convex", "direct:clarabel-socp", 1e-6),
@@ -192,7 +194,7 @@ def test_same_answer_at_every_scale(instance):
     ):
         T = []
         for sc in (1.0, 1e-3, 1e-6):
-            r = row(instance, method, be, scale=sc, **over)
+            r = row(instance, method, be, gridpoints=200, scale=sc, **over)
             assert r["status"] == "ok" and r["solved"], (method, sc, r["message"])
             T.append(r["duration_s"])
         assert max(T) / min(T) - 1 < rel, (method, T)
@@ -280,9 +282,9 @@ def test_jerk_limited_spline_every_successful_method_passes_the_checks():
         assert not rows[m]["meets_task"] and "task not judged" in rows[m]["message"], m
     assert rows[NOCG]["gap_vs_best_pct"] < -20.0
     # the suite's jerk check against an independent one, on the collocation trajectory
-    params = fam.resolve_params(dict(mt.INSTANCES["panda_spline_jerk"], gridpoints=300), "t")
+    params = fam.resolve_params(dict(mt.INSTANCES["panda_spline_jerk"]), "t")
     inst = mt.build(params)
-    m, mp, _ = resolve_method(fam, NOCG)
+    m, mp, _ = resolve_method(fam, method_with(NOCG, gridpoints=300))
     out = m.prepare(Ctx(fam, "t", inst, params, m, mp, "casadi:ipopt", "default"))()
     jk = _independent_jerk(out, out.duration)
     assert np.max(jk / inst.qddd_max) <= 1 + 2e-3
@@ -302,7 +304,6 @@ def test_poly345_and_cycloidal_scale_exactly_to_a_jerk_limit():
             velocity_scale=0.0,
             torque_scale=0.0,
             jerk_limit=J,
-            gridpoints=100,
         )
         T = (peak * 0.4 / J) ** (1 / 3)
         assert r["solved"] and r["duration_s"] == pytest.approx(T, rel=1e-12), r["message"]
@@ -315,7 +316,6 @@ def test_poly345_and_cycloidal_scale_exactly_to_a_jerk_limit():
             "velocity_scale": 0.0,
             "torque_scale": 0.0,
             "jerk_limit": J,
-            "gridpoints": 100,
         },
         "t",
     )
@@ -350,7 +350,9 @@ def test_collocation_puts_back_rows_it_left_out_when_violated(monkeypatch):
     from problems.min_time import collocation_nlp as mc
 
     orig = mc.binding_rows
-    monkeypatch.setattr(mc, "binding_rows", lambda inst, src=None: dict(orig(inst, src), tau=()))
+    monkeypatch.setattr(
+        mc, "binding_rows", lambda inst, grid, src=None: dict(orig(inst, grid, src), tau=())
+    )
     r = row("ur5_line", NOCG, gridpoints=150)
     ref = row("ur5_line", "toppra", gridpoints=150)
     assert r["status"] == "ok" and r["success"], r["message"]

@@ -67,8 +67,8 @@ backends = ["numpy", "direct:daqp", "casadi:ipopt"]
 
 [[case]]
 family = "min_time"
-instances = ["single_joint_trapezoid", "panda_grid50", "panda_grid100"]
-methods = ["toppra", "cycloidal"]
+instances = ["single_joint_trapezoid", "panda_spline"]
+methods = ["toppra(gridpoints=50)", "toppra(gridpoints=100)", "cycloidal"]
 
 [[case]]
 family = "testqp"

@@ -21,12 +21,27 @@ import numpy as np
 from bench.registry import Ctx, Param
 from problems import codegen as cg
 from problems.min_time import collocation_nlp as mc
-from problems.min_time.instance import MinTimeInstance, MinTimeOutput, on_path, toppra_problem
+from problems.min_time.instance import (
+    MinTimeInstance,
+    MinTimeOutput,
+    grid_param,
+    method_grid,
+    on_path,
+    toppra_problem,
+)
 from problems.min_time.path_domain import convex_rows
 from problems.min_time.scaled import scaled_duration
 from problems.min_time.trajectory import ConstAccelTimeLaw, IntegratorTimeLaw, ScaledTimeLaw
 
+#: the collocation's default number of time nodes
+NODES = 200
+
 PARAMS = (
+    grid_param(
+        NODES,
+        "number of time nodes K (node k at the path point of the uniform grid's k-th point "
+        "in the guess); the NLP and its compiled code grow with K",
+    ),
     Param(
         "warm_start",
         "str",
@@ -51,11 +66,12 @@ MAX_SOLVES = 4  # 1 + re-solves with rows added back
 
 def prepare_collocation(ctx: Ctx) -> Callable[[], MinTimeOutput]:
     inst: MinTimeInstance = ctx.instance
-    K = len(inst.grid)
     mp = ctx.method_params
+    grid = method_grid(inst, mp.get("gridpoints", NODES))
+    K = len(grid)
     warm = mp.get("warm_start", "none") == "path"
     codegen = bool(mp.get("codegen", True)) and cg.probe()[0]
-    _, _, tp = convex_rows(inst, inst.grid)
+    _, _, tp = convex_rows(inst, grid)
     cache = inst.__dict__.setdefault("_colloc_cache", {})
     # with a jerk limit the toppra profile (piecewise-constant s̈) is no jerk-feasible start:
     # Ipopt's warm-start options then cost iterations (measured: 130 against 47), so only
@@ -64,10 +80,10 @@ def prepare_collocation(ctx: Ctx) -> Callable[[], MinTimeOutput]:
 
     def make(select, compiled: bool) -> mc.CollocationNLP:
         return mc.CollocationNLP(
-            inst, K, select, ctx.backend, ctx.settings, ctx.time_limit, compiled, ipopt
+            inst, grid, select, ctx.backend, ctx.settings, ctx.time_limit, compiled, ipopt
         )
 
-    select = mc.binding_rows(inst, tp.sources)
+    select = mc.binding_rows(inst, grid, tp.sources)
     key = (K, tuple(sorted(select.items())), ctx.backend, ctx.settings, codegen, warm)
     if key not in cache:
         cache[key] = make(select, codegen)
@@ -76,7 +92,7 @@ def prepare_collocation(ctx: Ctx) -> Callable[[], MinTimeOutput]:
     T0 = T0 if st == "ok" and math.isfinite(T0) and T0 > 0 else 1.0
     x_base = nlp.guess_from_law(ScaledTimeLaw("poly345", T0))
     second_order = any(x is not None for x in (inst.qd_max, inst.qdd_max, inst.tau_max))
-    prob = toppra_problem(inst, inst.grid, "toppra:seidel") if warm and second_order else None
+    prob = toppra_problem(inst, grid, "toppra:seidel") if warm and second_order else None
 
     def solve():
         x0 = x_base

@@ -54,14 +54,14 @@ class CollocationResult:
 KINDS = ("vel", "acc", "tau", "jerk")
 
 
-def binding_rows(inst, tp_sources=None) -> dict[str, tuple[int, ...]]:
+def binding_rows(inst, grid, tp_sources=None) -> dict[str, tuple[int, ...]]:
     """The joints whose rows the time-domain NLP carries, per kind: for velocity the joints
     that set the velocity bound somewhere on the grid (argmin_j q̇max_j/|q'_j|), for
     acceleration and torque those whose rows survive the path-domain pruning somewhere
     (``tp_sources``, problems/min_time/socp.py), every joint for jerk.  The rest are checked
     on the solution (:meth:`CollocationNLP.violated`) and added back if violated."""
     n = inst.n
-    co = path_coefficients(inst, inst.grid)
+    co = path_coefficients(inst, grid)
     sel = {k: () for k in KINDS}
     if inst.qd_max is not None:
         with np.errstate(divide="ignore"):
@@ -85,7 +85,7 @@ class CollocationNLP:
     def __init__(
         self,
         inst,
-        K: int,
+        grid: np.ndarray,
         select: dict | None = None,
         backend: str = "casadi:ipopt",
         settings: str = "default",
@@ -98,12 +98,15 @@ class CollocationNLP:
         from bench.backends.nlp import nlp_backend
 
         t_build = perf_counter_ns()
+        K = len(grid)
         self.inst, self.K = inst, K
         self.order = 3 if inst.qddd_max is not None else 2
-        rows = second_order_rows(inst, path_coefficients(inst, inst.grid))
+        rows = second_order_rows(inst, path_coefficients(inst, grid))
         self.T0 = T0 = 1.0 / math.sqrt(time_scale(rows))
         self.straight = straight = bool(inst.straight)
-        self.select = sel = {k: tuple(v) for k, v in (select or binding_rows(inst)).items()}
+        self.select = sel = {
+            k: tuple(v) for k, v in (select or binding_rows(inst, grid)).items()
+        }
         qd, qdd, qddd, tau = inst.qd_max, inst.qdd_max, inst.qddd_max, inst.tau_max
         # ---------------- per-interval function F(τ̃, z_k, z_{k+1}, u_k) -> rows
         nz = self.order  # (s, ṽ[, ã])

@@ -11,10 +11,12 @@ suite re-samples it at 1 ms, recomputes τ with the numeric RNEA (pinocchio) and
 Methods: ``toppra`` (TOPP-RA), ``convex`` (the path-domain problem of Verscheure et al. 2009,
 NLP or SOCP), ``collocation`` (time-domain transcription, free final time; with a jerk limit a
 triple integrator), and the seed's normal forms ``poly345`` / ``cycloidal`` scaled to the
-smallest feasible T — one module each. ``gap_vs_best_pct`` is measured against the best
-verified duration (the closed-form optimum where one exists, else a high-resolution toppra
-solve, max(4000, 2 × gridpoints) points, that passes the suite's checks); the verdicts are
-defined in problems/min_time/evaluate.py.
+smallest feasible T — one module each. A method's discretisation is its own parameter
+(``gridpoints``: 1000 path grid points for toppra, convex and drake_toppra, 200 time nodes for
+collocation), never the instance's. ``gap_vs_best_pct`` is measured against the best verified
+duration (the closed-form optimum where one exists, else a high-resolution toppra solve, 4000
+points, that passes the suite's checks); the verdicts are defined in
+problems/min_time/evaluate.py.
 """
 
 from bench.backends import toppra_backend
@@ -37,6 +39,7 @@ from problems.min_time.evaluate import (
 )
 from problems.min_time.generate import generate
 from problems.min_time.instance import (
+    GRID_SWEEP,
     INSTANCES,
     JERK_INSTANCES,
     PARAMS,
@@ -63,9 +66,9 @@ METHODS = (
         name="convex",
         prepare=prepare_convex,
         backends=("casadi:ipopt",) + tuple(SOCP_BACKENDS),
-        default_backend="casadi:ipopt",
+        default_backend="direct:clarabel-socp",
         doc="path-domain convex problem in (a, b) (Verscheure 2009): "
-        "NLP on Ipopt or SOCP on a conic solver",
+        "SOCP on a conic solver (default Clarabel) or NLP on Ipopt",
         params=path_domain.PARAMS,
     ),
     Method(
@@ -114,6 +117,10 @@ _LINES = [
     for i, p in INSTANCES.items()
     if len(p.get("waypoints") or []) == 2 and not p.get("torque_scale")
 ]
+#: the grid study (method variants that differ in their grid only, on one instance)
+_GRID_STUDY = [
+    f"{m}(gridpoints={n})" for n in GRID_SWEEP for m in ("toppra", "convex", "drake_toppra")
+] + [f"collocation(gridpoints={n})" for n in GRID_SWEEP if n <= 500]
 SUITES = {
     "quick": [
         {"instances": _SMALL + ["panda_spline"], "methods": ["toppra", "poly345", "cycloidal"]},
@@ -132,12 +139,13 @@ SUITES = {
             "methods": ["toppra", "convex", "poly345", "cycloidal", "drake_toppra"],
             "repeat": 5,
         },
-        {  # issue 15's speed target: Clarabel's named tuning and its construction in setup
-            "instances": ["ur5_line", "panda_grid200", "panda_grid1000"],
+        {"instances": ["panda_spline"], "methods": _GRID_STUDY, "repeat": 3},
+        {  # what convex's defaults (tuning=fast, build=setup) save, on its default backend
+            "instances": ["ur5_line", "panda_spline"],
             "methods": [
-                "convex(tuning=fast)",
-                "convex(build=setup)",
-                "convex(tuning=fast,build=setup)",
+                "convex(tuning=default)",
+                "convex(build=solve)",
+                "convex(tuning=default,build=solve)",
             ],
             "backends": ["direct:clarabel-socp"],
             "repeat": 5,
@@ -158,9 +166,6 @@ SUITES = {
                 "planar2r_spline",
                 "planar2r_accel",
                 "planar2r_infeasible",
-                "panda_grid50",
-                "panda_grid100",
-                "panda_grid200",
                 "ur5_line",
             ]
             + list(JERK_INSTANCES)

@@ -42,7 +42,7 @@ class MinTimeInstance:
 
     robot: Robot
     path: NaturalSpline
-    grid: np.ndarray  # (N,) path parameter grid
+    grid: np.ndarray  # (DEFAULT_GRIDPOINTS,) the default path parameter grid
     qd_max: np.ndarray | None
     qdd_max: np.ndarray | None
     tau_max: np.ndarray | None
@@ -79,6 +79,24 @@ class MinTimeInstance:
         if math.isfinite(self.known_optimum):
             return self.known_optimum
         return math.nan if self.qddd_max is not None else self.ref_duration
+
+
+#: the path-domain methods' default grid (toppra, convex, drake_toppra: every limit imposed at
+#: N uniform points of s ∈ [0, 1]) — a method parameter (``gridpoints``), not the instance's
+DEFAULT_GRIDPOINTS = 1000
+#: the high-resolution toppra reference's grid (best_verified)
+REFERENCE_GRIDPOINTS = 4000
+
+
+def grid_param(default: int, what: str) -> Param:
+    """A method's ``gridpoints`` parameter (its discretisation of the path, or of time)."""
+    return Param("gridpoints", "int", default, what, min=3, max=100000)
+
+
+def method_grid(inst: MinTimeInstance, n: int) -> np.ndarray:
+    """The uniform grid of ``n`` points on s ∈ [0, 1] (the instance's own array when it has
+    that size, so grid-keyed caches are shared)."""
+    return inst.grid if n == len(inst.grid) else np.linspace(0.0, 1.0, n)
 
 
 PARAMS = (
@@ -126,14 +144,6 @@ PARAMS = (
         "Cartesian path: number of IK samples (the spline's waypoints)",
         min=3,
         max=10000,
-    ),
-    Param(
-        "gridpoints",
-        "int",
-        200,
-        "number of path grid points (toppra/convex/drake_toppra) or time nodes (collocation)",
-        min=3,
-        max=100000,
     ),
     Param(
         "velocity_scale",
@@ -425,7 +435,7 @@ def build(p: dict) -> MinTimeInstance:
     inst = MinTimeInstance(
         robot,
         path,
-        np.linspace(0.0, 1.0, p["gridpoints"]),
+        np.linspace(0.0, 1.0, DEFAULT_GRIDPOINTS),
         qd,
         qdd,
         tau,
@@ -447,7 +457,7 @@ def build(p: dict) -> MinTimeInstance:
         return inst
     # the reference: a high-resolution toppra solve (normalised), checked by the suite's own
     # re-sampled checks, and the maximum-velocity curve
-    nref = max(4000, 2 * p["gridpoints"])
+    nref = REFERENCE_GRIDPOINTS
     prob = toppra_problem(inst, np.linspace(0.0, 1.0, nref), "toppra:seidel")
     res = prob.solve()
     inst.ref_gridpoints = nref
@@ -591,7 +601,6 @@ INSTANCES: dict[str, dict] = {
         waypoints=[[-1.0, 0.5], [1.5, 0.5]],
         velocity_scale=0.75,
         acceleration_limit=2.0,
-        gridpoints=1000,
     ),
     "planar2r_spline": dict(robot="planar2r", waypoints=PLANAR_PATH, torque_scale=0.8),
     "planar2r_accel": dict(
@@ -599,7 +608,7 @@ INSTANCES: dict[str, dict] = {
     ),
     # arm held horizontal at the start (gravity loads ≈ 19.6 / 4.9 N·m) with 3 N·m limits
     "planar2r_infeasible": dict(
-        robot="planar2r", waypoints=[[0.0, 0.0], [0.6, -0.3]], torque_scale=0.1, gridpoints=100
+        robot="planar2r", waypoints=[[0.0, 0.0], [0.6, -0.3]], torque_scale=0.1
     ),
     # acceleration limits only, straight joint-space line (3-4-5 is +20.1 %, seed 5.4)
     "panda_line_accel": dict(
@@ -607,7 +616,6 @@ INSTANCES: dict[str, dict] = {
         velocity_scale=0.0,
         acceleration_limit=PANDA_ACC,
         waypoints=[_panda_path()[0], _panda_path()[2]],
-        gridpoints=1000,
     ),
     "panda_spline": dict(robot="panda", waypoints=_panda_path(), torque_scale=0.4),
     "panda_accel": dict(
@@ -624,14 +632,13 @@ INSTANCES: dict[str, dict] = {
     "puma560_spline": dict(robot="puma560", waypoints=PUMA_PATH, torque_scale=0.5),
     "ur5_accel": dict(robot="ur5", waypoints=UR5_PATH, torque_scale=0.3, acceleration_limit=10.0),
 }
+#: the grid sizes of the nightly's grid study (every grid method on panda_spline)
 GRID_SWEEP = (50, 100, 200, 500, 1000, 2000)
-for _n in GRID_SWEEP:
-    INSTANCES[f"panda_grid{_n}"] = dict(INSTANCES["panda_spline"], gridpoints=_n)
 
 # a UR5 straight joint path with the URDF's velocity and torque limits (issue 15's target;
 # Drake's Toppra and toppra reach 0.43725 s on it)
 UR5_LINE = [[0.3, -1.6, 1.2, -0.5, 0.8, 0.2], [1.5, -0.7, 0.4, 0.6, -0.4, 1.1]]
-INSTANCES["ur5_line"] = dict(robot="ur5", waypoints=UR5_LINE, torque_scale=1.0, gridpoints=1000)
+INSTANCES["ur5_line"] = dict(robot="ur5", waypoints=UR5_LINE, torque_scale=1.0)
 
 # jerk-limited instances (straight lines: the 1-D s-curve is the exact optimum; a curve)
 PANDA_JERK = [375.0, 187.5, 250.0, 312.5, 375.0, 500.0, 500.0]  # Franka's published ÷ 20
@@ -641,17 +648,15 @@ JERK_INSTANCES = {
         waypoints=[_panda_path()[0], _panda_path()[2]],
         acceleration_limit=PANDA_ACC,
         jerk_limit=PANDA_JERK,
-        gridpoints=1000,
     ),
     "ur5_line_jerk": dict(
-        robot="ur5", waypoints=UR5_LINE, acceleration_limit=10.0, jerk_limit=60.0, gridpoints=1000
+        robot="ur5", waypoints=UR5_LINE, acceleration_limit=10.0, jerk_limit=60.0
     ),
     "panda_spline_jerk": dict(
         robot="panda",
         waypoints=_panda_path(),
         acceleration_limit=PANDA_ACC,
         jerk_limit=PANDA_JERK,
-        gridpoints=400,
     ),
 }
 INSTANCES.update(JERK_INSTANCES)
@@ -714,7 +719,7 @@ ROBUSTNESS_INSTANCES = {
     ),
 }
 for _v in ROBUSTNESS_INSTANCES.values():
-    _v.update(robot="planar3r", gridpoints=1001)
+    _v.update(robot="planar3r")
 INSTANCES.update(ROBUSTNESS_INSTANCES)
 
 # Every built-in instance states every limit it applies (issue 19 §2): what it does not

@@ -23,29 +23,39 @@ import numpy as np
 from bench.backends.nlp import nlp_backend
 from bench.registry import Ctx, Param
 from bench.settings import solver_options
-from problems.min_time import socp
-from problems.min_time.instance import MinTimeInstance, MinTimeOutput, cannot_honour, on_path
+from problems.min_time import socp, toppra_method
+from problems.min_time.instance import (
+    DEFAULT_GRIDPOINTS,
+    MinTimeInstance,
+    MinTimeOutput,
+    cannot_honour,
+    method_grid,
+    on_path,
+)
 from problems.min_time.path_data import path_coefficients, second_order_rows, time_scale
 from problems.min_time.trajectory import ConstAccelTimeLaw
 
 SOCP_BACKENDS = {"direct:clarabel-socp": "clarabel", "direct:ecos-socp": "ecos"}
 
 PARAMS = (
+    toppra_method.GRID,
     Param(
         "tuning",
         "str",
-        "default",
-        "Clarabel only: 'default' (the solver's own settings under the preset) or 'fast' "
-        "(iterative refinement of the KKT solves off; the preset's tolerances unchanged)",
+        "fast",
+        "Clarabel only: 'fast' (default: iterative refinement of the KKT solves off; the "
+        "preset's tolerances unchanged, the same durations on every built-in instance) or "
+        "'default' (the solver's own settings under the preset)",
         choices=tuple(socp.CLARABEL_TUNINGS),
     ),
     Param(
         "build",
         "str",
-        "solve",
+        "setup",
         "Clarabel only: where the solver object is constructed (equilibration, presolve, "
-        "symbolic factorisation): 'solve' (inside the timed solve) or 'setup' (in prepare, "
-        "reused by every solve() call: the timed region is its iterations only)",
+        "symbolic factorisation): 'setup' (default: in prepare, as toppra evaluates its "
+        "constraints there, reused by every solve() call: the timed region is its iterations "
+        "only) or 'solve' (inside the timed solve)",
         choices=("solve", "setup"),
     ),
 )
@@ -79,7 +89,7 @@ def prepare_convex(ctx: Ctx) -> Callable[[], MinTimeOutput]:
     skip = cannot_honour(inst, "convex")
     if skip:
         return skip
-    s = inst.grid
+    s = method_grid(inst, ctx.method_params.get("gridpoints", DEFAULT_GRIDPOINTS))
     _, B, tp = convex_rows(inst, s)
     if ctx.backend in SOCP_BACKENDS:
         return _prepare_socp(ctx, inst, s, B, tp)
@@ -157,10 +167,9 @@ def _prepare_socp(ctx: Ctx, inst: MinTimeInstance, s, B, tp) -> Callable[[], Min
     solver = SOCP_BACKENDS[ctx.backend]
     opts = solver_options(solver, ctx.settings, ctx.time_limit)
     mp = ctx.method_params
-    tuning, build = mp.get("tuning", "default"), mp.get("build", "solve")
-    if solver != "clarabel" and (tuning != "default" or build != "solve"):
-        msg = f"convex: tuning={tuning} / build={build} apply to Clarabel only, not {solver}"
-        return lambda: MinTimeOutput("skipped", "", msg)
+    tuning, build = mp.get("tuning", "fast"), mp.get("build", "setup")
+    if solver != "clarabel":  # Clarabel's options: ECOS has neither
+        tuning, build = "default", "solve"
     opts = {**opts, **socp.CLARABEL_TUNINGS[tuning]} if solver == "clarabel" else opts
     run = socp.SOLVERS[solver]
     if build == "setup":  # constructed once here; each solve() restarts it from scratch

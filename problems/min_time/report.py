@@ -3,13 +3,15 @@ re-measured limit excesses including jerk, the solver's own time), each method's
 beside toppra's on the same instance with what each timed region holds, Drake's TOPP-RA beside
 toppra, the phase plane (s, ṡ) with the maximum-velocity curve, torque and speed over their
 limits along the motion, and duration and solve time over each grid-refinement sweep
-(instances that differ in ``gridpoints`` only, read from run.json's recorded parameters).
+(method variants that differ in ``gridpoints`` only, read from the metric column).
 
 Drawn with the report's kit (``ctx``: report/section.py); imports no solver and nothing of
 the family's code.
 """
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 
@@ -223,28 +225,37 @@ def _phase_plane(ctx, multi: bool) -> list:
     ]
 
 
+def _without_grid(method: str) -> str:
+    """A method label without its ``gridpoints=N`` (``toppra(gridpoints=50)`` -> ``toppra``)."""
+    m = re.sub(r"gridpoints=\d+,?", "", method).replace(",)", ")")
+    return m.removesuffix("()")
+
+
 def _grid_sweeps(ctx, multi: bool) -> list:
-    """Duration and solve time against the grid size, over each sweep of instances."""
+    """Duration and solve time against the grid size, per instance and method run at two grid
+    sizes or more (method variants that differ in ``gridpoints`` only: the metric column
+    ``gridpoints`` says what each case used)."""
     df = ctx.df
-    duration = ctx.metric("duration_s")
-    sweeps = ctx.sweep("gridpoints", ctx.instances(df, 1000))
-    if not sweeps:
+    duration, grid = ctx.metric("duration_s"), ctx.metric("gridpoints")
+    if grid not in df:
         return []
-    fig, (a1, a2) = ctx.plt.subplots(1, 2, figsize=(11, 4))
+    d = df.assign(_base=df["method"].map(_without_grid), _grid=df[grid], _dur=df[duration])
+    keys = ["instance", "_base", "backend", "settings"]
+    d = d[d.groupby(keys)["_grid"].transform("nunique") >= 2]
+    if d.empty:
+        return []
+    cm = ctx.case_medians(d, ["_grid", "_dur", "_base"])
+    several = cm["instance"].nunique() > 1
     curves = []
-    for g in sweeps:
-        grid_of = {inst: n for n, inst in g}
-        d = df[df["instance"].isin(list(grid_of))]
-        d = d.assign(_grid=d["instance"].map(grid_of), _dur=d[duration])
-        cm = ctx.case_medians(d, ["_grid", "_dur"])
-        for (m, b, s), h in cm.groupby(["method", "backend", "settings"]):
-            h = h.sort_values("_grid")
-            lab = (
-                ctx.label(m, b, multi)
-                + (f" · {g[0][1]}…" if len(sweeps) > 1 else "")
-                + (f" · {s}" if s != "default" else "")
-            )
-            curves.append((lab, h))
+    for (inst, m, b, s), h in cm.groupby(["instance", "_base", "backend", "settings"], sort=False):
+        h = h.sort_values("_grid")
+        lab = (
+            ctx.label(m, b, multi)
+            + (f" · {inst}" if several else "")
+            + (f" · {s}" if s != "default" else "")
+        )
+        curves.append((lab, h))
+    fig, (a1, a2) = ctx.plt.subplots(1, 2, figsize=(11, 4))
     # at most MAX_CURVES curves a reader tells apart: the fastest ones by median solve time
     curves.sort(key=lambda c: float(np.nanmedian(c[1]["_solve"])))
     left = curves[MAX_CURVES:]
@@ -266,14 +277,14 @@ def _grid_sweeps(ctx, multi: bool) -> list:
         if left
         else ""
     )
-    names = ", ".join("`" + "`, `".join(i for _, i in g) + "`" for g in sweeps)
+    names = ", ".join(f"`{i}`" for i in dict.fromkeys(cm["instance"]))
     return [
         ctx.figure(
             fig,
             "grid",
             "Duration found (left) and solve time (right, perf_counter_ns, median over "
-            "repeats) against the number of grid points N, per method and backend, over the "
-            f"instances that differ in their grid only ({names}); unsuccessful runs are drawn "
-            f"too (see the table for their status){more}.",
+            "repeats) against the number of grid points N (the method parameter gridpoints: "
+            "path grid points, or collocation's time nodes), per method and backend, on "
+            f"{names}; unsuccessful runs are drawn too (see the table for their status){more}.",
         )
     ]

@@ -389,9 +389,10 @@ class ConicResult:
 
 
 #: named Clarabel tunings of the convex method (parameter ``tuning``, recorded in the method
-#: label; a preset's tolerances are never changed by them). ``fast``: no iterative refinement
-#: of the KKT solves (measured: the refinement is 30–50 % of Clarabel's time on these
-#: problems; durations unchanged to 1e-9).
+#: label; a preset's tolerances are never changed by them). ``fast`` (the convex method's
+#: default): no iterative refinement of the KKT solves (measured: the refinement is 30–50 %
+#: of Clarabel's time on these problems; durations unchanged to 3e-9 on every built-in
+#: instance, scripts/bench_convex_defaults.py).
 CLARABEL_TUNINGS: dict[str, dict] = {"default": {}, "fast": {"iterative_refinement_enable": False}}
 
 

@@ -13,15 +13,27 @@ import numpy as np
 from bench.backends import toppra_backend
 from bench.registry import Ctx, Param
 from problems.min_time.instance import (
+    DEFAULT_GRIDPOINTS,
     MinTimeInstance,
     MinTimeOutput,
     cannot_honour,
+    grid_param,
+    method_grid,
     toppra_problem,
 )
 
 TOPPRA_BACKENDS = tuple(f"toppra:{w}" for w in toppra_backend.WRAPPERS)
 
+#: the grid parameter of the path-domain methods (toppra, convex)
+GRID = grid_param(
+    DEFAULT_GRIDPOINTS,
+    "number of uniform path grid points (every limit imposed at N points of s ∈ [0, 1]; a "
+    "count on the normalised path, the same on every instance: within 0.3 % of the "
+    "4000-point optimum on the generated paths, README)",
+)
+
 PARAMS = (
+    GRID,
     Param(
         "normalise",
         "bool",
@@ -37,7 +49,9 @@ def prepare_toppra(ctx: Ctx) -> Callable[[], MinTimeOutput]:
     skip = cannot_honour(inst, "toppra")
     if skip:
         return skip
-    prob = toppra_problem(inst, inst.grid, ctx.backend, ctx.method_params.get("normalise", True))
+    mp = ctx.method_params
+    grid = method_grid(inst, mp.get("gridpoints", DEFAULT_GRIDPOINTS))
+    prob = toppra_problem(inst, grid, ctx.backend, mp.get("normalise", True))
 
     def solve():
         r = prob.solve()

@@ -14,6 +14,7 @@ from bench.registry import QP_TIMES, Ctx, Metric, Outcome
 from bench.verdicts import preset_tolerance
 from problems.ik.common import chiaverini_damping, nakamura_damping
 from problems.ik.tracking.instance import IkTrackingInstance, IkTrackingOutput
+from problems.ik.tracking.inverses import scales
 from problems.kinematics import error_norms, manipulability, pose_error
 
 METRICS = (
@@ -44,8 +45,8 @@ class Along:
     u: np.ndarray  # (K, m)
 
 
-def errors_along(inst: IkTrackingInstance, Q: np.ndarray) -> Along:
-    """:class:`Along` for every sample of Q."""
+def errors_along(inst: IkTrackingInstance, Q: np.ndarray, gain: float) -> Along:
+    """:class:`Along` for every sample of Q (``gain``: the method's G, 1/s)."""
     r = inst.robot
     K, rows = len(Q), inst.rows
     ep, er, sig, pa = np.zeros(K), np.zeros(K), np.zeros(K), np.zeros((K, 3))
@@ -58,7 +59,7 @@ def errors_along(inst: IkTrackingInstance, Q: np.ndarray) -> Along:
         sig[k] = np.linalg.svd(Js[k], compute_uv=False)[-1]
         pa[k] = T[:3, 3]
         vel[:3] = inst.v[k]
-        us[k] = vel[rows] + inst.gain * pose_error(T, inst.p[k], inst.R)[rows]
+        us[k] = vel[rows] + gain * pose_error(T, inst.p[k], inst.R)[rows]
     return Along(ep, er, sig, pa, Js, us)
 
 
@@ -77,15 +78,16 @@ def _damping(ctx: Ctx, a: Along) -> np.ndarray:
     the QP, the schedule's value from σ_min(J) (Chiaverini) or w(J) (Nakamura) for the
     adaptive DLS."""
     name, mp = ctx.method.name, ctx.method_params
+    sc = scales(ctx.instance, mp)  # the parameters in the instance's units
     K = len(a.J)
     if name == "jacobian_inverse":
         return np.zeros(K)
     if name in ("dls", "qp"):
-        return np.full(K, mp["k"] ** 2)
+        return np.full(K, sc.k**2)
     if mp["schedule"] == "chiaverini":
-        return np.array([chiaverini_damping(s, mp["sigma0"], mp["lam_max"]) ** 2 for s in a.sig])
+        return np.array([chiaverini_damping(s, sc.sigma0, sc.lam_max) ** 2 for s in a.sig])
     w = [manipulability(J) for J in a.J]
-    return np.array([nakamura_damping(x, mp["w0"], mp["lam_max"]) ** 2 for x in w])
+    return np.array([nakamura_damping(x, sc.w0, sc.lam_max) ** 2 for x in w])
 
 
 def step_verdict(ctx: Ctx, a: Along, qd: np.ndarray, eps: float, qp_failures: int) -> StepVerdict:
@@ -111,7 +113,7 @@ def step_verdict(ctx: Ctx, a: Along, qd: np.ndarray, eps: float, qp_failures: in
     JtJ = np.einsum("kji,kjl->kil", J, J) + lam[:, None, None] * np.eye(n)
     Jtu = np.einsum("kji,kj->ki", J, u)
     if ctx.method.name == "qp":
-        k = ctx.method_params["k"]
+        k = scales(ctx.instance, ctx.method_params).k
         res = _qp_steps(J, u, JtJ, Jtu, k, ctx.instance.robot.qd_max, x, eps)
     else:
         direct = (lam == 0.0) if J.shape[1] == n else np.zeros(K, bool)
@@ -172,7 +174,7 @@ def evaluate(ctx: Ctx, out: IkTrackingOutput) -> Outcome:
         Q = out.q[:-1] if len(out.q) > 1 else out.q
     else:
         Q = out.q
-    a = errors_along(inst, Q)
+    a = errors_along(inst, Q, scales(inst, ctx.method_params).gain)
     ep, er, sig, pa = a.ep, a.er, a.sig, a.pa
     qd = out.qd[: len(Q)]
     absqd = np.abs(qd)

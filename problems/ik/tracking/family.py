@@ -16,6 +16,7 @@ from problems.ik.tracking.instance import INSTANCES, PARAMS, build, validate
 from problems.ik.tracking.inverses import (
     ADAPTIVE_PARAMS,
     DLS_PARAMS,
+    GAIN,
     prepare_dls,
     prepare_dls_adaptive,
     prepare_jacobian_inverse,
@@ -27,6 +28,7 @@ METHODS = (
         name="jacobian_inverse",
         prepare=prepare_jacobian_inverse,
         doc="eq. 5.15: q̇ = J⁻¹(ẋ_d + Ge) (J⁺ when J is not square)",
+        params=(GAIN,),
     ),
     Method(
         name="dls",

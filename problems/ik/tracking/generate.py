@@ -152,7 +152,9 @@ def generate(rng: np.random.Generator, robot: str | dict) -> dict:
         )
     rows = list(PLANAR_POSE) if r.planar else list(range(6))
     length = float(rng.uniform(0.2, 0.4)) * r.reach
-    duration = float(rng.uniform(1.5, 3.0))
+    dt = next(p.default for p in PARAMS if p.name == "dt")
+    # an even number of steps: the samples hit fk(q_s) exactly, at the middle or the end
+    duration = 2 * round(float(rng.uniform(1.5, 3.0)) / (2 * dt)) * dt
     best = None
     for _ in range(ATTEMPTS):
         best = _line(r, rows, singular_configuration(r, rows, rng), length, rng)
@@ -170,6 +172,7 @@ def generate(rng: np.random.Generator, robot: str | dict) -> dict:
         path="line",
         speed=length / duration,
         duration=duration,
+        dt=dt,
         tol_pos=0.01 * r.reach,
         tol_rot=0.01,
         start_q=[float(x) for x in q0],

@@ -54,7 +54,6 @@ PARAMS = (
     Param("speed", "float", 0.25, "tool speed along the line (m/s)", min=1e-6),
     Param("dt", "float", 1e-3, "Euler time step (s)", min=1e-6, max=1.0),
     Param("duration", "float", 4.0, "duration (s); the line length is speed × duration", min=1e-6),
-    Param("gain", "float", 20.0, "closed-loop gain G (1/s, eq. 5.15)", min=0.0),
     Param("tol_pos", "float", 0.01, "success: max position error (m)", min=0.0),
     Param("tol_rot", "float", 0.01, "success: max orientation error (rad)", min=0.0),
     Param("start_q", "list[float]", None, "line: start configuration (default the q_nominal)"),
@@ -109,9 +108,19 @@ class IkTrackingInstance:
     R: np.ndarray  # (3, 3) fixed desired orientation
     q0: np.ndarray
     dt: float
-    gain: float
     tol_pos: float
     tol_rot: float
+
+    @property
+    def speed(self) -> float:
+        """The tool's speed along the path (m/s)."""
+        return float(np.linalg.norm(self.v[0]))
+
+    @property
+    def length_unit(self) -> float:
+        """ℓ = 100 × tol_pos (m; 1 m at the built-in instances' 1 cm): the length the methods'
+        damping parameters are given in (problems/ik/tracking/inverses.py)."""
+        return 100.0 * self.tol_pos
 
 
 @dataclass
@@ -201,7 +210,7 @@ def build(p: dict) -> IkTrackingInstance:
         T0[:3, :3], T0[:3, 3] = Rd, P[0]
         q0 = _local_ik(r, T0, seed, rows)
     V = np.broadcast_to(v * d, P.shape).copy()
-    return IkTrackingInstance(r, rows, t, P, V, Rd, q0, dt, p["gain"], p["tol_pos"], p["tol_rot"])
+    return IkTrackingInstance(r, rows, t, P, V, Rd, q0, dt, p["tol_pos"], p["tol_rot"])
 
 
 INSTANCES = {

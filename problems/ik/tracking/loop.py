@@ -17,10 +17,11 @@ from problems.kinematics import fk_jacobian_function, pose_error
 Inverse = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
-def closed_loop(inst: IkTrackingInstance, inverse: Inverse) -> IkTrackingOutput:
-    """Closed-loop IK (5.15/5.16) with ``q̇ = inverse(J, u, q)``; stops at a non-finite q."""
+def closed_loop(inst: IkTrackingInstance, inverse: Inverse, G: float) -> IkTrackingOutput:
+    """Closed-loop IK (5.15/5.16) with ``q̇ = inverse(J, u, q)`` and gain ``G`` (1/s); stops
+    at a non-finite q."""
     fkj = fk_jacobian_function(inst.robot.model)
-    rows, G, dt, Rd = inst.rows, inst.gain, inst.dt, inst.R
+    rows, dt, Rd = inst.rows, inst.dt, inst.R
     T_, n = len(inst.t), inst.robot.n
     Q = np.zeros((T_, n))
     QD = np.zeros((T_, n))

@@ -9,18 +9,20 @@ import numpy as np
 
 from bench.backends import make_qp
 from bench.backends.qp import QP
-from bench.registry import Ctx, Param
+from bench.registry import Ctx
 from problems.ik.tracking.instance import IkTrackingOutput
+from problems.ik.tracking.inverses import DLS_PARAMS, scales
 from problems.ik.tracking.loop import closed_loop
 
-QP_PARAMS = (Param("k", "float", 0.05, "damping factor k", min=0.0),)
+QP_PARAMS = DLS_PARAMS  # the DLS objective's gain and damping (k in units of ℓ)
 
 
 def prepare_qp(ctx: Ctx) -> Callable[[], IkTrackingOutput]:
     """The backend object (setup); ``solve`` runs the closed loop with one QP per step."""
     inst = ctx.instance
     backend = make_qp(ctx.backend, ctx.settings, ctx.time_limit)
-    k2 = ctx.method_params["k"] ** 2
+    sc = scales(inst, ctx.method_params)
+    k2 = sc.k**2
     qdm = inst.robot.qd_max
     eye = np.eye(inst.robot.n)
     acc = {"solver": 0.0, "call": 0.0, "fail": 0}
@@ -45,7 +47,7 @@ def prepare_qp(ctx: Ctx) -> Callable[[], IkTrackingOutput]:
     def solve():
         acc.update(solver=0.0, call=0.0, fail=0)
         prev["x"] = None
-        out = closed_loop(inst, inv)
+        out = closed_loop(inst, inv, sc.gain)
         out.qp_solver_time_s, out.qp_call_time_s, out.qp_failures = (
             acc["solver"],
             acc["call"],
