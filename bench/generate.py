@@ -236,6 +236,7 @@ def generate_set(
             )
     else:
         fams = [f for f in families().values() if f.generate is not None]
+    without = [f.name for f in families().values() if f.generate is None and not family]
     settings = dict(settings or {})
     _check_settings(fams, settings)
     if robot:
@@ -245,6 +246,9 @@ def generate_set(
 
         robots = [r.name for r in roster()]
     out = GeneratedSet(seed, count, command=command)
+    out.skipped += [
+        Skip(f, "", "the family has no generator (problems/<family>/generate.py)") for f in without
+    ]
     for fam in fams:
         over = {k: v for k, v in settings.items() if any(p.name == k for p in fam.params)}
         for rb in robots if _takes_robot(fam) else [None]:

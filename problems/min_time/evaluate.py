@@ -59,6 +59,11 @@ METRICS = (
 PRIMARY = "gap_vs_best_pct"
 GRID_GAP_PCT = 0.1  # path-domain methods and ruckig vs the reference of the same problem
 COLLOC_GAP_PCT = 1.0  # collocation (its own discretisation) vs the continuous reference
+#: a case that meets the task with a larger gap to the best verified duration says why
+#: (issue 24: "within 0.5 % of the best verified duration, or its miss is labelled")
+LABEL_GAP_PCT = 0.5
+#: the start of that label in the message (report/CSV readers find it by this)
+GAP_LABEL = "gap above"
 SHAPE_EPS = 5e-3  # baselines: (1 − SHAPE_EPS) T must fail the check
 PATH_DOMAIN = ("toppra", "convex", "drake_toppra")
 BASELINES = ("poly345", "cycloidal")
@@ -201,6 +206,24 @@ def _solved(ctx: Ctx, inst: MinTimeInstance, T: float) -> tuple[bool, float, str
     return ok, math.nan, why
 
 
+def _gap_label(ctx: Ctx, inst: MinTimeInstance, gap: float, own: float) -> str:
+    """Why a case that meets the task is more than LABEL_GAP_PCT from the best verified
+    duration: its own discretisation, when it is within its tolerance of the optimum of that
+    discretisation (the path grid's, or collocation's continuous reference) — else unknown."""
+    N = method_gridpoints(ctx)
+    head = f"{GAP_LABEL} {LABEL_GAP_PCT:g} %: {gap:.3g} %"
+    if ctx.method.name in PATH_DOMAIN:
+        ref, _ = grid_reference(inst, ctx.method_params.get("discretisation", "interpolation"), N)
+        if math.isfinite(own) and abs(own) <= GRID_GAP_PCT:
+            above = _pct(ref, best_verified(inst)[0])
+            return (
+                f"{head}, its grid resolution (N = {N}: that grid's optimum is {above:.3g} % above)"
+            )
+    elif ctx.method.name == "collocation" and math.isfinite(own):
+        return f"{head}, its time nodes (K = {N}; {own:.3g} % from the continuous reference)"
+    return f"{head} (reason unknown: {own:.3g} % from the method's own reference)"
+
+
 # ---------------------------------------------------------------- evaluate
 
 
@@ -269,6 +292,8 @@ def evaluate(ctx: Ctx, out: MinTimeOutput) -> Outcome:
                 f"task not judged: the only verified duration is a baseline's ({best_src}, an "
                 "upper bound on the optimum), no optimum-grade reference"
             )
+        elif meets and gap > LABEL_GAP_PCT:
+            notes.append(_gap_label(ctx, inst, gap, metrics["gap_vs_ref_pct"]))
         elif not meets:
             notes.append(
                 f"task not met: gap {gap:.3g} % to the best verified duration ({best_src}) > "

@@ -94,6 +94,7 @@ def section(ctx) -> list:
             df=df,
         )
     ]
+    out += _gap_labels(ctx)
     out += _drake_summary(ctx, df)
     multi = ctx.multi_backend(ctx.df)
     out += _phase_plane(ctx, multi)
@@ -113,6 +114,38 @@ def section(ctx) -> list:
     )
     out += _grid_sweeps(ctx, multi)
     return out
+
+
+#: the start of evaluate's label of a case that meets the task more than 0.5 % from the best
+#: verified duration (problems/min_time/evaluate.py GAP_LABEL; kept here as text: a report
+#: section imports nothing of the family)
+GAP_LABEL = "gap above"
+
+
+def _gap_labels(ctx) -> list:
+    """The cases that meet the task further than 0.5 % from the best verified duration, each
+    with evaluate's reason (its grid resolution, collocation's time nodes)."""
+    d = ctx.df
+    if "message" not in d or "meets_task" not in d:
+        return []
+    msg = d["message"].fillna("").astype(str)
+    hit = d[d["meets_task"].astype(bool) & msg.str.contains(GAP_LABEL, regex=False)]
+    if hit.empty:
+        return []
+    rows = []
+    for _, r in hit.drop_duplicates(["instance", "method", "backend", "settings"]).iterrows():
+        why = next(p for p in str(r["message"]).split("; ") if p.startswith(GAP_LABEL))
+        rows.append([r["instance"], r["method"], r["backend"], why])
+    return [
+        ctx.table(
+            ["instance", "method", "backend", "gap to the best verified duration, and why"],
+            rows,
+            "Cases that meet the task (verdict meets_task) more than 0.5 % from the best "
+            "verified duration, with the reason the suite finds: the method solved its own "
+            "discretisation (its grid resolution, or collocation's time nodes) within its "
+            "tolerance, and that discretisation's optimum is itself that far above.",
+        )
+    ]
 
 
 def _with_toppra_columns(ctx):

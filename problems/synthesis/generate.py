@@ -1,9 +1,12 @@
 """The generator of held-out ``synthesis`` instances (issue 24 §1): a function-generation task
 a designer could ask — a target function of the suite's table (problems/synthesis/fourbar.py
-``FUNCTIONS``) over a random part of its classic range, mapped to random input and output
-ranges, with a random number of precision points and a structural-error tolerance of
-0.5°–5° (log-uniform). Three points are placed at Chebyshev spacing (the exact synthesis,
-seed 4.65), more uniformly or at Chebyshev spacing. A task whose synthesis matrix is
+``FUNCTIONS``) over a random part (≥ 40 %) of its classic range, mapped to an input range
+starting at 15°–75° and spanning 60°–120° and an output range starting at 90°–180° and
+spanning 60°–120° (around the classic 45° + 90° and 135° + 90°), with 3–200 precision points
+(log-uniform above 3) and a structural-error tolerance of 0.5°–5° (log-uniform). About half
+of such tasks are met by some method at their tolerance (measured: 17 of 30, seed 101).
+Three points are placed at Chebyshev spacing (the exact synthesis, seed 4.65), more
+uniformly or at Chebyshev spacing. A task whose synthesis matrix is
 (nearly) singular is drawn again. The family has no robot: ``robot`` is not used."""
 
 from __future__ import annotations
@@ -30,11 +33,8 @@ def _task(rng: np.random.Generator) -> dict:
     return {
         "function": name,
         "x_range": [float(a), float(a + w)],
-        "psi_range_deg": [float(rng.uniform(0.0, 180.0)), float(rng.uniform(40.0, 120.0))],
-        "phi_range_deg": [
-            float(rng.uniform(0.0, 180.0)),
-            float(rng.choice([-1.0, 1.0]) * rng.uniform(40.0, 120.0)),
-        ],
+        "psi_range_deg": [float(rng.uniform(15.0, 75.0)), float(rng.uniform(60.0, 120.0))],
+        "phi_range_deg": [float(rng.uniform(90.0, 180.0)), float(rng.uniform(60.0, 120.0))],
         "points": m,
         "spacing": spacing,
         "tolerance_deg": float(math.exp(rng.uniform(math.log(0.5), math.log(5.0)))),
