@@ -72,9 +72,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     suite = out / f"coverage-s{a.seed}.toml"
     suite.write_text(gs.toml(f"coverage-s{a.seed}"))
-    run = api.run(
-        str(suite), workers=a.workers, out=out, run_id=f"cov-s{a.seed}", rerun=False
-    )
+    run = api.run(str(suite), workers=a.workers, out=out, run_id=f"cov-s{a.seed}", rerun=False)
     pd.set_option("display.width", 200)
     _table(run.path, skipped)
 
