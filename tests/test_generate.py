@@ -190,3 +190,29 @@ def test_suite_listed(capsys):
     out = capsys.readouterr().out
     line = next(x for x in out.splitlines() if x.startswith("generated:"))
     assert f"seed {GENERATED_SEED}" in line
+
+
+def test_generated_suite_and_the_nightlys_share(monkeypatch):
+    """The built-in suite ``generated`` is the fixed-seed set; the nightly runs the same cases
+    (its repeat), beside its built-in selections (a small set stands in for the roster's)."""
+    import bench.generate as bg
+    import bench.suites as bs
+
+    calls = []
+
+    def small_set():
+        calls.append(1)
+        return generate_set(["synthesis", "min_time"], ["planar2r"], seed=GENERATED_SEED)
+
+    monkeypatch.setattr(bg, "generated_set", small_set)
+    monkeypatch.setattr(bs, "_GENERATED", None)
+    gen = bs.load_suite("generated")
+    names = {n for _, n in gen.user_instances}
+    assert names == {f"synthesis-s{GENERATED_SEED}-0", f"min_time-planar2r-s{GENERATED_SEED}-0"}
+    night = bs.builtin_suite("nightly")
+    mine = [s for s in night.selections if set(s.instances) <= names]
+    assert mine and all(s.repeat == bs.NIGHTLY_GENERATED_REPEAT for s in mine)
+    assert night.user_instances == gen.user_instances
+    assert {s.family for s in night.selections} > {s.family for s in mine}  # and the built-ins
+    assert len(calls) == 1  # drawn once per process
+    assert not bs.builtin_suite("nightly", generated=False).user_instances
