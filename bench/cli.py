@@ -322,20 +322,22 @@ def _list_robots(available: bool) -> None:
             "--available; your own: a [[robot]] table, README)"
         )
         return
-    from problems.robots.definitions import erd_robot
+    from problems.robots.definitions import erd_robot, erd_version
     from problems.robots.erd import erd_urdfs
 
     from .backends.base import quiet_output
 
     entries = {e.name: e for e in erd_urdfs().values()}
     builtin = set(list_robots())
+    root = erd_robots_dir()
     print(
-        f'\n# example-robot-data ({len(entries)} URDFs): robot = "NAME" (the chain below, limits '
-        'from the URDF), or a [[robot]] table with example_robot_data = "NAME" and base/tool '
-        "links; * = a built-in robot has this name (robot = NAME is the built-in one)"
+        f"\n# example-robot-data {erd_version()}: {len(entries)} URDFs under {root}{os.sep}\n"
+        '# robot = "NAME" runs the chain below (base → tool: the arm up to its flange or tool '
+        "link, a gripper's joints held still; limits from the URDF), or a [[robot]] table with "
+        'example_robot_data = "NAME" and your own base/tool links; * = a built-in robot has '
+        "this name (robot = NAME is the built-in one)"
     )
     print(f"{'name':28s} {'joints':>6s}  {'chain (base → tool)':46s} dyn  file")
-    root = erd_robots_dir()
     for e in entries.values():
         star = "*" if builtin & {e.name, *e.aliases} else ""
         also = f" (also: {', '.join(e.aliases)})" if e.aliases else ""
@@ -343,13 +345,13 @@ def _list_robots(available: bool) -> None:
             with quiet_output():
                 r = erd_robot(e.name)
         except ValueError as ex:
-            why = " ".join(str(ex).replace(root + os.sep, "").split())
-            print(f"{e.name + star:28s} {'-':>6s}  not usable as is: {why}")
+            why = " ".join(str(ex).split()).removeprefix(f"robot '{e.name}': ")
+            print(f"{e.name + star:28s} {'-':>6s}  cannot load: {why}")
             continue
-        chain = r.source.split(", chain ")[-1].split(" (")[0]
+        chain = f"{r.urdf.base} → {r.urdf.tool}"
         print(
             f"{e.name + star:28s} {r.n:6d}  {chain:46s} {'yes' if r.has_dynamics else 'no ':3s}  "
-            f"{e.relpath}{also}"
+            f"{e.path}{also}"
         )
 
 

@@ -103,7 +103,8 @@ def test_continuous_joints_become_revolute_joints_with_two_turns():
     data = full.createData()
     assert r.n == 6 and "continuous" in r.limits_source
     assert r.q_min[0] == pytest.approx(-2 * math.pi) and r.q_max[0] == pytest.approx(2 * math.pi)
-    tool = full.getFrameId("j2s6s200_link_6")
+    assert r.urdf.tool == "j2s6s200_end_effector"  # fixed to link 6: the default chain's end
+    tool = full.getFrameId("j2s6s200_end_effector")
     for q, _, _ in _states(r, 10):
         qf = np.concatenate(
             [
@@ -142,7 +143,7 @@ def test_a_definition_is_canonical_idempotent_and_pins_its_file(tmp_path):
     d = robot_definition({"name": "arm", "urdf": "arm.urdf"}, tmp_path)
     assert d["urdf"] == str(tmp_path / "arm.urdf")
     assert d["sha256"] == hashlib.sha256(UR10.read_bytes()).hexdigest()
-    assert (d["base"], d["tool"]) == ("world", "wrist_3_link")  # root, last joint's child
+    assert (d["base"], d["tool"]) == ("world", "tool0")  # root, the tool link of the flange
     assert robot_definition(d) == d
     (tmp_path / "arm.urdf").write_text(UR10.read_text().replace('velocity="2.16"', 'velocity="2"'))
     with pytest.raises(ValueError, match="has changed"):

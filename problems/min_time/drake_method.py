@@ -29,9 +29,9 @@ A robot with neither a URDF nor a DH table cannot be run (status skipped, with t
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
-import os
 import re
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
@@ -40,6 +40,7 @@ import numpy as np
 
 from bench.registry import Ctx, Param
 from problems.min_time.instance import MinTimeInstance, MinTimeOutput, cannot_honour, on_path
+from problems.robots.urdf import UrdfSource, rpy_of
 
 PINNED = "1.51.1"
 DISCRETISATIONS = ("interpolation", "collocation")
@@ -63,12 +64,6 @@ PARAMS = (
     ),
 )
 
-#: URDF files of the catalog's URDF robots (problems/robots/catalog.py loads the same ones)
-CATALOG_URDF = {
-    "panda": ("panda_description", "urdf", "panda.urdf"),
-    "ur5": ("ur_description", "urdf", "ur5_robot.urdf"),
-}
-
 
 def probe() -> tuple[bool, str, str]:
     """(available, version, reason) of the ``drake`` backend (pydrake importable, not imported)."""
@@ -83,53 +78,143 @@ def probe() -> tuple[bool, str, str]:
         return True, "drake", ""
 
 
-def robot_urdf(robot) -> str | None:
-    """Path of the URDF a robot's model comes from (None for a DH robot or when unknown)."""
-    for attr in ("urdf_path", "urdf"):
-        p = getattr(robot, attr, None)
-        if isinstance(p, str) and os.path.isfile(p):
-            return p
-    if getattr(robot, "dh", None) is None and robot.name in CATALOG_URDF:
-        from problems.robots.urdf import erd_robots_dir
-
-        return os.path.join(erd_robots_dir(), *CATALOG_URDF[robot.name])
-    return None
+def robot_urdf(robot) -> UrdfSource | None:
+    """The URDF a robot's model was read from, with the suite's base and tool links and the
+    joints it holds (None for a DH robot, or a plugin robot that names no URDF)."""
+    return getattr(robot, "urdf", None)
 
 
-def _urdf_for_drake(xml: str, keep: set[str]) -> tuple[str, str | None]:
-    """(URDF text, root link to weld or None): geometry stripped, every movable joint not in
-    ``keep`` made fixed."""
-    xml = re.sub(r"<(visual|collision)\b.*?</\1>", "", xml, flags=re.S)
-    root = ET.fromstring(xml)
-    children = set()
+def _floats(text: str | None) -> np.ndarray:
+    return np.array([float(v) for v in (text or "0 0 0").split()], float)
+
+
+def _origin(el) -> np.ndarray:
+    """4×4 of a joint's ``<origin xyz rpy>`` (URDF: R = Rz(y) Ry(p) Rx(r))."""
+    import pinocchio as pin
+
+    o = el.find("origin")
+    T = np.eye(4)
+    if o is not None:
+        T[:3, :3] = pin.rpy.rpyToMatrix(*_floats(o.get("rpy")))
+        T[:3, 3] = _floats(o.get("xyz"))
+    return T
+
+
+def _set_origin(el, T: np.ndarray) -> None:
+    o = el.find("origin")
+    if o is None:
+        o = ET.SubElement(el, "origin")
+    o.set("xyz", " ".join(repr(float(v)) for v in T[:3, 3]))
+    o.set("rpy", " ".join(repr(float(v)) for v in rpy_of(T[:3, :3])))
+
+
+def _held_motion(kind: str, axis: np.ndarray, x: float) -> np.ndarray:
+    """The joint's own motion at position x (a turn about / a slide along its axis)."""
+    import pinocchio as pin
+
+    T = np.eye(4)
+    a = axis / np.linalg.norm(axis)
+    if kind == "prismatic":
+        T[:3, 3] = a * x
+    else:
+        T[:3, :3] = pin.exp3(a * x)
+    return T
+
+
+def urdf_for_drake(text: str, src: UrdfSource) -> tuple[str, str, np.ndarray]:
+    """The URDF text Drake's Parser reads for a robot loaded from ``src``, its root link and
+    the root's pose in Drake's world (= the suite's base frame, 4×4).
+
+    ``<visual>``/``<collision>`` are stripped (their ``package://`` meshes would need a package
+    map), and ``<safety_controller>`` (Drake warns on each); every joint the suite holds still
+    (``src.locked``, off the chain: a gripper's, a head's) is made fixed at the position the
+    suite holds it at (its motion folded into its ``<origin>``); a ``<transmission>`` of such a
+    joint or of a joint the file does not have (talos_left_arm's of arm_left_1_joint) removed;
+    a root link named ``world`` (Drake's own world) is renamed ``urdf_world`` when the base is
+    not the root. Everything else, inertias and joint frames included, is the file's."""
+    text = re.sub(r"<(visual|collision)\b.*?</\1>", "", text, flags=re.DOTALL)
+    root = ET.fromstring(text)
+    held = dict(zip(src.locked, src.held))
     for j in root.findall("joint"):
-        children.add(j.find("child").get("link"))
-        if j.get("type") not in ("fixed", "floating", "planar") and j.get("name") not in keep:
+        for e in j.findall("safety_controller"):
+            j.remove(e)
+        name = j.get("name")
+        if name in held and j.get("type") in ("revolute", "continuous", "prismatic"):
+            if held[name]:
+                ax = j.find("axis")
+                axis = _floats(ax.get("xyz") if ax is not None else "1 0 0")
+                _set_origin(j, _origin(j) @ _held_motion(j.get("type"), axis, held[name]))
             j.set("type", "fixed")
-            for tag in ("limit", "mimic", "dynamics", "axis"):
+            for tag in ("limit", "mimic", "dynamics", "axis", "calibration"):
                 for e in j.findall(tag):
                     j.remove(e)
-        for e in j.findall("safety_controller"):  # unsupported by Drake (a warning each)
-            j.remove(e)
-    roots = [link.get("name") for link in root.findall("link") if link.get("name") not in children]
-    weld = roots[0] if roots and roots[0] != "world" else None
-    return ET.tostring(root, encoding="unicode"), weld
+    joints = {j.get("name") for j in root.findall("joint")}
+    for t in root.findall("transmission"):  # of a held joint, or of none (talos_left_arm's)
+        if any(jt.get("name") in held or jt.get("name") not in joints for jt in t.iter("joint")):
+            root.remove(t)
+    up = {j.find("child").get("link"): j for j in root.findall("joint")}
+    top = next(ln.get("name") for ln in root.findall("link") if ln.get("name") not in up)
+    X_rb = np.eye(4)  # the base's pose in the root's frame: the fixed joints root → base
+    link = src.base
+    while link != top:
+        X_rb = _origin(up[link]) @ X_rb
+        link = up[link].find("parent").get("link")
+    if top == "world" and src.base != top:
+        for e in root.iter():
+            if e.tag == "link" and e.get("name") == "world":
+                e.set("name", "urdf_world")
+            if e.tag in ("parent", "child") and e.get("link") == "world":
+                e.set("link", "urdf_world")
+        top = "urdf_world"
+    return ET.tostring(root, encoding="unicode"), top, np.linalg.inv(X_rb)
 
 
-def _plant_from_urdf(robot, path: str):
+def _plant_from_urdf(robot, src: UrdfSource):
+    """The plant of the robot's own URDF (:func:`urdf_for_drake`), its root welded so that
+    Drake's world is the suite's base frame, gravity the suite's (expressed in that frame)."""
+    from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import MultibodyPlant
 
-    names = [robot.model.names[i] for i in range(1, robot.model.njoints)]
-    with open(path) as f:
-        xml, weld = _urdf_for_drake(f.read(), set(names))
+    with open(src.path) as f:
+        text, top, X_wr = urdf_for_drake(f.read(), src)
     plant = MultibodyPlant(time_step=0.0)
-    Parser(plant).AddModelsFromString(xml, "urdf")
-    if weld is not None:
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(weld))
+    with _drake_warnings() as said:
+        Parser(plant).AddModelsFromString(text, "urdf")
+    bad = [w for w in said if "CouldBePhysicallyValid" in w]
+    notes = []
+    if bad:  # Drake's Parser replaces such an inertia (as it does for any of its users)
+        notes.append(
+            f"Drake's Parser replaced {len(bad)} link inertia(s) of the URDF that fail its "
+            "physical-validity test (triangle inequality): its dynamics differ from the file's"
+        )
+    if top != "world":
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(top), RigidTransform(X_wr))
     plant.mutable_gravity_field().set_gravity_vector(np.asarray(robot.model.gravity.linear, float))
     plant.Finalize()
-    return plant, names
+    return plant, list(robot.joint_names), notes
+
+
+@contextlib.contextmanager
+def _drake_warnings():
+    """The warnings Drake logs meanwhile (a list filled on exit), not printed."""
+    said: list[str] = []
+
+    class _Keep(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            said.append(record.getMessage())
+
+    log = logging.getLogger("drake")
+    level, propagate, h = log.level, log.propagate, _Keep()
+    log.addHandler(h)
+    log.setLevel(logging.WARNING)
+    log.propagate = False
+    try:
+        yield said
+    finally:
+        log.removeHandler(h)
+        log.setLevel(level)
+        log.propagate = propagate
 
 
 def _plant_from_dh(robot, min_mass: float = 1e-9):
@@ -189,10 +274,12 @@ class DrakePlant:
     position order (``perm[j]`` = Drake's index of the suite's joint j)."""
 
     def __init__(self, robot) -> None:
-        path = robot_urdf(robot)
-        if path is not None:
-            self.plant, names = _plant_from_urdf(robot, path)
-            self.source = f"URDF {os.path.basename(path)} (geometry stripped)"
+        self.notes: list[str] = []  # where Drake's model differs from the suite's
+        src = robot_urdf(robot)
+        if src is not None:
+            self.plant, names, self.notes = _plant_from_urdf(robot, src)
+            held = f"; held fixed: {', '.join(src.locked)}" if src.locked else ""
+            self.source = f"URDF {src.path}, {src.base} → {src.tool} (geometry stripped{held})"
         elif getattr(robot, "dh", None) is not None:
             self.plant, names = _plant_from_dh(robot)
             self.source = "plant built from the DH table"
@@ -296,6 +383,7 @@ def prepare_drake_toppra(ctx: Ctx) -> Callable[[], MinTimeOutput]:
         tp.AddJointTorqueLimit(-tau, tau, kind)
 
     keep = (path, dp)  # Toppra holds references to the path and the plant: keep them alive
+    note = "; ".join(dp.notes)
 
     def solve():
         assert keep
@@ -313,7 +401,7 @@ def prepare_drake_toppra(ctx: Ctx) -> Callable[[], MinTimeOutput]:
         return MinTimeOutput(
             "ok",
             "solved",
-            "",
+            note,
             float(law.duration),
             on_path(inst, law),
             np.column_stack([s, sd]),

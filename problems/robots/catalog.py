@@ -19,7 +19,7 @@ from functools import cache
 
 from problems.robots.dh import DHRow, DHTable, dh_to_model
 from problems.robots.robot import Robot
-from problems.robots.urdf import erd_robots_dir, joint_types_of, urdf_model
+from problems.robots.urdf import UrdfSource, erd_robots_dir, joint_types_of, urdf_model
 
 __all__ = ["PANDA_QDD_MAX", "list_robots", "load_catalog_robot"]
 
@@ -32,9 +32,18 @@ PANDA_QDD_MAX = (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)
 # ====================================================================== DH robots
 
 
+#: where a catalog robot's q_nominal comes from (checked well-conditioned: tests/test_robots.py)
+CATALOG_START = (
+    "the catalog's documented start (problems/robots/catalog.py), well-conditioned: c̃ at least "
+    "a quarter of the best the search of problems/robots/nominal.py finds"
+)
+
+
 def _dh_robot(name, table: DHTable, *, tool=None, **kw) -> Robot:
     model = dh_to_model(table, name, tool=tool)
-    return Robot(name, model, joint_types=table.joint_types, dh=table, **kw)
+    return Robot(
+        name, model, joint_types=table.joint_types, dh=table, q_nominal_source=CATALOG_START, **kw
+    )
 
 
 def _rod_rows(n: int, a: float = 1.0, m: float = 1.0, radius: float = 0.02) -> tuple[DHRow, ...]:
@@ -212,6 +221,8 @@ def _panda() -> Robot:
             "limits, not in the URDF)."
         ),
         qdd_max=PANDA_QDD_MAX,
+        q_nominal_source=CATALOG_START,
+        urdf=UrdfSource(path, "panda_link0", "panda_hand_tcp", lock, (0.0, 0.0)),
         description="Franka Emika Panda, 7R redundant; flange = panda_link7 frame, tool = "
                     "hand TCP (Tz(0.107) Rz(−π/4) Tz(0.1034)).",
     )  # fmt: skip
@@ -232,6 +243,8 @@ def _ur5() -> Robot:
             "all from the URDF (docs/references.md#robots): q ±2π (elbow ±π) rad; "
             "q̇ 3.15 (1–3), 3.2 (4–6) rad/s; τ 150 (1–3), 28 (4–6) N·m."
         ),
+        q_nominal_source=CATALOG_START,
+        urdf=UrdfSource(path, "base_link", "tool0"),  # world → base_link is the identity
         description="Universal Robots UR5, 6R; flange = wrist_3_link frame, tool = tool0.",
     )  # fmt: skip
 

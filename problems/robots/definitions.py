@@ -40,9 +40,17 @@ from problems.robots.catalog import list_robots, load_catalog_robot
 from problems.robots.dh import CONVENTIONS, DHRow, DHTable, dh_to_model
 from problems.robots.erd import erd_urdfs
 from problems.robots.robot import Robot
-from problems.robots.urdf import joint_types_of, urdf_chain
+from problems.robots.urdf import UrdfSource, joint_types_of, urdf_chain
 
-__all__ = ["DEFINITION_KEYS", "erd_robot", "known_robot_names", "load_robot", "robot_definition"]
+__all__ = [
+    "DEFINITION_KEYS",
+    "erd_definition",
+    "erd_robot",
+    "erd_version",
+    "known_robot_names",
+    "load_robot",
+    "robot_definition",
+]
 
 SOURCES = ("urdf", "example_robot_data", "dh")
 _LIMITS = ("q_limits", "qd_max", "qdd_max", "tau_max", "q_nominal", "gravity")
@@ -54,12 +62,22 @@ _DH_KEYS = (
 #: the keys a definition of each source accepts
 DEFINITION_KEYS = {
     "urdf": ("name", "urdf", "sha256", *_URDF_KEYS, *_LIMITS),
-    "example_robot_data": ("name", "example_robot_data", *_URDF_KEYS, *_LIMITS),
+    "example_robot_data": (
+        "name",
+        "example_robot_data",
+        "file",
+        "version",
+        "sha256",
+        *_URDF_KEYS,
+        *_LIMITS,
+    ),
     "dh": ("name", "dh", *_DH_KEYS, *_LIMITS),
 }
-_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_.\-]*")
+_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_.\-]*(/[A-Za-z0-9_.\-]+)?")
 #: the robots built from definitions in this process, by canonical definition (JSON)
 _DEFINED: dict[str, Robot] = {}
+#: a checked table (JSON) -> its canonical definition, for tables that leave the links out
+_COMPLETED: dict[str, dict] = {}
 
 
 def _did_you_mean(value: str, known) -> str:
@@ -111,6 +129,22 @@ def robot_definition(table: dict, base_dir: str | Path | None = None) -> dict:
     """The canonical definition of a ``[[robot]]`` table (ValueError saying what is wrong and
     what is accepted).  Idempotent: a canonical definition comes back unchanged; one whose
     URDF has changed since its SHA-256 was recorded is refused."""
+    return _canonical(table, base_dir)
+
+
+def erd_definition(name: str) -> dict:
+    """The canonical definition of the example-robot-data URDF ``name`` (a name or alias
+    :func:`~problems.robots.erd.erd_urdfs` knows), as an instance records ``robot = "NAME"``:
+    its default chain, the file as installed, the package version and the file's SHA-256."""
+    try:
+        return _canonical({"name": name, "example_robot_data": name}, builtin_ok=True)
+    except ValueError as e:
+        if "defines no link" in str(e) and f"{name}_robot" in erd_urdfs():
+            raise ValueError(f"{e}; the robot of that name is '{name}_robot'") from None
+        raise
+
+
+def _canonical(table: dict, base_dir: str | Path | None = None, builtin_ok: bool = False) -> dict:
     if not isinstance(table, dict):
         raise ValueError(f"a robot definition must be a table, got {table!r}")  # noqa: TRY004
     name = table.get("name")
@@ -119,7 +153,7 @@ def robot_definition(table: dict, base_dir: str | Path | None = None) -> dict:
             "a [[robot]] table needs a 'name' (letters, digits, '_', '-', '.'; starting with "
             f"a letter), got {name!r}"
         )
-    if name in list_robots():
+    if name in list_robots() and not builtin_ok:
         raise ValueError(
             f"robot name '{name}' is a built-in robot's; choose another name for yours"
         )
@@ -164,10 +198,23 @@ def robot_definition(table: dict, base_dir: str | Path | None = None) -> dict:
                 f"example-robot-data ships{_did_you_mean(str(e), names)} see "
                 "trajbench list robots --available"
             )
-        out["example_robot_data"] = names[e].name
+        entry = names[e]
+        digest, version = _sha256(Path(entry.path)), erd_version()
+        if "sha256" in table and table["sha256"] != digest:
+            was = f"version {table.get('version', '?')}, sha256 {str(table['sha256'])[:12]}…"
+            raise ValueError(
+                f"robot '{name}': example-robot-data's {entry.relpath} has changed since this "
+                f"definition recorded it ({was}; installed: version {version}, sha256 "
+                f"{digest[:12]}…)"
+            )
+        # the file as installed here (another machine keeps it elsewhere: the hash names it)
+        out["example_robot_data"] = entry.name
+        out["file"], out["version"], out["sha256"] = entry.path, version, digest
     key = json.dumps(out, sort_keys=True)
     if key in _DEFINED:
         return out
+    if key in _COMPLETED:  # the same table, canonical but for the links it spells out
+        return dict(_COMPLETED[key])
     try:
         robot, links = _build(out)  # every value checked against the model
     except ValueError as e:
@@ -175,6 +222,7 @@ def robot_definition(table: dict, base_dir: str | Path | None = None) -> dict:
     if src != "dh":
         out["base"], out["tool"] = links  # spelt out: the record is explicit
     _DEFINED[json.dumps(out, sort_keys=True)] = robot
+    _COMPLETED[key] = dict(out)
     return out
 
 
@@ -277,7 +325,8 @@ def _dh_table(d: dict) -> DHTable:
     )  # fmt: skip
 
 
-def _erd_version() -> str:
+def erd_version() -> str:
+    """The installed example-robot-data's version ("?" when it is not installed)."""
     try:
         return metadata.version("example-robot-data")
     except metadata.PackageNotFoundError:
@@ -288,7 +337,7 @@ def _build(d: dict) -> tuple[Robot, tuple[str, str]]:
     """The Robot of a (canonical or being-checked) definition and its (base, tool) links
     ("" for DH robots); ValueError when a value does not fit the model."""
     name = d["name"]
-    dh = None
+    dh, urdf = None, None
     links = ("", "")
     given = [k for k in ("q_limits", "qd_max", "qdd_max", "tau_max") if k in d]
     if "dh" in d:
@@ -311,11 +360,12 @@ def _build(d: dict) -> tuple[Robot, tuple[str, str]]:
         else:
             e = erd_urdfs()[d["example_robot_data"]]
             path = e.path
-            origin = f"example-robot-data {_erd_version()} {e.relpath}"
+            origin = f"example-robot-data {erd_version()} {e.path}"
         for k in _URDF_KEYS:
             if k in d and not isinstance(d[k], str):
                 raise ValueError(f"'{k}' must be a link name, got {d[k]!r}")
         chain = urdf_chain(path, name, d.get("base"), d.get("tool"))
+        urdf = UrdfSource.of(path, chain)
         model = chain.model
         links = (chain.base, chain.tool)
         masses = [model.inertias[i].mass for i in range(1, model.njoints)]
@@ -342,11 +392,10 @@ def _build(d: dict) -> tuple[Robot, tuple[str, str]]:
         limits += "; no acceleration limit"
     n = model.nq
     q_min, q_max = np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit)
+    q_nom = None  # searched on first use (problems/robots/nominal.py)
     if "q_nominal" in d:
         q_nom = np.array(_vector(d["q_nominal"], "q_nominal", n))
-    else:
-        q_nom = np.clip(0.5 * (q_min + q_max), q_min, q_max)
-    if np.any(q_nom < q_min - 1e-9) or np.any(q_nom > q_max + 1e-9):
+    if q_nom is not None and (np.any(q_nom < q_min - 1e-9) or np.any(q_nom > q_max + 1e-9)):
         j = int(np.flatnonzero((q_nom < q_min - 1e-9) | (q_nom > q_max + 1e-9))[0])
         raise ValueError(
             f"'q_nominal' of joint {j + 1} ({model.names[j + 1]}) = {q_nom[j]:g} is outside "
@@ -357,7 +406,8 @@ def _build(d: dict) -> tuple[Robot, tuple[str, str]]:
         joint_types=dh.joint_types if dh else joint_types_of(model), q_nominal=q_nom,
         has_dynamics=has_dynamics, planar=_is_planar(model, q_min, q_max), source=source,
         limits_source=limits, description=f"user-defined robot ({'DH' if dh else 'URDF'})",
-        dh=dh, qdd_max=lim.get("qdd_max"),
+        dh=dh, qdd_max=lim.get("qdd_max"), urdf=urdf,
+        q_nominal_source="given in the [[robot]] table" if q_nom is not None else "",
     )  # fmt: skip
     return robot, links
 
@@ -375,7 +425,7 @@ def _load_defined(d: dict) -> Robot:
 def erd_robot(name: str) -> Robot:
     """The default chain of the example-robot-data URDF ``name`` (also when a built-in robot
     has that name: ``load_robot("panda")`` is the catalog's)."""
-    return _load_defined({"name": name, "example_robot_data": erd_urdfs()[name].name})
+    return _load_defined(erd_definition(name))
 
 
 def load_robot(value: str | dict) -> Robot:

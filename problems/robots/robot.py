@@ -24,6 +24,7 @@ class adds argument checks and the dynamics.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 
 import numpy as np
@@ -37,6 +38,7 @@ from problems.kinematics import (
     rows_of,
 )
 from problems.robots.dh import DHTable
+from problems.robots.urdf import UrdfSource
 
 __all__ = ["Robot"]
 
@@ -59,7 +61,7 @@ class Robot:
         model: pin.Model,
         *,
         joint_types: Sequence[str],
-        q_nominal: Sequence[float],
+        q_nominal: Sequence[float] | None,
         has_dynamics: bool,
         planar: bool,
         source: str,
@@ -67,6 +69,8 @@ class Robot:
         description: str = "",
         dh: DHTable | None = None,
         qdd_max: Sequence[float] | None = None,
+        q_nominal_source: str = "",
+        urdf: UrdfSource | None = None,
     ) -> None:
         if model.nq != model.nv:
             raise ValueError(f"{name}: nq != nv ({model.nq} vs {model.nv}); only 1-dof joints.")
@@ -85,7 +89,9 @@ class Robot:
         if self.qdd_max.shape != (self.n,) or np.any(self.qdd_max <= 0):
             raise ValueError(f"{name}: qdd_max must be {self.n} positive values.")
         self.joint_names = tuple(model.names[1:])
-        self.q_nominal = np.array(q_nominal, dtype=float)
+        self._q_nominal = None if q_nominal is None else np.array(q_nominal, dtype=float)
+        self._nominal_source = q_nominal_source
+        self.urdf = urdf
         self.has_dynamics = bool(has_dynamics)
         self.planar = bool(planar)
         self.source = source
@@ -106,8 +112,29 @@ class Robot:
         self._tril = np.tril_indices(self.n, -1)
         self._sym: dict[str, object] = {}
         self._reach: float | None = None
-        if self.q_nominal.shape != (self.n,) or not self.within_limits(self.q_nominal):
+        if self._q_nominal is not None and (
+            self._q_nominal.shape != (self.n,) or not self.within_limits(self._q_nominal)
+        ):
             raise ValueError(f"{name}: q_nominal is not within the joint limits.")
+
+    # ------------------------------------------------------------------ default start
+    @property
+    def q_nominal(self) -> np.ndarray:
+        """The default start configuration (an instance without q0 starts here): the one the
+        robot was given, else the seeded best-conditioned search of
+        :mod:`problems.robots.nominal`, run once on first use."""
+        if self._q_nominal is None:
+            from problems.robots.nominal import search_nominal
+
+            nom = search_nominal(self.model, self.joint_types, self.planar)
+            self._q_nominal, self._nominal_source = nom.q, nom.describe()
+        return self._q_nominal
+
+    @property
+    def q_nominal_source(self) -> str:
+        """Where :attr:`q_nominal` comes from (searched on first use when none was given)."""
+        _ = self.q_nominal
+        return self._nominal_source
 
     # ------------------------------------------------------------------ validation
     def _check_q(self, q, what: str = "q") -> np.ndarray:
@@ -265,12 +292,19 @@ class Robot:
         return bool(np.isfinite(self.tau_max).all())
 
     # ------------------------------------------------------------------ symbolic
+    @property
+    def _ca_name(self) -> str:
+        """The robot's name as casadi accepts a function name (a letter, then letters, digits
+        and single underscores): ``b1-z1`` → ``b1_z1``, ``anymal_b_simple/anymal`` → …"""
+        s = "_".join(w for w in re.split(r"[^A-Za-z0-9]+", self.name) if w)
+        return s if s[:1].isalpha() else f"robot_{s}"
+
     def casadi_fk(self):
         """casadi SX Function ``q -> 4×4`` tool pose (seed 2.38–2.40 recursion)."""
         if "fk" not in self._sym:
             from problems.robots.symbolic import build_fk
 
-            self._sym["fk"] = build_fk(self.model, self._fid, name=f"{self.name}_fk")
+            self._sym["fk"] = build_fk(self.model, self._fid, name=f"{self._ca_name}_fk")
         return self._sym["fk"]
 
     def casadi_jacobian(self):
@@ -278,7 +312,7 @@ class Robot:
         if "jac" not in self._sym:
             from problems.robots.symbolic import build_jacobian
 
-            self._sym["jac"] = build_jacobian(self.model, self._fid, name=f"{self.name}_jac")
+            self._sym["jac"] = build_jacobian(self.model, self._fid, name=f"{self._ca_name}_jac")
         return self._sym["jac"]
 
     def casadi_rnea(self):
@@ -287,7 +321,7 @@ class Robot:
         if "rnea" not in self._sym:
             from problems.robots.symbolic import build_rnea
 
-            self._sym["rnea"] = build_rnea(self.model, name=f"{self.name}_rnea")
+            self._sym["rnea"] = build_rnea(self.model, name=f"{self._ca_name}_rnea")
         return self._sym["rnea"]
 
     # ------------------------------------------------------------------ catalog

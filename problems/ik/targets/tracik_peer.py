@@ -3,11 +3,13 @@
 (``TRAC_IK(base, tip, urdf, timeout, eps, solve_type)``, setup), then one ``ik`` call per target
 from our initial guess, its own random restarts inside the call until the timeout.
 
-* Chain: the robot's own URDF where the suite loads one (Panda: example-robot-data
-  ``panda.urdf``, ``panda_link0 → panda_hand_tcp`` = the suite's tool; UR5: ``ur5_robot.urdf``,
-  ``base_link → tool0``), otherwise a URDF written from the robot's model (DH robots, user
-  robots: urdf_export.py).  Prepare checks TRAC-IK's FK against ours on 100 random q to
-  1e-9 and refuses the robot otherwise.
+* Chain: the robot's own URDF file wherever its model was read from one (``Robot.urdf``: the
+  catalog's Panda and UR5, every robot named by example-robot-data name, a user's URDF), from
+  the same base link to the same tool link the suite uses (Panda: ``panda_link0 →
+  panda_hand_tcp``; UR5: ``base_link → tool0``); the joints off that chain (a gripper's, a
+  head's) are not in TRAC-IK's chain, as they are held still in the suite's. Otherwise (DH
+  robots, plugin robots) a URDF written from the robot's model (urdf_export.py). Prepare checks
+  TRAC-IK's FK against ours on 100 random q to 1e-9 and refuses the robot otherwise.
 * The bindings' URDF parser reads Panda's ``<safety_controller>`` as zero limits and stores
   all limits as float: the model's limits are set again, as doubles (``set_joint_limits``).
 * Budget: ``timeout`` = the instance's ``time_budget`` (wall clock, TRAC-IK's own check).
@@ -41,7 +43,6 @@ from problems.ik.common import wrap_into_limits
 from problems.ik.targets.instance import IkTargetsOutput
 from problems.ik.targets.urdf_export import BASE, TIP, chain_urdf
 from problems.robots import Robot
-from problems.robots.urdf import erd_robots_dir
 
 BACKEND = "trac_ik:pytracik"
 SOLVE_TYPES = ("Speed", "Distance", "Manip1")
@@ -63,11 +64,6 @@ TRACIK_PARAMS = (
         min=0.0,
     ),
 )
-#: catalog robots the suite loads from a URDF: (file under example-robot-data, base, tip)
-_URDF_CHAINS = {
-    "panda": ("panda_description/urdf/panda.urdf", "panda_link0", "panda_hand_tcp"),
-    "ur5": ("ur_description/urdf/ur5_robot.urdf", "base_link", "tool0"),
-}
 FK_TOL = 1e-9
 
 
@@ -88,11 +84,12 @@ def probe() -> tuple[bool, str, str]:
 
 
 def tracik_chain(robot: Robot) -> TracikChain:
-    """The robot's own URDF where the suite reads one, else a URDF of its model (module doc)."""
-    if robot.name in _URDF_CHAINS and robot.dh is None:
-        rel, base, tip = _URDF_CHAINS[robot.name]
-        with open(os.path.join(erd_robots_dir(), rel)) as f:
-            return TracikChain(f.read(), base, tip, f"example-robot-data {rel}")
+    """The robot's own URDF where its model was read from one (``robot.urdf``: the file, the
+    base and tool links the suite uses), else a URDF written from its model (module doc)."""
+    src = robot.urdf
+    if src is not None:
+        with open(src.path) as f:
+            return TracikChain(f.read(), src.base, src.tool, f"URDF {src.path}")
     return TracikChain(chain_urdf(robot), BASE, TIP, "URDF written from the robot's model")
 
 

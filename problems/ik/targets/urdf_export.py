@@ -14,18 +14,9 @@ import math
 import numpy as np
 
 from problems.robots import Robot
-from problems.robots.urdf import joint_axes
+from problems.robots.urdf import joint_axes, rpy_of
 
 BASE, TIP = "base_link", "tool"
-
-
-def rpy_of(R: np.ndarray) -> tuple[float, float, float]:
-    """URDF roll, pitch, yaw of a rotation matrix (R = Rz(y) Ry(p) Rx(r)), also at |p| = π/2."""
-    cp = math.hypot(R[0, 0], R[1, 0])
-    p = math.atan2(-R[2, 0], cp)  # atan2, not asin: exact near |p| = π/2 too
-    if cp > 1e-12:
-        return math.atan2(R[2, 1], R[2, 2]), p, math.atan2(R[1, 0], R[0, 0])
-    return 0.0, p, math.atan2(-R[0, 1], R[1, 1])  # gimbal lock: roll folded into yaw
 
 
 def _num(v: float) -> str:
