@@ -491,7 +491,7 @@ def _same_files(value):
     another absolute path."""
     if isinstance(value, dict):
         if "sha256" in value:
-            return {k: _same_files(v) for k, v in value.items() if k != "urdf"}
+            return {k: _same_files(v) for k, v in value.items() if k not in ("urdf", "file")}
         return {k: _same_files(v) for k, v in value.items()}
     if isinstance(value, list):
         return [_same_files(v) for v in value]

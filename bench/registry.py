@@ -190,10 +190,12 @@ def _convert(kind: str, v: Any) -> Any:
 
 
 def _robot_value(value: Any, where: str) -> str | dict:
-    """A robot parameter: a catalog or example-robot-data name (kept as the name), or a
+    """A robot parameter: a catalog name (kept as the name), an example-robot-data name (its
+    canonical definition: the name, the file, the package version, the SHA-256), or a
     definition table, made canonical (problems/robots/definitions.py; relative URDF paths are
     taken from the working folder here; a suite resolves them from its own folder first)."""
     from problems.robots import known_robot_names, robot_definition
+    from problems.robots.definitions import erd_definition
 
     if isinstance(value, dict):
         try:
@@ -201,8 +203,13 @@ def _robot_value(value: Any, where: str) -> str | dict:
         except ValueError as e:
             raise InputError(f"{where}: {e}") from None
     catalog, erd = known_robot_names()
-    if isinstance(value, str) and (value in catalog or value in erd):
+    if isinstance(value, str) and value in catalog:
         return value
+    if isinstance(value, str) and value in erd:  # recorded with its file, version and hash
+        try:
+            return erd_definition(value)
+        except ValueError as e:
+            raise InputError(f"{where}: {e}") from None
     if not isinstance(value, str):
         raise InputError(f"{where} must be a robot name or a robot definition, got {value!r}")
     path = value.removeprefix("urdf:")

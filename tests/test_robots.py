@@ -407,3 +407,37 @@ def test_random_q_and_within_limits():
             span = r.q_max - r.q_min
             assert np.all(q >= r.q_min + 0.1 * span - 1e-12)
         assert not r.within_limits(r.q_max + 1e-3)
+
+
+# ------------------------------------------------------------------ the default start
+
+
+def _c_scaled(r, q) -> float:
+    """c̃ written out here (problems/robots/nominal.py's definition): σ_min/σ_max of the
+    Jacobian with its linear rows divided by the chain length L and prismatic columns times L."""
+    L = _chain_length(r)
+    J = np.array(r.jacobian(q))
+    J[:3] /= L
+    J[:, [t == "P" for t in r.joint_types]] *= L
+    rows = ([0, 1, 5] if r.n >= 3 else [0, 1]) if r.planar else slice(None)
+    s = np.linalg.svd(J[rows], compute_uv=False)
+    return float(s[-1] / s[0])
+
+
+def _chain_length(r) -> float:
+    pts = r.link_positions(0.5 * (r.q_min + r.q_max))[1:]  # joint origins 1..n, then the tool
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_catalog_starts_are_well_conditioned(name):
+    """The catalog keeps its documented start where it is well-conditioned: c̃ at least a
+    quarter of the best the seeded search finds, at least the search's margin from the limits."""
+    from problems.robots.nominal import MARGIN, search_nominal
+
+    r = load_robot(name)
+    best = search_nominal(r.model, r.joint_types, r.planar)
+    assert "catalog" in r.q_nominal_source
+    assert _c_scaled(r, r.q_nominal) >= 0.25 * best.conditioning
+    span = r.q_max - r.q_min
+    assert np.all(np.minimum(r.q_nominal - r.q_min, r.q_max - r.q_nominal) >= MARGIN * span)

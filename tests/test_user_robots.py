@@ -10,6 +10,7 @@ import csv
 import hashlib
 import json
 import math
+import os
 import shutil
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -473,3 +474,199 @@ def test_min_time_on_a_urdf_robot_equals_toppra_called_directly(suite_run):
     for n in (1000, 4000):
         ref = _direct_toppra(d / "arm.urdf", UR10_PATH, n)
         assert abs(ours - ref) <= 1e-3 * ref, (n, ours, ref)
+
+
+# ---------------------------------------------------------------- issue 24 §2: default chain, start
+
+
+def _movable_in_file(path: str) -> list[str]:
+    """The movable joints of a URDF file, read with ElementTree."""
+    return [
+        j.get("name") for j in ET.parse(path).getroot().findall("joint") if j.get("type") != "fixed"
+    ]
+
+
+#: published arm joint counts (datasheets; TIAGo and PR2: the torso lift + 7; Baxter: 7 per
+#: arm; SO-100/101: 5 + a gripper) and the link each default chain ends at
+ARMS = [
+    ("panda", 7, "panda_hand_tcp", "panda_finger_joint1"),
+    ("z1", 6, "gripperStator", "jointGripper"),
+    ("xarm7", 7, "link_eef", ""),
+    ("kinova", 6, "j2s6s200_end_effector", ""),
+    ("ur10", 6, "tool0", ""),
+    ("ur3_robot", 6, "tool0", ""),
+    ("so100", 5, "gripper", "gripper"),
+    ("so101", 5, "gripper_frame_link", "gripper"),
+    ("tiago_no_hand", 8, "wrist_ft_tool_link", ""),
+    ("tiago", 8, "hand_tool_link", "hand_index_abd_joint"),
+    ("pr2", 8, "l_gripper_tool_frame", "l_gripper_l_finger_joint"),
+    ("baxter", 7, "right_gripper", "r_gripper_l_finger_joint"),
+]
+
+
+@pytest.mark.parametrize("name,n,tool,gripper", ARMS)
+def test_the_default_chain_ends_at_the_arms_flange_or_tool(name, n, tool, gripper):
+    """``robot = "NAME"`` is the arm up to its tool link, its gripper's joints held still, with
+    the published number of joints (revolute, and TIAGo's / PR2's prismatic torso first)."""
+    r = load_robot(name)
+    assert (r.n, r.urdf.tool) == (n, tool), r.source
+    assert r.joint_types[0] == ("P" if name in ("tiago_no_hand", "tiago", "pr2") else "R")
+    if gripper:
+        assert gripper in r.urdf.locked and gripper not in r.joint_names
+    assert set(r.joint_names) | set(r.urdf.locked) == set(_movable_in_file(r.urdf.path))
+
+
+def test_talos_left_arm_is_the_six_joints_its_file_has():
+    """talos_left_arm.urdf starts at arm_left_1_link (the published 7-joint arm's joint 1 is not
+    in the file): its chain is arm_left_2..7, the gripper held."""
+    r = load_robot("talos_left_arm")
+    arm = [j for j in _movable_in_file(r.urdf.path) if j.startswith("arm_left_")]
+    assert list(r.joint_names) == arm == [f"arm_left_{i}_joint" for i in range(2, 8)]
+    assert r.urdf.locked == ("gripper_left_joint",)
+
+
+def test_the_example_robot_data_panda_is_the_catalog_panda():
+    """The ERD panda's default chain (urdf_chain: fingers held, tool found by its name) has the
+    catalog Panda's kinematics and dynamics (built by another path: urdf_model)."""
+    from problems.robots.definitions import erd_robot
+
+    mine, cat = erd_robot("panda"), load_robot("panda")
+    assert mine is not cat and mine.joint_names == cat.joint_names
+    for q, v, a in _states(cat, 10):
+        assert np.abs(mine.fk(q) - cat.fk(q)).max() < 1e-12
+        assert np.abs(mine.rnea(q, v, a) - cat.rnea(q, v, a)).max() < 1e-9
+
+
+def test_name_words_split_names_as_written():
+    from problems.robots.urdf import name_words
+
+    assert name_words("jointGripper") == {"joint", "gripper"}
+    assert name_words("wrist_3_link-tool0_fixed_joint") == {
+        "wrist",
+        "link",
+        "tool",
+        "fixed",
+        "joint",
+    }
+    assert name_words("RightGripperYaw") == {"right", "gripper", "yaw"}
+    assert "tcp" in name_words("TCP_frame") and "ee" not in name_words("knee_joint")
+
+
+def _c(r, q) -> float:
+    """c̃ of problems/robots/nominal.py written out: σ_min/σ_max of the Jacobian with its linear
+    rows over the chain length L and its prismatic columns times L."""
+    pts = r.link_positions(0.5 * (r.q_min + r.q_max))[1:]
+    L = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+    J = np.array(r.jacobian(q))
+    J[:3] /= L
+    J[:, [t == "P" for t in r.joint_types]] *= L
+    s = np.linalg.svd(J, compute_uv=False)
+    return float(s[-1] / s[0])
+
+
+@pytest.mark.parametrize("name", ["ur10", "xarm7", "tiago_no_hand"])
+def test_a_urdf_robots_start_is_well_conditioned_away_from_its_limits(name):
+    """The searched start: at least 10 % of every range from the limits, better conditioned
+    than 95 % of 200 fresh random configurations in that box (another seed than the search's),
+    never the stretched-out middle of UR10's ranges (all zeros: c̃ = 0), the same every time."""
+    from problems.robots.nominal import search_nominal
+
+    r = load_robot(name)
+    q = r.q_nominal
+    span = r.q_max - r.q_min
+    assert np.all(q >= r.q_min + 0.1 * span - 1e-12) and np.all(q <= r.q_max - 0.1 * span + 1e-12)
+    rng = np.random.default_rng(2024)
+    others = [_c(r, r.random_q(rng, 0.1)) for _ in range(200)]
+    assert _c(r, q) >= np.quantile(others, 0.95), (_c(r, q), np.quantile(others, 0.95))
+    assert "seeded search" in r.q_nominal_source
+    again = search_nominal(r.model, r.joint_types, r.planar)
+    assert np.array_equal(again.q, q)
+    if name == "ur10":
+        mid = 0.5 * (r.q_min + r.q_max)
+        assert _c(r, mid) < 1e-6 and _c(r, q) > 0.05
+
+
+def test_a_q_nominal_in_the_robot_table_wins():
+    r = load_robot({"name": "xarm_mine", "example_robot_data": "xarm7", "q_nominal": XARM_Q0})
+    assert r.q_nominal.tolist() == XARM_Q0 and "table" in r.q_nominal_source
+
+
+# ---------------------------------------------------------------- issue 28 §6: provenance
+
+
+def test_a_robot_by_example_robot_data_name_is_recorded_with_its_file():
+    """``robot = "xarm7"`` is recorded as its canonical definition: the file as installed
+    (absolute), the package's version, the file's SHA-256, the chain's links."""
+    from importlib.metadata import version
+
+    p = get_family("ik_targets").resolve_params({"robot": "xarm7"}, "x")
+    rb = p["robot"]
+    path = ERD / "xarm_description" / "urdf" / "xarm7.urdf"
+    assert rb["name"] == rb["example_robot_data"] == "xarm7"
+    assert rb["file"] == str(path) and Path(rb["file"]).is_absolute()
+    assert rb["version"] == version("example-robot-data")
+    assert rb["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert (rb["base"], rb["tool"]) == ("world", "link_eef")
+    assert get_family("ik_targets").resolve_params(p, "x") == p  # canonical: unchanged
+    assert load_robot(rb) is load_robot("xarm7")
+    assert get_family("ik_targets").resolve_params({"robot": "panda"}, "x")["robot"] == "panda"
+    with pytest.raises(ValueError, match="has changed since this definition recorded it"):
+        robot_definition({**rb, "sha256": "0" * 64})
+
+
+def test_compare_matches_two_runs_of_the_same_example_robot_data_robot():
+    """Two runs of ``robot = "xarm7"`` from two installs (other absolute paths) have the same
+    definition; another file content (hash) is a changed definition."""
+    from types import SimpleNamespace
+
+    from bench.compare import definition_changes
+
+    rb = erd_definition_of("xarm7")
+    elsewhere = {**rb, "file": "/elsewhere/xarm7.urdf"}
+    run = lambda r: SimpleNamespace(instances={"ik_targets": {"x": {"robot": r, "targets": 5}}})
+    assert definition_changes(run(rb), run(elsewhere)) == {}
+    changed = definition_changes(run(rb), run({**rb, "sha256": "0" * 64}))
+    assert list(changed) == [("ik_targets", "x")] and "robot" in changed[("ik_targets", "x")]
+
+
+def erd_definition_of(name: str) -> dict:
+    from problems.robots.definitions import erd_definition
+
+    return erd_definition(name)
+
+
+def test_list_robots_available_names_the_files_and_says_why_one_cannot_load(capsys):
+    from bench.cli import _list_robots
+
+    _list_robots(True)
+    out = capsys.readouterr().out
+    assert f"under {ERD}{os.sep}" in out
+    rows = {ln.split()[0]: ln for ln in out.splitlines() if ln and not ln.startswith("#")}
+    assert rows["xarm7"].rstrip().endswith(str(ERD / "xarm_description" / "urdf" / "xarm7.urdf"))
+    assert " 7  world → link_eef " in rows["xarm7"]
+    # ur3.urdf is an empty <robot> (xacro output without the macro's call): said, and where the UR3 is
+    assert "defines no link" in rows["ur3"] and "'ur3_robot'" in rows["ur3"]
+    assert "root link, found" not in out
+    with pytest.raises(ValueError, match="defines no link.*'ur3_robot'"):
+        load_robot("ur3")
+
+
+@pytest.mark.parametrize("name", ["anymal_c_simple/anymal", "b1-z1"])
+def test_a_urdf_whose_joint_and_link_share_a_name_loads(name):
+    """pinocchio 4.1 cannot reduce such a model; the chain is still the file's: FK equals the
+    full model's at the same joint angles, joint names are the file's, casadi builds it."""
+    r = load_robot(name)
+    full = pin.buildModelFromUrdf(erd_urdfs()[name].path)
+    data = full.createData()
+    assert set(r.joint_names) <= set(full.names)
+    cols = [full.joints[full.getJointId(j)].idx_q for j in r.joint_names]
+    tool = full.getFrameId(r.urdf.tool, pin.FrameType.BODY)
+    fk = r.casadi_fk()
+    for q, _, _ in _states(r, 10):
+        qf = pin.neutral(full)
+        qf[cols] = q
+        pin.framesForwardKinematics(full, data, qf)
+        base = data.oMf[full.getFrameId(r.urdf.base, pin.FrameType.BODY)]
+        T = (base.inverse() * data.oMf[tool]).homogeneous
+        assert np.abs(r.fk(q) - T).max() < 1e-12
+        assert np.abs(np.array(fk(q)) - T).max() < 1e-12

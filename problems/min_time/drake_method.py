@@ -181,18 +181,12 @@ def _plant_from_urdf(robot, src: UrdfSource):
     plant = MultibodyPlant(time_step=0.0)
     with _drake_warnings() as said:
         Parser(plant).AddModelsFromString(text, "urdf")
-    bad = [w for w in said if "CouldBePhysicallyValid" in w]
-    notes = []
-    if bad:  # Drake's Parser replaces such an inertia (as it does for any of its users)
-        notes.append(
-            f"Drake's Parser replaced {len(bad)} link inertia(s) of the URDF that fail its "
-            "physical-validity test (triangle inequality): its dynamics differ from the file's"
-        )
+    replaced = sum("CouldBePhysicallyValid" in w for w in said)
     if top != "world":
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(top), RigidTransform(X_wr))
     plant.mutable_gravity_field().set_gravity_vector(np.asarray(robot.model.gravity.linear, float))
     plant.Finalize()
-    return plant, list(robot.joint_names), notes
+    return plant, list(robot.joint_names), replaced
 
 
 @contextlib.contextmanager
@@ -277,7 +271,7 @@ class DrakePlant:
         self.notes: list[str] = []  # where Drake's model differs from the suite's
         src = robot_urdf(robot)
         if src is not None:
-            self.plant, names, self.notes = _plant_from_urdf(robot, src)
+            self.plant, names, replaced = _plant_from_urdf(robot, src)
             held = f"; held fixed: {', '.join(src.locked)}" if src.locked else ""
             self.source = f"URDF {src.path}, {src.base} → {src.tool} (geometry stripped{held})"
         elif getattr(robot, "dh", None) is not None:
@@ -291,6 +285,23 @@ class DrakePlant:
                 f"the suite's model {robot.n}"
             )
         self.perm = np.array([self.plant.GetJointByName(nm).position_start() for nm in names])
+        if src is not None and replaced and robot.has_dynamics:
+            # Drake's Parser swaps an inertia that fails its physical-validity test (the
+            # triangle inequality) for a placeholder, as for any of its users: say so where
+            # it changes the chain's dynamics, by how much
+            rng = np.random.default_rng(0)
+            err = 0.0
+            for _ in range(5):
+                q, v, a = robot.random_q(rng), rng.normal(size=robot.n), rng.normal(size=robot.n)
+                ref = robot.rnea(q, v, a)
+                got = self.inverse_dynamics(q, v, a)
+                err = max(err, float(np.abs(got - ref).max() / max(1.0, np.abs(ref).max())))
+            if err > 1e-9:
+                self.notes.append(
+                    f"Drake's Parser replaced {replaced} link inertia(s) of the URDF that fail "
+                    f"its physical-validity test: its inverse dynamics differ from the suite's "
+                    f"by up to {err:.2g} (relative)"
+                )
 
     def to_drake(self, x: np.ndarray) -> np.ndarray:
         """Columns (or entries) in the suite's joint order -> Drake's position order."""
