@@ -3,7 +3,8 @@ suite's base and tool links, checked against pinocchio's model of the whole file
 independent reference: no chain extraction, no locking, no re-basing), on arms that exercise
 each case — a prismatic torso (TIAGo), continuous joints (Kinova), a base that is not the
 root's world (the catalog UR5), a gripper held still (Panda, z1), a transmission of a joint the
-file lacks (talos_left_arm), a base below the root on a rotated mount (Baxter's left arm); the URDF written from a model reproduces it near gimbal lock (the
+file lacks (talos_left_arm), a base below the root on a rotated mount (Baxter's left arm), the user's gravity (z1 on a wall);
+the URDF written from a model reproduces it near gimbal lock (the
 FK mismatch of TIAGo's written URDF); both peers run a robot given by its example-robot-data
 name."""
 
@@ -25,7 +26,9 @@ BAXTER_LEFT = {
     "base": "left_arm_mount",
     "tool": "left_hand_link",
 }
-ROBOTS = ["tiago_no_hand", "kinova", "ur5", "panda", "z1", "talos_left_arm", BAXTER_LEFT]
+#: z1 on a wall: the user's gravity, along the base's −y
+Z1_WALL = {"name": "z1_wall", "example_robot_data": "z1", "gravity": [0.0, -9.81, 0.0]}
+ROBOTS = ["tiago_no_hand", "kinova", "ur5", "panda", "z1", "talos_left_arm", BAXTER_LEFT, Z1_WALL]
 IDS = [r if isinstance(r, str) else r["name"] for r in ROBOTS]
 
 

@@ -2,11 +2,14 @@
 (``pydrake.multibody.optimization.Toppra``, drake 1.51.1, in the ``peers`` extra), called the
 way its users call it, on a MultibodyPlant of the same robot:
 
-* URDF robots (panda, ur5, any robot whose model comes from a URDF): the same URDF file,
-  ``<visual>``/``<collision>`` stripped (their ``package://`` meshes would need a package map),
-  joints the suite's model does not have (Panda's fingers, locked at 0 by the suite) turned
-  into fixed joints, the root link welded to the world unless the URDF does it (UR5's
-  ``world`` link), gravity the suite's;
+* URDF robots (``Robot.urdf``: the catalog's Panda and UR5, every robot named by its
+  example-robot-data name, a user's URDF): the same URDF file parsed by Drake's ``Parser`` with
+  the suite's base and tool links (:func:`urdf_for_drake` says what is stripped: geometry,
+  ``<safety_controller>``; the joints the suite holds still — a gripper's, a head's — made fixed
+  where the suite holds them), its root welded so that Drake's world is the suite's base frame,
+  gravity the suite's. Drake's Parser replaces an inertia that fails its physical-validity test
+  by a placeholder (as for any of its users); where that changes the chain's dynamics the
+  result's message says by how much;
 * DH robots (planar2r, planar3r, puma560, …): a plant built in code from the robot's DH table
   (one rigid body per row, a fixed offset frame with the joint placement, a revolute or
   prismatic joint about z, the row's inertial moved into the joint frame, gravity from the

@@ -14,8 +14,9 @@ rows are the six of a spatial arm and (x, y, ωz) of a planar one ((x, y) below 
 m = :data:`MARGIN` (10 % of each range), λ = :data:`PULL` keeps the joints that do not change c̃
 (a base yaw, a last roll) at the middle of their ranges. The search: the middle of the ranges
 and :data:`SAMPLES` seeded uniform samples in the box, the :data:`STARTS` best refined by
-Powell's method (scipy, derivative-free: c̃ has kinks where singular values cross), the best result rounded to 1e-3 rad (m) and kept in the box. Deterministic:
-the same model always gets the same configuration.
+Powell's method (scipy; derivative-free, as c̃ has kinks where singular values cross), the best
+rounded to 1e-3 rad (m) and kept in the box. Deterministic: the same model always gets the same
+configuration; the Robot keeps it (computed once per process, on first use).
 
 A well-conditioned configuration is not a stretched-out or folded one (those are singular,
 c̃ = 0), so a task written from it (a line of a few decimetres) stays in reach.

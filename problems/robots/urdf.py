@@ -1,7 +1,13 @@
 """URDF robots: where example-robot-data keeps its files, a URDF turned into a model with the
 suite's ``flange`` and ``tool`` frames (nothing is downloaded), the serial chain between two
 links of any URDF (:func:`urdf_chain`), and the joint types and axes of a serial model (read
-from pinocchio's motion subspaces)."""
+from pinocchio's motion subspaces).
+
+The default chain (no ``tool`` given; docs/architecture.md, "The default chain"): the longest
+chain of the tree cut before its first gripper joint (:data:`GRIPPER_WORDS` in the joint's
+name), ending at the best-named link fixed to the arm's last link (:data:`TOOL_WORDS`: tcp,
+tool, ee, flange, gripper), else where the gripper hangs, else the last link
+(:meth:`UrdfTree.default_end`); the gripper's joints are held like every joint off the chain."""
 
 from __future__ import annotations
 
@@ -383,7 +389,7 @@ _AXIS_JOINTS = {"X": pin.JointModelRX, "Y": pin.JointModelRY, "Z": pin.JointMode
 
 def urdf_chain(path: str, name: str, base: str | None = None, tool: str | None = None) -> UrdfChain:
     """The chain from link ``base`` (default: the root link) to link ``tool`` (default: the
-    child link of the last joint, :attr:`UrdfTree.default_tool`) of the URDF at ``path``.
+    default chain's tool link, :meth:`UrdfTree.default_end`) of the URDF at ``path``.
 
     Every movable joint off the chain is locked at 0 (clamped into its limits) and its
     bodies merged into the chain (``pinocchio.buildReducedModel``); the model is then rebuilt
