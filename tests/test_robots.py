@@ -413,8 +413,9 @@ def test_random_q_and_within_limits():
 
 
 def _c_scaled(r, q) -> float:
-    """c̃ written out here (problems/robots/nominal.py's definition): σ_min/σ_max of the
-    Jacobian with its linear rows divided by the chain length L and prismatic columns times L."""
+    """c̃ written out here with numpy (problems/robots/nominal.py's definition): σ_min/σ_max of
+    the Jacobian, its linear rows divided by the chain length L (successive joint origins and
+    the tool at mid-range) and its prismatic columns times L."""
     L = _chain_length(r)
     J = np.array(r.jacobian(q))
     J[:3] /= L

@@ -24,6 +24,7 @@ from bench.suites import parse_toml_suite
 from problems.robots import erd_robots_dir, load_robot, robot_definition
 from problems.robots.erd import erd_urdfs
 from tests.helpers import bench_run
+from tests.test_robots import _c_scaled
 
 ERD = Path(erd_robots_dir())
 UR10 = ERD / "ur_description" / "urdf" / "ur10_robot.urdf"
@@ -552,18 +553,6 @@ def test_name_words_split_names_as_written():
     assert "tcp" in name_words("TCP_frame") and "ee" not in name_words("knee_joint")
 
 
-def _c(r, q) -> float:
-    """c̃ of problems/robots/nominal.py written out: σ_min/σ_max of the Jacobian with its linear
-    rows over the chain length L and its prismatic columns times L."""
-    pts = r.link_positions(0.5 * (r.q_min + r.q_max))[1:]
-    L = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-    J = np.array(r.jacobian(q))
-    J[:3] /= L
-    J[:, [t == "P" for t in r.joint_types]] *= L
-    s = np.linalg.svd(J, compute_uv=False)
-    return float(s[-1] / s[0])
-
-
 @pytest.mark.parametrize("name", ["ur10", "xarm7", "tiago_no_hand"])
 def test_a_urdf_robots_start_is_well_conditioned_away_from_its_limits(name):
     """The searched start: at least 10 % of every range from the limits, better conditioned
@@ -576,14 +565,17 @@ def test_a_urdf_robots_start_is_well_conditioned_away_from_its_limits(name):
     span = r.q_max - r.q_min
     assert np.all(q >= r.q_min + 0.1 * span - 1e-12) and np.all(q <= r.q_max - 0.1 * span + 1e-12)
     rng = np.random.default_rng(2024)
-    others = [_c(r, r.random_q(rng, 0.1)) for _ in range(200)]
-    assert _c(r, q) >= np.quantile(others, 0.95), (_c(r, q), np.quantile(others, 0.95))
+    others = [_c_scaled(r, r.random_q(rng, 0.1)) for _ in range(200)]
+    assert _c_scaled(r, q) >= np.quantile(others, 0.95), (
+        _c_scaled(r, q),
+        np.quantile(others, 0.95),
+    )
     assert "seeded search" in r.q_nominal_source
     again = search_nominal(r.model, r.joint_types, r.planar)
     assert np.array_equal(again.q, q)
     if name == "ur10":
         mid = 0.5 * (r.q_min + r.q_max)
-        assert _c(r, mid) < 1e-6 and _c(r, q) > 0.05
+        assert _c_scaled(r, mid) < 1e-6 and _c_scaled(r, q) > 0.05
 
 
 def test_a_q_nominal_in_the_robot_table_wins():
