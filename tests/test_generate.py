@@ -216,3 +216,18 @@ def test_generated_suite_and_the_nightlys_share(monkeypatch):
     assert {s.family for s in night.selections} > {s.family for s in mine}  # and the built-ins
     assert len(calls) == 1  # drawn once per process
     assert not bs.builtin_suite("nightly", generated=False).user_instances
+
+
+def test_roster_covers_every_example_robot_data_file():
+    """Every URDF the installed example-robot-data ships is in the roster or left out with a
+    reason (none unreviewed); the roster loads, prismatic torsos included."""
+    from problems.robots.erd import erd_urdfs
+    from problems.robots.roster import ERD_ARMS, left_out, roster
+
+    out = left_out()
+    files = {e.name for e in erd_urdfs().values()}
+    assert files == (files & set(ERD_ARMS)) | set(out)
+    assert not [k for k, v in out.items() if "not yet reviewed" in v or not v]
+    joints = {r.name: r.joints for r in roster()}
+    assert {"tiago_no_hand", "pr2", "panda", "ur5"} <= set(joints)
+    assert joints["tiago_no_hand"].startswith("P") and "P" in joints["stanford"]

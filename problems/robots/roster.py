@@ -106,8 +106,9 @@ LEFT_OUT: dict[str, str] = {
     "ur3_joint_limited_robot": "ur3_robot's chain with narrower joint ranges",
     "ur5_joint_limited_robot": "ur5's chain with narrower joint ranges",
     "ur10_joint_limited_robot": "ur10_robot's chain with narrower joint ranges",
-    "tiago": "tiago_no_hand's arm with a hand (its default chain runs into a finger)",
-    "tiago_dual": "tiago_no_hand's arm twice, with hands (its default chain runs into a finger)",
+    "tiago": "tiago_no_hand's chain (base_footprint → torso → arm) with a hand mounted",
+    "tiago_dual": "tiago_no_hand's chain (base_footprint → torso → right arm) with a second "
+    "arm and hands mounted",
     "anymal-kinova": "kinova's arm on a quadruped (a floating base)",
     "b1-z1": "z1's arm on a quadruped (a floating base)",
     "double_pendulum": "a double pendulum (a control benchmark, not an arm)",
