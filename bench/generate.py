@@ -13,9 +13,11 @@ without a robot, synthesis).
 
 Validity. Every instance is resolved and checked by the family's own ``validate`` (the
 parameters type-checked, reachability included) before it is kept; one that fails is drawn
-again (``draw`` + 1), at most :data:`MAX_DRAWS` times, then left out with the reason. A robot
-the family cannot run (the generator raises ValueError: too few joints, no dynamics, not
-redundant) is left out with the generator's reason; :attr:`GeneratedSet.skipped` lists both.
+again (``draw`` + 1), at most :data:`MAX_DRAWS` times, then left out with the reason. A
+generator's ValueError is drawn again too (at most :data:`GENERATOR_DRAWS` times): when every
+draw of a robot's first instance raises, the robot cannot run the family (too few joints, no
+dynamics, not redundant) and is skipped with the generator's reason;
+:attr:`GeneratedSet.skipped` lists both.
 """
 
 from __future__ import annotations
@@ -32,8 +34,11 @@ import numpy as np
 
 from .registry import Family, InputError, families, get_family
 
-#: draws of one instance before it is left out (each checked by the family's validate)
+#: draws of one instance before it is left out (each checked by the family's validate) ...
 MAX_DRAWS = 10
+#: ... of which at most this many may end in the generator's own ValueError (it gave up, or
+#: the robot cannot run the family: so when every draw of a robot's first instance does)
+GENERATOR_DRAWS = 3
 #: the built-in ``generated`` suite and the nightly's generated share: one instance of every
 #: family on every roster robot that can run it, seed GENERATED_SEED (a fixed seed: the
 #: nightly's cases are the same instances every night, so compare matches them; the seeds
@@ -68,7 +73,7 @@ class Skip:
     def line(self) -> str:
         what = f"{self.family} on {self.robot}" if self.robot else self.family
         if self.index >= 0:
-            return f"{what}: instance {self.index} left out after {MAX_DRAWS} draws: {self.reason}"
+            return f"{what}: instance {self.index} left out (no valid draw): {self.reason}"
         return f"{what}: skipped: {self.reason}"
 
 
@@ -271,21 +276,29 @@ def _checked_robots(robot: Sequence[str | dict]) -> list[str | dict]:
 
 
 def _draw_robot(out: GeneratedSet, fam: Family, rb: str | dict | None, over: dict) -> None:
-    """``out.count`` instances of ``fam`` on ``rb`` appended to ``out`` (or the skips)."""
+    """``out.count`` instances of ``fam`` on ``rb`` appended to ``out`` (or the skips).
+
+    A draw the family's validate refuses is drawn again (at most MAX_DRAWS draws); a draw the
+    generator itself gives up on (ValueError) too, at most GENERATOR_DRAWS times: when every
+    draw of the first instance raises, the robot cannot run the family and is skipped."""
     label = _robot_label(rb) if rb is not None else ""
     for index in range(out.count):
-        reason = ""
+        name = instance_name(fam.name, label, out.seed, index)
+        reason, raised = "", 0
         for draw in range(MAX_DRAWS):
             rng = instance_rng(fam.name, label, out.seed, index, draw)
             try:
                 params = fam.generate(rng, rb)
-            except ValueError as e:  # the robot cannot run the family: no draw helps
-                out.skipped.append(Skip(fam.name, label, _one_line(e)))
-                return
-            params = {**params, **over}
-            name = instance_name(fam.name, label, out.seed, index)
+            except ValueError as e:
+                reason, raised = _one_line(e), raised + 1
+                if raised < GENERATOR_DRAWS:
+                    continue
+                if index == 0 and raised == draw + 1:  # every draw: the robot cannot run it
+                    out.skipped.append(Skip(fam.name, label, reason))
+                    return
+                break
             try:
-                resolved = fam.resolve_params(params, name)
+                resolved = fam.resolve_params({**params, **over}, name)
             except InputError as e:
                 reason = _one_line(e).removeprefix(f"{name}: ")
                 continue
@@ -293,7 +306,7 @@ def _draw_robot(out: GeneratedSet, fam: Family, rb: str | dict | None, over: dic
                 GeneratedInstance(fam.name, name, label, out.seed, index, resolved)
             )
             break
-        else:
+        if not out.instances or out.instances[-1].name != name:
             out.skipped.append(Skip(fam.name, label, reason, index))
 
 

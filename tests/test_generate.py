@@ -231,3 +231,26 @@ def test_roster_covers_every_example_robot_data_file():
     joints = {r.name: r.joints for r in roster()}
     assert {"tiago_no_hand", "pr2", "panda", "ur5"} <= set(joints)
     assert joints["tiago_no_hand"].startswith("P") and "P" in joints["stanford"]
+
+
+def test_a_generator_that_gives_up_leaves_out_the_instance_not_the_robot(monkeypatch):
+    fam = get_family("synthesis")
+    real, calls = fam.generate, []
+
+    def flaky(rng, robot):
+        calls.append(1)
+        if 2 <= len(calls) <= 4:  # every draw of instance 1 gives up
+            raise ValueError("unlucky")
+        return real(rng, robot)
+
+    monkeypatch.setattr(fam, "generate", flaky)
+    gs = generate_set(["synthesis"], count=3, seed=5)
+    assert [g.index for g in gs.instances] == [0, 2]
+    assert [(s.index, s.reason) for s in gs.skipped] == [(1, "unlucky")]
+
+    def never(rng, robot):
+        raise ValueError("cannot")
+
+    monkeypatch.setattr(fam, "generate", never)
+    with pytest.raises(InputError, match="cannot"):
+        generate_set(["synthesis"], count=3, seed=5)
