@@ -22,6 +22,7 @@ from bench.registry import Ctx, Param
 from problems import codegen as cg
 from problems.min_time import collocation_nlp as mc
 from problems.min_time.instance import (
+    DEFAULT_GRIDPOINTS,
     MinTimeInstance,
     MinTimeOutput,
     grid_param,
@@ -33,14 +34,15 @@ from problems.min_time.path_domain import convex_rows
 from problems.min_time.scaled import scaled_duration
 from problems.min_time.trajectory import ConstAccelTimeLaw, IntegratorTimeLaw, ScaledTimeLaw
 
-#: the collocation's default number of time nodes
-NODES = 200
+#: the collocation's default number of time nodes (the path-domain methods' default grid size:
+#: at 200 nodes it misses the acceleration check on toppra's out-and-back robustness paths)
+NODES = DEFAULT_GRIDPOINTS
 
 PARAMS = (
     grid_param(
         NODES,
-        "number of time nodes K (node k at the path point of the uniform grid's k-th point "
-        "in the guess); the NLP and its compiled code grow with K",
+        "number of time nodes K (a count on the normalised motion, the same on every "
+        "instance; the NLP's size and solve time grow with K, its compiled code does not)",
     ),
     Param(
         "warm_start",

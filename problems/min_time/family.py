@@ -12,7 +12,7 @@ Methods: ``toppra`` (TOPP-RA), ``convex`` (the path-domain problem of Verscheure
 NLP or SOCP), ``collocation`` (time-domain transcription, free final time; with a jerk limit a
 triple integrator), and the seed's normal forms ``poly345`` / ``cycloidal`` scaled to the
 smallest feasible T — one module each. A method's discretisation is its own parameter
-(``gridpoints``: 1000 path grid points for toppra, convex and drake_toppra, 200 time nodes for
+(``gridpoints``: 1000 path grid points for toppra, convex and drake_toppra, 1000 time nodes for
 collocation), never the instance's. ``gap_vs_best_pct`` is measured against the best verified
 duration (the closed-form optimum where one exists, else a high-resolution toppra solve, 4000
 points, that passes the suite's checks); the verdicts are defined in
@@ -120,7 +120,7 @@ _LINES = [
 #: the grid study (method variants that differ in their grid only, on one instance)
 _GRID_STUDY = [
     f"{m}(gridpoints={n})" for n in GRID_SWEEP for m in ("toppra", "convex", "drake_toppra")
-] + [f"collocation(gridpoints={n})" for n in GRID_SWEEP if n <= 500]
+] + [f"collocation(gridpoints={n})" for n in GRID_SWEEP if n <= 1000]
 SUITES = {
     "quick": [
         {"instances": _SMALL + ["panda_spline"], "methods": ["toppra", "poly345", "cycloidal"]},
