@@ -1,6 +1,8 @@
 """Evaluation of the ``ik_targets`` family: success of a target is judged here, not by the
-solver — FK of the returned q within ``tolerance`` (position in m, orientation angle in rad)
-and q inside the joint limits; the metric columns, the per-target detail table, the series."""
+solver — FK of the returned q within ``tolerance`` (position in m, orientation angle in rad),
+q inside the joint limits, and the answer within the time budget (the target's time, from its
+start to the answer, ≤ ``time_budget``: TRAC-IK's timeout, applied to every method); the metric
+columns, the per-target detail table, the series."""
 
 from __future__ import annotations
 
@@ -14,15 +16,21 @@ from problems.kinematics import error_norms
 
 METRICS = (
     Metric("targets", "", "", "targets"),
-    Metric("success_rate", "fraction", "higher", "targets reached", trials="targets"),
+    Metric(
+        "success_rate",
+        "fraction",
+        "higher",
+        "targets reached within the time budget",
+        trials="targets",
+    ),
     Metric("time_median_s", "s", "", "time/pose median"),
     Metric("time_mean_s", "s", "", "mean"),
     Metric("time_p95_s", "s", "", "p95"),
     Metric("time_per_attempt_s", "s", "", "time/attempt"),
     Metric("over_budget", "", "lower", "targets over the time budget", trials="targets"),
-    Metric(
-        "success_in_budget", "fraction", "higher", "reached within the budget", trials="targets"
-    ),
+    # a diagnostic, not a success: answers that came after the budget (rtb's C++ restart loop
+    # cannot be stopped; a timeout overshot)
+    Metric("reached_late", "", "", "reached after the budget (not counted)"),
     Metric("iterations_mean", "", "", "iterations mean"),
     Metric("restarts_mean", "", "", "restarts mean"),
     # a diagnostic, not gated: the median over all targets moves with the set of targets
@@ -34,8 +42,9 @@ METRICS = (
 ) + QP_TIMES
 DETAIL = ExtraTable(
     name="ik_targets_detail",
-    columns=("target", "success", "time_s", "iterations", "restarts", "error"),
-    caption="one row per target: the suite's verdict, time per pose (s), iterations and "
+    columns=("target", "success", "late", "time_s", "iterations", "restarts", "error"),
+    caption="one row per target: the suite's verdict (reached within the time budget), "
+    "reached only after the budget (not a success), time per pose (s), iterations and "
     "restarts used, final error max(position m, orientation rad)",
     problem="target",
     time="time_s",
@@ -46,7 +55,8 @@ def target_checks(
     inst: IkTargetsInstance, q: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per target: (reached, error = max(position m, orientation rad), inside limits);
-    reached = FK within tolerance and q inside the limits (the time budget is not judged here)."""
+    reached = FK within tolerance and q inside the limits, whenever the answer came (the time
+    budget is judged by :func:`evaluate`)."""
     N = inst.n_targets
     r = inst.robot
     err = np.full(N, np.inf)
@@ -66,22 +76,26 @@ def target_checks(
 
 def evaluate(ctx: Ctx, out: IkTargetsOutput) -> Outcome:
     """The suite's two verdicts (docs/verdicts.md), both from FK of the returned q
-    (:func:`target_checks`), never from the method's own flag.
+    (:func:`target_checks`) and the target's time, never from the method's own flag.
 
-    ``solved`` — every target the method claims (``out.claimed``) is reached: FK within
-    ``tolerance`` and q inside the joint limits; a method that claims nothing it did not
-    reach has solved its problem however few targets it reached.
-    ``meets_task`` — the share of targets reached, claimed or not, is ≥ ``pass_rate``.
-    Every method gets the same ``time_budget`` per pose and stops starting attempts (TRAC-IK:
-    its timeout) when it is spent; ``over_budget`` counts the targets whose time exceeded it
-    (a last attempt started in time, a timeout overshot, or rtb's uninterruptible C++ restart
-    loop) and ``success_in_budget`` the share reached within it.
+    A target is a success when it is reached (FK within ``tolerance``, q inside the joint
+    limits) by an answer that came within the time budget: ``out.time_s[i]`` (from the start
+    of target i to its answer) ≤ ``time_budget``, as TRAC-IK's timeout means it, for every
+    method alike. Our methods start no iteration after the budget; rtb's C++ restart loop
+    (``restarts = cpp``) cannot be stopped, so it may answer later: such a target counts in
+    ``reached_late`` (a diagnostic) and not in ``success_rate``.
+    ``solved`` — every target the method claims (``out.claimed``) is reached, whenever it
+    answered; a method that claims nothing it did not reach has solved its problem however
+    few targets it reached in time.
+    ``meets_task`` — the share of successes (``success_rate``) is ≥ ``pass_rate``.
+    ``over_budget`` counts the targets whose time exceeded the budget, reached or not.
     """
     inst: IkTargetsInstance = ctx.instance
     reached, err, inside = target_checks(inst, out.q)
     t = out.time_s
     in_budget = t <= inst.time_budget
-    ok = reached
+    ok = reached & in_budget
+    late = reached & ~in_budget
     N = inst.n_targets
     rate = float(ok.mean()) if N else math.nan
     known = out.counts_known
@@ -94,7 +108,7 @@ def evaluate(ctx: Ctx, out: IkTargetsOutput) -> Outcome:
         "time_p95_s": float(np.percentile(t, 95)),
         "time_per_attempt_s": float(np.sum(t)) / attempts if known else math.nan,
         "over_budget": int((~in_budget).sum()),
-        "success_in_budget": float((reached & in_budget).mean()) if N else math.nan,
+        "reached_late": int(late.sum()),
         "iterations_mean": float(np.mean(out.iterations)) if known else math.nan,
         "restarts_mean": float(np.mean(out.restarts)) if known else math.nan,
         "err_median": float(np.median(err)),
@@ -108,6 +122,7 @@ def evaluate(ctx: Ctx, out: IkTargetsOutput) -> Outcome:
         {
             "target": i,
             "success": bool(ok[i]),
+            "late": bool(late[i]),
             "time_s": float(t[i]),
             "iterations": int(out.iterations[i]) if known else None,
             "restarts": int(out.restarts[i]) if known else None,
@@ -119,11 +134,14 @@ def evaluate(ctx: Ctx, out: IkTargetsOutput) -> Outcome:
     false_claims = int((claimed & ~reached).sum())
     solved = false_claims == 0
     meets = bool(rate >= inst.pass_rate)
-    msg = f"{int(ok.sum())}/{N} targets solved (method claims {int(claimed.sum())})"
+    msg = (
+        f"{int(ok.sum())}/{N} targets reached within the {inst.time_budget:g} s budget "
+        f"(method claims {int(claimed.sum())})"
+    )
     if (~in_budget).any():
         msg += (
-            f"; {int((~in_budget).sum())} over the {inst.time_budget:g} s budget "
-            f"({int((reached & ~in_budget).sum())} of them reached)"
+            f"; {int((~in_budget).sum())} over the budget ({int(late.sum())} of them reached "
+            "after it, not counted)"
         )
     if not solved:
         i = int(np.flatnonzero(claimed & ~reached)[0])

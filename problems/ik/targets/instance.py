@@ -46,8 +46,9 @@ PARAMS = (
         "time_budget",
         "float",
         0.005,
-        "time budget per pose, s (TRAC-IK's timeout; default its 5 ms): every method stops "
-        "starting attempts when it is spent (rtb's C++ restart loop cannot be stopped)",
+        "time budget per pose, s (TRAC-IK's timeout; default its 5 ms): a target is a success "
+        "only if its answer came within it, for every method; ours start no iteration after "
+        "it (rtb's C++ restart loop cannot be stopped)",
         min=1e-6,
     ),
     Param(

@@ -48,7 +48,6 @@ def section(ctx) -> list:
             [
                 "targets",
                 "success_rate",
-                "success_in_budget",
                 "time_median_s",
                 "time_mean_s",
                 "time_p95_s",
@@ -57,16 +56,19 @@ def section(ctx) -> list:
                 "iterations_mean",
                 "restarts_mean",
                 "over_budget",
+                "reached_late",
                 "err_median",
                 "limit_violations",
                 "false_claims",
                 "build_time_s",
             ],
             "IK on seeded random reachable poses per case (medians over repeats): share of targets "
-            "reached (FK of the answer within tolerance and inside the joint limits, judged by the "
-            "suite) and the share reached within the time budget per pose (every method gets the "
-            "same `time_budget`, default 5 ms, and starts no attempt after it; `over_budget` "
-            "counts the targets whose time exceeded it), time per pose (perf_counter_ns per "
+            "reached within the time budget per pose (FK of the answer within tolerance and inside "
+            "the joint limits, judged by the suite, and the time from the start of the target to "
+            "the answer ≤ `time_budget`, default 5 ms, TRAC-IK's timeout, for every method; "
+            "`over_budget` counts the targets whose time exceeded it, `reached_late` those "
+            "reached only after it — rtb's C++ restart loop cannot be stopped — which are not "
+            "successes), time per pose (perf_counter_ns per "
             "target, failures included), its ratio to each peer's median on the same targets in "
             "this run (timed regions below), time per attempt (total time ÷ attempts), "
             "iterations and restarts, the median final error, the targets the method claimed but "
@@ -159,7 +161,8 @@ def section(ctx) -> list:
             fig,
             "success_vs_time",
             "Share of targets solved within a given time per pose, per method "
-            "and robot (from the per-target detail table, repeat 0; a curve "
+            "and robot (from the per-target detail table, repeat 0: a success is reached "
+            "within the time budget, so every curve ends at the budget; a curve "
             "that ends below 1 leaves targets unsolved). Peers marked (peer)." + shown,
             verdict=ctx.verdict("reached"),
         )
