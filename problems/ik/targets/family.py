@@ -8,7 +8,8 @@ joint limits is first wrapped (revolute joints shifted by 2π into their range, 
 unchanged) and otherwise rejected: the method moves on to the next restart.
 
 Success of a target is judged here, not by the solver: FK of the returned q within
-``tolerance`` (position in m, orientation angle in rad) and q inside the joint limits.
+``tolerance`` (position in m, orientation angle in rad), q inside the joint limits, and the
+answer within the time budget per pose (TRAC-IK's timeout, for every method).
 Per-target times are ``perf_counter_ns`` around each target's solve inside ``solve()``.
 Planar arms are solved on the task (x, y, φ) (error and Jacobian rows x, y, ω_z).
 """
@@ -26,13 +27,8 @@ from problems.ik.targets.instance import (
     build,
     validate,
 )
-from problems.ik.targets.newton import (
-    DLS_PARAMS,
-    LM_PARAMS,
-    prepare_dls,
-    prepare_lm,
-    prepare_newton_pinv,
-)
+from problems.ik.targets.lm import LM_PARAMS, prepare_lm
+from problems.ik.targets.newton import DLS_PARAMS, prepare_dls, prepare_newton_pinv
 from problems.ik.targets.nlp import prepare_nlp
 from problems.ik.targets.qp import QP_PARAMS, prepare_qp
 from problems.ik.targets.rtb_peer import RTB_PARAMS, prepare_rtb_ik_lm
@@ -55,9 +51,10 @@ METHODS = (
         prepare=prepare_lm,
         backends=("numpy", codegen.BACKEND),
         default_backend="numpy",
-        doc="Levenberg–Marquardt, angle-axis pose error, damping schedule "
-        "(Wampler constant, Chan λ = kE, Sugihara λ = E + k); backend "
-        "casadi:codegen runs the same algorithm compiled to C",
+        doc="Levenberg–Marquardt, angle-axis pose error scaled by the robot's reach, damping "
+        "schedule (Wampler constant, Chan λ = kE, Sugihara λ = E + k), joint limits by a "
+        "one-pass active set, an attempt given up when it stalls; backend casadi:codegen runs "
+        "the same algorithm compiled to C",
         params=LM_PARAMS,
     ),
     Method(
@@ -185,9 +182,10 @@ FAMILY = Family(
     solved_doc="every target the method claims to have solved is reached: FK of its answer "
     "within the instance's position and orientation tolerance and inside the joint limits "
     "(a method that claims a pose it did not reach has not solved its problem)",
-    meets_task_doc="the share of targets reached (FK within tolerance, inside the joint limits, "
-    "claimed or not) is at least the instance's pass_rate (every method stops at the same time "
-    "budget per pose where it can; targets over it are counted in over_budget)",
+    meets_task_doc="the share of targets reached within the time budget per pose (FK within "
+    "tolerance, inside the joint limits, claimed or not, and the target's time from its start "
+    "to the answer ≤ time_budget, for every method) is at least the instance's pass_rate; an "
+    "answer after the budget is counted in reached_late, not as a success",
     extra_backends=(
         ExtraBackend(rtb_peer.BACKEND, "peer", rtb_peer.probe),
         ExtraBackend(codegen.BACKEND, "codegen", codegen.probe),

@@ -58,7 +58,7 @@ def prepare_nlp(ctx: Ctx) -> Callable[[], IkTargetsOutput]:
     fkn = fk_function(r.model)
     acc = {"solver": 0.0, "call": 0.0}
 
-    def attempt(Td, q_start):
+    def attempt(Td, q_start, deadline_ns=0):  # one Ipopt solve cannot stop at the deadline
         pv = np.concatenate([Td[:3, 3], Td[:3, :3].ravel(order="F")])
         res = nb.solve(h, q_start, lbx, ubx, p=pv)
         acc["solver"] += res.solve_time_s

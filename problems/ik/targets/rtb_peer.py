@@ -13,8 +13,8 @@ instance's ``stop_test = combined`` both sides run exactly this test).  Two rest
   configurations.  Its first search is exactly ours; every later search checks
   ``ilimit + 1`` iterates (rtb restarts its counter at 0), one more than ours, so the
   accounting errs in rtb's favour.  The time budget cannot reach inside the call: a target
-  reached after it counts in ``over_budget`` and is not reached within the budget
-  (``success_in_budget``, evaluate.py), though it counts in ``success_rate``.
+  reached after it is not a success (evaluate.py: ``reached_late``, a diagnostic), as for
+  every method.
 * ``restarts = python``: one call per attempt (``slimit = 1``) from our own initial guess and
   restart configurations: the same seeds and the same checks as ours (the parity test's
   variant); ~7 µs of call overhead per attempt.
@@ -34,12 +34,20 @@ from bench.registry import Ctx, Param
 from problems.ik.common import LM_SCHEDULES, rtb_ets
 from problems.ik.targets.attempts import run_targets
 from problems.ik.targets.instance import IkTargetsOutput
-from problems.ik.targets.newton import LM_K, lm_gain
 
 BACKEND = "rtb:ik_LM"
+#: rtb's damping gain per schedule when k = 0 (on rtb's own E = ½ eᵀe, m and rad): Chan 0.1
+#: as in Haviland & Corke's comparison (rtb's ik_LM signature defaults k = 1.0)
+RTB_DEFAULT_K = {"wampler": 1e-3, "chan": 0.1, "sugihara": 1e-3}
 RTB_PARAMS = (
     Param("schedule", "str", "chan", "rtb damping method", choices=LM_SCHEDULES),
-    LM_K,
+    Param(
+        "k",
+        "float",
+        0.0,
+        "rtb's damping gain (0 = chan 0.1, wampler 1e-3, sugihara 1e-3)",
+        min=0.0,
+    ),
     Param(
         "restarts",
         "str",
@@ -78,14 +86,14 @@ def prepare_rtb_ik_lm(ctx: Ctx) -> Callable[[], IkTargetsOutput]:
         "tol": rtb_tol(inst.tol_pos, inst.tol_rot),
         "mask": np.array([1.0, 1, 0, 0, 0, 1]) if inst.planar else np.ones(6),
         "joint_limits": True,
-        "k": lm_gain(mp),
+        "k": mp["k"] if mp["k"] > 0 else RTB_DEFAULT_K[mp["schedule"]],
         "method": mp["schedule"],
     }
     ik = ets.ik_LM
     max_it = inst.max_iter
     if mp["restarts"] == "python":
 
-        def attempt(Td, q_start):
+        def attempt(Td, q_start, deadline_ns=0):  # one C++ search cannot be stopped
             sol = ik(Td, q0=q_start, slimit=1, **kw)
             # rtb counts steps + 1 (its first check is iteration 1) and, when a search fails,
             # the unchecked step after its last check: ours counts checked steps
