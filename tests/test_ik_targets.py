@@ -25,7 +25,7 @@ SMALL = {"targets": 12, "restarts": 20, "time_budget": 60.0}
 
 def _inst(name, **kw):
     fam = FAMILY
-    p = fam.resolve_params({**fam.instances[name], **SMALL, **kw}, name)
+    p = fam.resolve_params({**fam.instances.get(name, {}), **SMALL, **kw}, name)
     return case.get_instance(fam, name, p), p
 
 
@@ -321,6 +321,107 @@ def test_codegen_cholesky_failure_falls_back_to_numpy(monkeypatch):
     b, a = solve_c(), solve_n()
     assert "3 targets fell back" in b.solver_status
     assert np.array_equal(a.q, b.q) and np.array_equal(a.iterations, b.iterations)
+
+
+# ------------------------------------------------------------------ lm's defaults (issue 24)
+
+
+def _stanford_dh(s: float) -> dict:
+    """The Stanford arm (catalog: standard DH, prismatic joint 3) as a user DH table with
+    every length and the prismatic joint's range scaled by ``s``."""
+    pi, inch = np.pi, 0.0254
+    return {
+        "name": f"stanford_x{s:g}",
+        "dh": [
+            [0.0, -pi / 2, 0.412 * s, 0.0],
+            [0.0, pi / 2, 0.154 * s, 0.0],
+            [0.0203 * s, 0.0, 0.0, -pi / 2],
+            [0.0, -pi / 2, 0.0, 0.0],
+            [0.0, pi / 2, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0],
+        ],
+        "joints": "RRPRRR",
+        "q_limits": [[-2.9, 2.9], [-2.9, 2.9], [12 * inch * s, 50 * inch * s], [-2.9, 2.9]]
+        + [[-1.5, 1.5], [-2.9, 2.9]],
+    }
+
+
+@pytest.mark.parametrize("scale,same", [("reach", True), ("none", False)])
+def test_lm_is_scale_free(scale, same):
+    """A robot scaled by s = 3 (lengths and prismatic travel), with the position tolerance
+    scaled alike, is the same problem: the same targets in scaled units, the same starts.
+    With ``scale = reach`` (the default) lm runs the same iterates on it (revolute joints
+    equal, the prismatic one × s, the same iterations and restarts per target); with
+    ``scale = none`` (errors in m and rad) it does not."""
+    runs = []
+    for s in (1.0, 3.0):
+        kw = {"robot": _stanford_dh(s), "tolerance": [1e-6 * s, 1e-6], "targets": 20}
+        ctx, solve = _prep(f"stanford_x{s:g}", f"lm(scale={scale})", "numpy", **kw)
+        runs.append((ctx.instance, solve()))
+    (i1, a), (i3, b) = runs
+    np.testing.assert_allclose(i3.q_true[:, 2], 3.0 * i1.q_true[:, 2], rtol=1e-12)
+    assert a.claimed.all() and b.claimed.all()
+    if same:
+        assert np.array_equal(a.iterations, b.iterations)
+        assert np.array_equal(a.restarts, b.restarts)
+        unscaled = b.q.copy()
+        unscaled[:, 2] /= 3.0
+        assert np.abs(unscaled - a.q).max() < 1e-9
+    else:
+        assert not np.array_equal(a.iterations, b.iterations)
+
+
+def test_lm_active_set_keeps_iterates_inside_the_limits():
+    """With ``limits = active`` every iterate of an attempt is inside the joint limits (the
+    attempt stopped after m = 1..8 steps), and a single attempt from the initial guess reaches
+    far more Panda targets than free steps whose answers outside the limits are rejected
+    (measured 56 % against 27 % on 100 targets)."""
+    inst, _ = _inst("panda_100", targets=60, restarts=0)
+    r = inst.robot
+    outside = {"active": 0, "reject": 0}
+    for limits in outside:
+        cfg = _lm_cfg(inst, limits=limits)
+        for i in range(10):
+            for m in range(1, 9):
+                q, _, _ = lm.lm_attempt(dataclasses.replace(inst, max_iter=m), cfg)(
+                    inst.targets[i], inst.q0[i], 0
+                )
+                outside[limits] += not (np.all(q >= r.q_min) and np.all(q <= r.q_max))
+    assert outside["active"] == 0 and outside["reject"] > 0
+    rates = {}
+    for limits in ("active", "reject"):
+        ctx, solve = _prep("panda_100", f"lm(limits={limits})", "numpy", targets=60, restarts=0)
+        rates[limits] = _reached(ctx.instance, solve().q).mean()
+    assert rates["active"] >= rates["reject"] + 0.15, rates
+
+
+@pytest.mark.parametrize("stall,expect", [(5, 5), (8, 8), (0, 30)])
+def test_lm_stall_gives_an_attempt_up(stall, expect):
+    """A target 10 × the reach away cannot be approached: E never halves, so the attempt
+    gives up after exactly ``stall`` iterations (never with stall = 0: max_iter = 30)."""
+    inst, _ = _inst("puma560_100", targets=1)
+    Td = inst.targets[0].copy()
+    Td[:3, 3] *= 10 * inst.robot.reach / np.linalg.norm(Td[:3, 3])
+    q, conv, its = lm.lm_attempt(inst, _lm_cfg(inst, stall=stall))(Td, inst.q0[0], 0)
+    assert not conv and its == expect
+
+
+def test_lm_starts_no_iteration_after_the_deadline():
+    """A deadline already past (1 ns after the clock's origin): both paths check the error
+    once, take no step and return the start (1 mrad from the target's own q, from where the
+    attempt converges without the deadline)."""
+    inst, _ = _inst("panda_100", targets=1)
+    cfg = _lm_cfg(inst)
+    Td, qs = inst.targets[0], inst.q_true[0] + 1e-3
+    q, conv, its = lm.lm_attempt(inst, cfg)(Td, qs, 1)
+    assert (conv, its) == (False, 0) and np.array_equal(q, qs)
+    assert lm.lm_attempt(inst, cfg)(Td, qs, 0)[1]
+    if codegen.probe()[0]:
+        lib = codegen.load(inst.robot, inst.planar)
+        args = (Td, qs, cfg.vector(inst), 30, inst.revolute)
+        q_c, st, its_c = lib.attempt(*args, deadline_ns=1)
+        assert (st, its_c) == (0, 0) and np.array_equal(q_c, qs)
+        assert lib.attempt(*args)[1] == 1
 
 
 def test_codegen_unavailable_without_compiler(monkeypatch):
