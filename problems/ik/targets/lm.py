@@ -34,6 +34,7 @@ on one target); the active set makes most attempts converge inside (mean attempt
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -43,7 +44,7 @@ from scipy.linalg.lapack import dposv as _dposv
 
 from bench.registry import Ctx, Param
 from problems.ik import codegen
-from problems.ik.common import LM_SCHEDULES, lm_coefficients, wrap_into_limits
+from problems.ik.common import LM_SCHEDULES, lm_coefficients
 from problems.ik.targets.attempts import Attempt, run_targets, solve_target
 from problems.ik.targets.instance import IkTargetsInstance, IkTargetsOutput
 from problems.kinematics import PLANAR_POSE, fk_jacobian_function, pose_error
@@ -152,21 +153,25 @@ def lm_attempt(inst: IkTargetsInstance, cfg: LmConfig) -> Attempt:
     planar, combined = inst.planar, inst.combined_stop
     tp2, tr2 = inst.tol_pos**2, inst.tol_rot**2
     tmin2 = min(tp2, tr2)
-    rows = list(PLANAR_POSE) if planar else list(range(6))
+    rows = list(PLANAR_POSE)
     w = np.array([1.0 / cfg.length] * (2 if planar else 3) + [1.0] * (1 if planar else 3))
+    wcol = w[:, None]
     rev = inst.revolute
     s = np.where(rev, 1.0, cfg.length)
     qmin, qmax = r.q_min, r.q_max
     a, b, stall, active, max_iter = cfg.a, cfg.b, cfg.stall, cfg.active, inst.max_iter
     clock = time.perf_counter_ns
     hist = np.zeros(max(stall, 1))
+    two_pi = 2.0 * math.pi
 
-    def converged(ee: np.ndarray) -> bool:
-        if combined:
-            return bool(ee.dot(ee) < tmin2)
-        if planar:
-            return ee[0] * ee[0] + ee[1] * ee[1] <= tp2 and ee[2] * ee[2] <= tr2
-        return ee[:3].dot(ee[:3]) <= tp2 and ee[3:].dot(ee[3:]) <= tr2
+    def wrap(q: np.ndarray) -> np.ndarray:
+        """wrap_into_limits (common.py) in place, vectorised: the same arithmetic."""
+        bad = ((q < qmin) | (q > qmax)) & rev
+        if bad.any():
+            qb = q[bad]
+            c = qb + np.ceil((qmin[bad] - qb) / two_pi) * two_pi
+            q[bad] = np.where(c <= qmax[bad], c, qb)
+        return q
 
     def attempt(Td, q_start, deadline_ns=0):
         Rd, pd = Td[:3, :3], Td[:3, 3]
@@ -175,13 +180,20 @@ def lm_attempt(inst: IkTargetsInstance, cfg: LmConfig) -> Attempt:
         for it in range(max_iter + 1):
             T, J = fkj(q)
             pose_error(T, pd, Rd, e6)
-            ee = e6[rows]
-            if converged(ee):
+            if planar:
+                ee, J = e6[rows], J[rows]
+                conv = ee[0] * ee[0] + ee[1] * ee[1] <= tp2 and ee[2] * ee[2] <= tr2
+            else:
+                ee = e6
+                conv = ee[:3].dot(ee[:3]) <= tp2 and ee[3:].dot(ee[3:]) <= tr2
+            if combined:
+                conv = ee.dot(ee) < tmin2
+            if conv:
                 return q, True, it
             if it == max_iter or (deadline_ns and clock() >= deadline_ns):
                 return q, False, it
             ew = ee * w
-            Jw = J[rows] * w[:, None] * s
+            Jw = J * wcol * s
             E = 0.5 * ew.dot(ew)
             if stall:
                 if it >= stall and E > 0.5 * hist[it % stall]:
@@ -190,14 +202,14 @@ def lm_attempt(inst: IkTargetsInstance, cfg: LmConfig) -> Attempt:
             lam = a * E + b
             d = s * lm_solve(Jw, ew, lam)
             if active:
-                qn = wrap_into_limits(q + d, qmin, qmax, rev)
+                qn = wrap(q + d)
                 out = (qn < qmin) | (qn > qmax)
                 if out.any():
                     keep = ~out
-                    fixed = np.where(out, np.clip(q + d, qmin, qmax) - q, 0.0)
+                    fixed = np.where(out, np.minimum(np.maximum(q + d, qmin), qmax) - q, 0.0)
                     u = lm_solve(Jw * keep, ew - Jw.dot(fixed / s), lam)
                     d = np.where(keep, s * u, fixed)
-                    qn = wrap_into_limits(q + d, qmin, qmax, rev)
+                    qn = wrap(q + d)
                 qn = np.minimum(np.maximum(qn, qmin), qmax)
             else:
                 qn = q + d
