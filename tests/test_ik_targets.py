@@ -228,16 +228,23 @@ def test_wrap_into_limits_keeps_pose():
 
 
 def test_bad_robot_rejected():
-    """An unknown robot, and one with too few joints for a full pose task, are refused; any
-    robot with the joints for it is accepted (issue 19: the family took five robots only,
-    though the Stanford arm, prismatic joint 3, solves with every method)."""
+    """An unknown robot is refused; any robot the suite loads is accepted (issue 19: the
+    Stanford arm, prismatic joint 3, solves with every method)."""
     from bench.registry import InputError
 
     with pytest.raises(InputError, match="unknown robot 'stanfrd'; did you mean 'stanford'"):
         FAMILY.resolve_params({"robot": "stanfrd"}, "t")
-    with pytest.raises(InputError, match="2 joints; pose IK .* needs at least 6"):
-        FAMILY.resolve_params({"robot": "double_pendulum_continuous"}, "t")
     assert FAMILY.resolve_params({"robot": "stanford"}, "t")["robot"] == "stanford"
+
+
+def test_fewer_joints_than_pose_components():
+    """A 3-DoF leg (example-robot-data a1) on 6-D pose targets made from its own
+    configurations: the over-determined IK is consistent, and lm reaches its targets
+    (independent FK), as the planar 2R reaches its (x, y, φ) targets."""
+    for robot in ("a1", "planar2r"):
+        ctx, solve = _prep(f"{robot}_set", "lm", "numpy", robot=robot, targets=20)
+        assert ctx.instance.robot.n < (3 if ctx.instance.planar else 6)
+        assert _reached(ctx.instance, solve().q).mean() >= 0.9
 
 
 # ------------------------------------------------------------------ lm on casadi:codegen

@@ -79,15 +79,13 @@ def _tolerances(tol) -> tuple[float, float]:
 
 
 def validate(p: dict) -> None:
-    """The robot must have a full pose task (planar: x, y, φ; spatial: 6-D); tolerances
-    positive; storage bounded."""
-    r = load_robot(p["robot"])
-    need = 3 if r.planar else 6
-    if r.n < need:
-        raise ValueError(
-            f"robot {r.name} has {r.n} joints; pose IK on random reachable targets needs at "
-            f"least {need} ({'x, y, φ' if r.planar else 'a 6-D pose task'})"
-        )
+    """Any robot the suite loads: the task is the full pose (planar: x, y, φ; spatial: 6-D) of
+    targets made by FK of configurations inside the limits, so every target is reachable
+    whatever the number of joints — with fewer joints than pose components (a 5-DoF arm such
+    as so100, a 3-DoF leg) the IK is an over-determined, consistent least-squares problem with
+    isolated solutions, which every method (peers included) solves on the same pose task.
+    Tolerances positive; storage bounded."""
+    load_robot(p["robot"])
     tp, tr = _tolerances(p["tolerance"])
     if not (tp > 0 and tr > 0):
         raise ValueError("tolerance must be positive (position m, orientation rad).")
