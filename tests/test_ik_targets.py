@@ -268,7 +268,8 @@ def _lm_cfg(inst, **kw):
 @pytest.mark.parametrize("limits", ["active", "reject"])
 def test_codegen_attempt_has_the_numpy_iterates(name, limits):
     """The compiled attempt stopped after m steps (m = 1, 2, ...) is the numpy lm's attempt
-    with max_iter = m (q to 1e-9, the same flag and count), and so is the full attempt."""
+    with max_iter = m (q to 1e-8: LAPACK's and our Cholesky round differently, and little
+    damping amplifies it; the same flag and count), and so is the full attempt."""
     cg = _need_codegen()
     inst, _ = _inst(name, targets=6)
     lib = cg.load(inst.robot, inst.planar)
@@ -283,7 +284,7 @@ def test_codegen_attempt_has_the_numpy_iterates(name, limits):
             )
             q_c, st, it_c = lib.attempt(Td, qs, c, m, inst.revolute)
             assert st == int(conv_ref) and it_c == it_ref, (i, m)
-            assert np.abs(q_c - q_ref).max() < 1e-9, (i, m)
+            assert np.abs(q_c - q_ref).max() < 1e-8, (i, m)
             compared += 1
             if it_ref < m:  # converged or gave up before m steps: the attempt is complete
                 break
@@ -302,9 +303,10 @@ def test_codegen_lm_equals_numpy_lm(name, spec):
     assert np.array_equal(a.iterations, b.iterations)
     assert np.array_equal(a.restarts, b.restarts)
     assert np.array_equal(a.claimed, b.claimed)
-    # answers to 1e-9 with the limits in the iteration; free steps with little damping
-    # (limits=reject, k = 0.01) pass near singular configurations, which amplify rounding
-    assert np.abs(a.q - b.q)[a.claimed].max() < (1e-9 if "reject" not in spec else 1e-7)
+    # the same answers up to rounding: little damping (Chan k = 0.003) leaves the redundant
+    # arm's self-motion to the rounding of each side, and free steps (limits=reject) pass
+    # near singular configurations, which amplify it; every count above is equal
+    assert np.abs(a.q - b.q)[a.claimed].max() < (1e-7 if "reject" not in spec else 1e-4)
     oa, ob = evaluate(ctx_n, a), evaluate(ctx_c, b)
     ref = _reached(ctx_c.instance, b.q)  # every time within SMALL's 60 s budget
     assert ob.metrics["success_rate"] == oa.metrics["success_rate"] == ref.mean()
@@ -382,7 +384,7 @@ def test_lm_active_set_keeps_iterates_inside_the_limits():
     """With ``limits = active`` every iterate of an attempt is inside the joint limits (the
     attempt stopped after m = 1..8 steps), and a single attempt from the initial guess reaches
     far more Panda targets than free steps whose answers outside the limits are rejected
-    (measured 56 % against 27 % on 100 targets)."""
+    (measured 64 % against 19 % on 100 targets)."""
     inst, _ = _inst("panda_100", targets=60, restarts=0)
     r = inst.robot
     outside = {"active": 0, "reject": 0}

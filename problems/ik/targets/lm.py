@@ -22,14 +22,21 @@ One attempt from ``q`` (at most ``max_iter`` steps, the stop test checked before
    the result is wrapped and clipped into the limits.  ``limits = reject`` takes the free step
    (as rtb's ik_LM does; a converged answer outside the limits is rejected by the restart loop);
 5. stall: with ``stall = s > 0`` the attempt gives up when E has not halved over the last s
-   iterations (a restart is cheaper than crawling along a limit or into a local minimum);
+   iterations (a restart is cheaper than crawling along a limit or into a local minimum; E
+   may rise for a step or two on the way to an answer, hence a window, not a step);
 6. no iteration starts once the target's time budget is spent (an answer after it is no
    success, evaluate.py).
 
-Why (issue 24, measured on example-robot-data arms outside the catalog): with free steps most
-failing attempts converged *outside* the joint limits and were rejected (z1: 87 of 101 attempts
-on one target); the active set makes most attempts converge inside (mean attempts per target
-7.0 → 2.0 on z1, 10.7 → 1.9 on tiago_no_hand, Baxter's 2 cm finger slide 35 → 1.4).
+Why (issue 24, measured on example-robot-data arms outside the catalog, 1,000 targets, seed 1,
+restarts capped at the instance's 100, no time limit): with free steps most failing attempts
+converged *outside* the joint limits and were rejected (z1: 87 of 101 attempts on one target);
+with the active set most attempts converge inside.  Attempts per target, free steps (rtb's
+way, Chan k = 0.1 on errors in m and rad) → this lm: z1 6.8 → 2.2 (9 → 0 targets missed),
+tiago_no_hand 13.6 → 1.7 (21 → 0), Baxter, whose chain ends in a 2 cm finger slide, 57 → 1.6
+(322 → 0), panda 3.4 → 1.8 (1 → 0).  The defaults (k = 0.003, stall = 8) were chosen on
+develop seeds 0–7 of 15 robots (120,000 targets): no target missed, where k = 0.01 with
+stall = 5 missed 2 (a target at a corner of z1's joint box needs the smaller damping; one of
+Panda's the longer stall window).
 """
 
 from __future__ import annotations
@@ -50,7 +57,7 @@ from problems.ik.targets.instance import IkTargetsInstance, IkTargetsOutput
 from problems.kinematics import PLANAR_POSE, fk_jacobian_function, pose_error
 
 #: default gain k of each schedule on the scale-free error E (position in units of the reach)
-LM_DEFAULT_K = {"wampler": 1e-3, "chan": 0.01, "sugihara": 1e-3}
+LM_DEFAULT_K = {"wampler": 1e-3, "chan": 0.003, "sugihara": 1e-3}
 LM_PARAMS = (
     Param("schedule", "str", "chan", "damping schedule", choices=LM_SCHEDULES),
     Param(
@@ -58,7 +65,7 @@ LM_PARAMS = (
         "float",
         0.0,
         "damping gain of the schedule on the scale-free E = ½‖e_w‖² (position error in units "
-        "of the length `scale`; 0 = the schedule's default: chan 0.01, wampler 1e-3, "
+        "of the length `scale`; 0 = the schedule's default: chan 0.003, wampler 1e-3, "
         "sugihara 1e-3)",
         min=0.0,
     ),
@@ -74,7 +81,7 @@ LM_PARAMS = (
     Param(
         "stall",
         "int",
-        5,
+        8,
         "give an attempt up when E has not halved over this many iterations (0 = never): a "
         "count of iterations, the same for every robot",
         min=0,
