@@ -14,20 +14,26 @@ the seed; robot i gets seed ``[--seed, i]`` folded into one integer, so a robot'
 not change when others are added.  Robots that do not load, and peers that cannot run a
 robot, are listed with the reason.
 
+The time budget is wall clock for every method (TRAC-IK's timeout): on a loaded machine a
+target during which the process is descheduled misses it, whatever the method (the load
+average is printed before and after).  ``--time-budget 10`` shows what each method reaches
+when the budget does not bind (ours and rtb's then stop at the instance's 100 restarts).
+
 Usage: .venv/bin/python scripts/bench_ik_robots.py [--targets 1000] [--seed 1000]
        [--robots puma560,panda,...] [--methods lm@numpy,lm@casadi:codegen,rtb_ik_lm,tracik]
-       [--best lm@casadi:codegen]
+       [--best lm@casadi:codegen] [--time-budget S]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 
 import numpy as np
 
 from bench.case import run_inline
-from bench.registry import get_family
+from bench.registry import InputError, get_family
 from problems.robots import load_robot
 
 ROBOTS = (
@@ -57,14 +63,19 @@ def main() -> None:
     ap.add_argument("--robots", default=ROBOTS)
     ap.add_argument("--methods", default=METHODS)
     ap.add_argument("--best", default="lm@casadi:codegen", help="our method judged")
+    ap.add_argument("--time-budget", type=float, default=None, help="s per pose (default 5 ms)")
     a = ap.parse_args()
+    print(f"load average before: {_load()}")
     methods = a.methods.split(",")
     rows: dict[str, dict[str, dict]] = {}
     notes: list[str] = []
     for i, robot in enumerate(a.robots.split(",")):
         try:
             p = instance_params(robot, i, a.seed, a.targets)
-        except Exception as exc:  # a robot that cannot run the family: say so, go on
+            if a.time_budget is not None:
+                p["time_budget"] = a.time_budget
+            get_family("ik_targets").resolve_params(dict(p), robot)
+        except (ValueError, InputError) as exc:  # a robot that cannot run the family
             notes.append(f"{robot}: not run ({exc})")
             continue
         rows[robot] = {}
@@ -86,6 +97,14 @@ def main() -> None:
     _table(rows, methods, a)
     for n in notes:
         print("note:", n)
+    print(f"load average after: {_load()}")
+
+
+def _load() -> str:
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "unknown"
 
 
 def _rate(r: dict | None) -> float:
@@ -93,9 +112,11 @@ def _rate(r: dict | None) -> float:
 
 
 def _table(rows: dict, methods: list[str], a) -> None:
+    budget = a.time_budget if a.time_budget is not None else 0.005
     print(
-        f"\nik_targets, {a.targets} targets per robot, set seed {a.seed}: success % "
-        "(reached within the time budget) and median ms per pose"
+        f"\nik_targets, {a.targets} targets per robot, set seed {a.seed}, time budget "
+        f"{budget:g} s: success % (reached within the budget), median ms per pose, "
+        "[targets over the budget]"
     )
     head = f"{'robot':15} {'n':>2} " + " ".join(f"{m:>22}" for m in methods)
     print(head + f" {'best ≥ peers':>12} {'≥99.9 where':>11} {'÷ tracik':>9}")
@@ -107,7 +128,7 @@ def _table(rows: dict, methods: list[str], a) -> None:
         for m in methods:
             r = res[m]
             cells.append(
-                f"{100 * r['success_rate']:6.2f} {1e3 * r['time_median_s']:7.3f} ms"
+                f"{100 * r['success_rate']:6.2f} {1e3 * r['time_median_s']:7.3f} [{r['over_budget']}]"
                 if r["status"] == "ok"
                 else f"{r['status']:>15}"
             )
