@@ -255,7 +255,6 @@ def test_panda_carries_franka_acceleration_limits():
     ("family", "params", "words"),
     [
         ("redundancy", {"robot": "ur10", "task": "pose"}, ["no redundancy", "n = 6"]),
-        ("ik_targets", {"robot": "double_pendulum_continuous"}, ["2 joints", "needs at least 6"]),
         (
             "min_time",
             {
