@@ -155,12 +155,17 @@ def _table(rows: dict, methods: list[str], a) -> None:
             + f" {'-' if high is None else ('yes' if high else 'NO'):>11}"
             + f" {ratio:9.3f}"
         )
+    if ratios:
+        speed = (
+            f"worst {max(ratios):.3f}, median {float(np.median(ratios)):.3f} over "
+            f"{len(ratios)} robots ({'met' if max(ratios) <= 0.1 else 'MISSED'}: ≤ 0.1)"
+        )
+    else:
+        speed = "not measured (no TRAC-IK row)"
     print(
         f"\ntargets ({a.best}): success ≥ best peer on every robot: {'met' if ok_all else 'MISSED'}; "
         f"≥ 99.9 % wherever a peer reaches it: {'met' if ok_999 else 'MISSED'}; median time ÷ "
-        f"TRAC-IK's: worst {max(ratios) if ratios else math.nan:.3f}, median "
-        f"{float(np.median(ratios)) if ratios else math.nan:.3f} over {len(ratios)} robots "
-        f"({'met' if ratios and max(ratios) <= 0.1 else 'MISSED'}: ≤ 0.1)"
+        f"TRAC-IK's: {speed}"
     )
 
 
