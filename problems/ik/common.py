@@ -20,8 +20,6 @@ import numpy as np
 import pinocchio as pin
 
 LM_SCHEDULES = ("wampler", "chan", "sugihara")
-#: default gain k of each LM schedule (Haviland & Corke: Chan λ = 0.1; rtb's guide values).
-LM_DEFAULT_K = {"wampler": 1e-3, "chan": 0.1, "sugihara": 1e-3}
 
 
 def lm_schedule(schedule: str, k: float) -> Callable[[float], float]:
