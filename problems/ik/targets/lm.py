@@ -171,14 +171,20 @@ def lm_attempt(inst: IkTargetsInstance, cfg: LmConfig) -> Attempt:
     hist = np.zeros(max(stall, 1))
     two_pi = 2.0 * math.pi
 
-    def wrap(q: np.ndarray) -> np.ndarray:
-        """wrap_into_limits (common.py) in place, vectorised: the same arithmetic."""
-        bad = ((q < qmin) | (q > qmax)) & rev
+    def inside(q: np.ndarray) -> np.ndarray | None:
+        """q wrapped by 2π where that brings a revolute joint into its range (common.py's
+        wrap_into_limits, the same arithmetic), and the joints still outside; None when every
+        joint is inside (then q is unchanged: the common case costs two comparisons)."""
+        out = (q < qmin) | (q > qmax)
+        if not out.any():
+            return None
+        bad = out & rev
         if bad.any():
             qb = q[bad]
             c = qb + np.ceil((qmin[bad] - qb) / two_pi) * two_pi
             q[bad] = np.where(c <= qmax[bad], c, qb)
-        return q
+            out = (q < qmin) | (q > qmax)
+        return out
 
     def attempt(Td, q_start, deadline_ns=0):
         Rd, pd = Td[:3, :3], Td[:3, 3]
@@ -208,18 +214,18 @@ def lm_attempt(inst: IkTargetsInstance, cfg: LmConfig) -> Attempt:
                 hist[it % stall] = E
             lam = a * E + b
             d = s * lm_solve(Jw, ew, lam)
+            qn = q + d
             if active:
-                qn = wrap(q + d)
-                out = (qn < qmin) | (qn > qmax)
-                if out.any():
-                    keep = ~out
-                    fixed = np.where(out, np.minimum(np.maximum(q + d, qmin), qmax) - q, 0.0)
-                    u = lm_solve(Jw * keep, ew - Jw.dot(fixed / s), lam)
-                    d = np.where(keep, s * u, fixed)
-                    qn = wrap(q + d)
-                qn = np.minimum(np.maximum(qn, qmin), qmax)
-            else:
-                qn = q + d
+                out = inside(qn)
+                if out is not None:
+                    if out.any():
+                        keep = ~out
+                        fixed = np.where(out, np.minimum(np.maximum(qn, qmin), qmax) - q, 0.0)
+                        u = lm_solve(Jw * keep, ew - Jw.dot(fixed / s), lam)
+                        d = np.where(keep, s * u, fixed)
+                        qn = q + d
+                        inside(qn)
+                    qn = np.minimum(np.maximum(qn, qmin), qmax)
             if not np.isfinite(qn).all():
                 return q_start.copy(), False, it + 1
             q = qn
@@ -307,4 +313,3 @@ def _prepare_lm_codegen(
         return out
 
     return solve
-
