@@ -28,15 +28,16 @@ One attempt from ``q`` (at most ``max_iter`` steps, the stop test checked before
    success, evaluate.py).
 
 Why (issue 24, measured on example-robot-data arms outside the catalog, 1,000 targets, seed 1,
-restarts capped at the instance's 100, no time limit): with free steps most failing attempts
-converged *outside* the joint limits and were rejected (z1: 87 of 101 attempts on one target);
-with the active set most attempts converge inside.  Attempts per target, free steps (rtb's
-way, Chan k = 0.1 on errors in m and rad) → this lm: z1 6.8 → 2.2 (9 → 0 targets missed),
-tiago_no_hand 13.6 → 1.7 (21 → 0), Baxter, whose chain ends in a 2 cm finger slide, 57 → 1.6
-(322 → 0), panda 3.4 → 1.8 (1 → 0).  The defaults (k = 0.003, stall = 8) were chosen on
-develop seeds 0–7 of 15 robots (120,000 targets): no target missed, where k = 0.01 with
-stall = 5 missed 2 (a target at a corner of z1's joint box needs the smaller damping; one of
-Panda's the longer stall window).
+restarts capped at the instance's 100, no time limit; the chains as they were before the
+default chains moved to the flange: z1 with its gripper joint, Baxter with its finger): with
+free steps most failing attempts converged *outside* the joint limits and were rejected (z1:
+87 of 101 attempts on one target); with the active set most attempts converge inside.
+Attempts per target, free steps (rtb's way, Chan k = 0.1 on errors in m and rad) → this lm:
+z1 6.8 → 2.2 (9 → 0 targets missed), tiago_no_hand 13.6 → 1.7 (21 → 0), Baxter, whose chain
+ended in a 2 cm finger slide, 57 → 1.6 (322 → 0), panda 3.4 → 1.8 (1 → 0).  The defaults
+(k = 0.003, stall = 8) were chosen on develop seeds 0–7 of 15 robots (120,000 targets): no
+target missed, where k = 0.01 with stall = 5 missed 2 (a target at a corner of z1's joint box
+needs the smaller damping; one of Panda's the longer stall window).
 """
 
 from __future__ import annotations
