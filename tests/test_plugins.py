@@ -115,5 +115,5 @@ def test_plugin_robot_is_a_robot_name(plugin):
     T = r.fk(np.zeros(3))  # the DH table of the plugin at q = 0: x = 0.4 + 0.35, z = 0.3
     assert np.allclose(T[:3, 3], [0.75, 0.0, 0.3], atol=1e-4)
     # accepted where an instance names a robot, then judged by what the family needs
-    with pytest.raises(api.TrajbenchError, match="robot demo_arm3 has 3 joints; pose IK"):
-        get_family("ik_targets").resolve_params({"robot": "demo_arm3"}, "ik_targets/x")
+    with pytest.raises(api.TrajbenchError, match="robot demo_arm3 .n = 3. no redundancy"):
+        get_family("redundancy").resolve_params({"robot": "demo_arm3"}, "redundancy/x")
