@@ -139,7 +139,7 @@ def test_both_peers_run_a_robot_given_by_its_example_robot_data_name():
     confirmed by the suite's FK; Drake's duration is toppra's on the same grid)."""
     pytest.importorskip("pytracik")
     pytest.importorskip("pydrake")
-    tiago = {"robot": "tiago_no_hand", "targets": 10, "time_budget": 0.05}  # 10 × TRAC-IK's
+    tiago = {"robot": "tiago_no_hand", "targets": 10, "time_budget": 0.05}  # 10 × 5 ms
     ik = run_inline("ik_targets", "x", "tracik", overrides=tiago).row
     assert ik["status"] == "ok" and ik["success_rate"] >= 0.5, ik["message"]
     path = {"robot": "ur10", "waypoints": [[0.0, -1.2, 1.5, -1.9, -1.57, 0.3],
