@@ -57,9 +57,13 @@ def test_names_and_skips(small):
     assert "ik_targets-ur5-s7-1" in names and "synthesis-s7-0" in names
     assert "ik_tracking-planar3r-s7-0" in names
     assert not a.skipped and not b.skipped  # planar3r and ur5 run every family asked
-    c = generate_set(["ik_targets"], ["planar2r", "planar3r"], count=1, seed=7)
-    assert [g.robot for g in c.instances] == ["planar3r"]
-    assert [(s.family, s.robot) for s in c.skipped] == [("ik_targets", "planar2r")]
+    c = generate_set(["ik_tracking", "ik_targets"], ["planar2r", "planar3r"], count=1, seed=7)
+    assert [(g.family, g.robot) for g in c.instances] == [
+        ("ik_tracking", "planar3r"),
+        ("ik_targets", "planar2r"),  # ik_targets runs any robot (an over-determined IK)
+        ("ik_targets", "planar3r"),
+    ]
+    assert [(s.family, s.robot) for s in c.skipped] == [("ik_tracking", "planar2r")]
     assert "2 joints" in c.skipped[0].reason
 
 
@@ -142,7 +146,7 @@ def test_settings_and_bad_input():
         {"seed": -1},
         {"settings": {"no_such_param": 1}},
         {"settings": {"targets": "many"}},
-        {"family": ["ik_targets"], "robot": ["planar2r"]},  # only robots that cannot run it
+        {"family": ["ik_tracking"], "robot": ["planar2r"]},  # only robots that cannot run it
     ]
     for kw in bad:
         with pytest.raises(InputError):
@@ -157,13 +161,13 @@ def test_settings_and_bad_input():
         (["--robot", "nope_arm"], ["unknown robot 'nope_arm'"]),
         (["--set", "targets"], ["KEY=VALUE"]),
         (["--set", "colour=1"], ["no selected family has a parameter 'colour'"]),
-        (["--robot", "planar2r"], ["no ik_targets instance", "2 joints"]),
+        (["--robot", "planar2r"], ["no ik_tracking instance", "2 joints"]),
         (["--seed", "x"], ["--seed", "invalid int"]),
     ],
 )
 def test_cli_bad_input(capsys, args, words):
     robot = [] if "--robot" in args else ["--robot", "ur5"]
-    rc = main(["generate", "--family", "synthesis,ik_targets", *robot, *args])
+    rc = main(["generate", "--family", "synthesis,ik_tracking", *robot, *args])
     out, err = capsys.readouterr()
     lines = err.strip().splitlines()
     assert rc == 2 and not out
@@ -173,15 +177,18 @@ def test_cli_bad_input(capsys, args, words):
 
 
 def test_cli_writes_the_suite_and_skips_in_one_line(capsys):
-    rc = main(["generate", "--family", "ik_targets", "--robot", "planar2r,ur5", "--seed", "3"])
+    rc = main(
+        ["generate", "--family", "ik_tracking", "--robot", "planar2r,planar3r", "--seed", "3"]
+    )
     out, err = capsys.readouterr()
     assert rc == 0
     assert err.strip().splitlines() == [
-        "trajbench: ik_targets on planar2r: skipped: 2 joints: pose IK needs at least 3 (x, y, φ)"
+        "trajbench: ik_tracking on planar2r: skipped: 2 joints: the tracked line is a x, y, φ "
+        "pose task (at least 3 joints)"
     ]
     data = tomllib.loads(out)
-    assert [i["name"] for i in data["instance"]] == ["ik_targets-ur5-s3-0"]
-    api = tomllib.loads(generate_set(["ik_targets"], ["planar2r", "ur5"], seed=3).toml())
+    assert [i["name"] for i in data["instance"]] == ["ik_tracking-planar3r-s3-0"]
+    api = tomllib.loads(generate_set(["ik_tracking"], ["planar2r", "planar3r"], seed=3).toml())
     assert data["instance"] == api["instance"] and data["case"] == api["case"]
 
 
