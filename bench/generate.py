@@ -45,7 +45,10 @@ GENERATOR_DRAWS = 3
 #: that develop or judge a method are others, README "Generated instances")
 GENERATED_SEED = 2024
 #: what the generated suite costs (measured: README "Generated instances")
-GENERATED_TIME = "about N min with --workers 2"
+GENERATED_TIME = (
+    "about 10 min with --workers 2 the first time on a machine, compiling collocation's NLPs; "
+    "4-5 min once they are in the compile cache"
+)
 
 
 @dataclass(frozen=True)
