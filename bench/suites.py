@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -56,6 +57,17 @@ class Suite:
     user_instances: dict[tuple[str, str], dict] = field(default_factory=dict)  # (family, name)
     timeout: float = 600.0  # seconds per case × repeat unless --timeout says otherwise
     robots: dict[str, dict] = field(default_factory=dict)  # [[robot]] name -> definition
+    # cases drawn only when the suite is expanded (the nightly's generated share): a function
+    # returning the suite whose selections and instances join this one's (:meth:`complete`)
+    more: Callable[[], Suite] | None = None
+
+    def complete(self) -> Suite:
+        """This suite with its deferred cases (``more``) joined, drawn once; itself."""
+        if self.more is not None:
+            extra, self.more = self.more(), None
+            self.selections += extra.selections
+            self.user_instances = {**self.user_instances, **extra.user_instances}
+        return self
 
 
 @dataclass
@@ -115,13 +127,6 @@ def builtin_suite(name: str, flt: Filters | None = None, generated: bool = True)
                     s.get("repeat"),
                 )
             )
-    user: dict[tuple[str, str], dict] = {}
-    if name == "nightly" and generated:  # the same instances every night (bench/generate.py)
-        gen = generated_suite()
-        for sel in gen.selections:
-            sel.repeat = NIGHTLY_GENERATED_REPEAT
-        sels += gen.selections
-        user = gen.user_instances
     # the nightly's limit keeps one pathological solver from eating the night; a timed-out case
     # is not repeated (bench/runner.py)
     return Suite(
@@ -129,8 +134,18 @@ def builtin_suite(name: str, flt: Filters | None = None, generated: bool = True)
         sels,
         repeat=5 if name == "nightly" else 1,
         timeout=60.0 if name == "nightly" else 600.0,
-        user_instances=user,
+        # the generated set, the same instances every night (bench/generate.py), drawn when
+        # the suite is expanded (not to name it, nor to refuse bad input first)
+        more=_nightly_generated if name == "nightly" and generated else None,
     )
+
+
+def _nightly_generated() -> Suite:
+    """The nightly's generated share: the generated suite at NIGHTLY_GENERATED_REPEAT."""
+    gen = generated_suite()
+    for sel in gen.selections:
+        sel.repeat = NIGHTLY_GENERATED_REPEAT
+    return gen
 
 
 #: repeats of the generated set's cases in the nightly (each family's built-in share has its own)
@@ -322,6 +337,7 @@ def _instances_by_family(suite: Suite) -> dict[str, list[str]]:
 
 def check_filters(flt: Filters, suite: Suite) -> None:
     """Every name of the filters exists somewhere (InputError with "did you mean" if not)."""
+    suite.complete()
     fams = families()
     _check_known(flt.family, list(fams), "family")
     _check_known(flt.settings, list(PRESETS), "settings")
@@ -365,6 +381,7 @@ class _Pick:
 
 def _picks(suite: Suite, flt: Filters) -> list[_Pick]:
     """The suite's case × repeat list after the filters, by name only (no parameters)."""
+    suite.complete()
     all_backends = [b.name for b in bk.backend_table()]
     out: list[_Pick] = []
     seen: set = set()

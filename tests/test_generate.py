@@ -217,12 +217,16 @@ def test_generated_suite_and_the_nightlys_share(monkeypatch):
     names = {n for _, n in gen.user_instances}
     assert names == {f"synthesis-s{GENERATED_SEED}-0", f"min_time-planar2r-s{GENERATED_SEED}-0"}
     night = bs.builtin_suite("nightly")
+    assert len(calls) == 1 and not night.user_instances  # drawn when expanded, not to name it
+    night.complete()
     mine = [s for s in night.selections if set(s.instances) <= names]
     assert mine and all(s.repeat == bs.NIGHTLY_GENERATED_REPEAT for s in mine)
     assert night.user_instances == gen.user_instances
     assert {s.family for s in night.selections} > {s.family for s in mine}  # and the built-ins
     assert len(calls) == 1  # drawn once per process
-    assert not bs.builtin_suite("nightly", generated=False).user_instances
+    assert not bs.builtin_suite("nightly", generated=False).complete().user_instances
+    jobs = bs.expand(bs.builtin_suite("nightly"), bs.Filters(family=["synthesis"]))
+    assert f"synthesis-s{GENERATED_SEED}-0" in {j.instance for j in jobs}
 
 
 def test_roster_covers_every_example_robot_data_file():

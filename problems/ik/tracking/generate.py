@@ -28,11 +28,11 @@ from problems.ik.tracking.instance import PARAMS
 from problems.kinematics import PLANAR_POSE, clik_path, fk_jacobian_function
 from problems.robots import Robot, load_robot
 
-SEARCH = 256  # seeded configurations of the σ_min search
-LOCAL = 3  # local minimisations from the best of them
+SEARCH = 128  # seeded configurations of the σ_min search
+LOCAL = 2  # local minimisations from the best of them
 MARGIN = 0.05  # share of each joint range kept clear of the limits
-DIRECTIONS = 6  # seeded random candidate directions besides J's own
-SAMPLES = 40  # IK samples per half line
+DIRECTIONS = 4  # seeded random candidate directions besides J's own
+SAMPLES = 24  # IK samples per half line
 ATTEMPTS = 3  # singular configurations tried before giving up
 
 
