@@ -61,7 +61,7 @@ PARAMS = (
         "gridpoints",
         "int",
         0,
-        "number of uniform grid points (0 = the instance's gridpoints)",
+        "number of uniform grid points (0 = the path-domain methods' default, 1000)",
         min=0,
         max=100000,
     ),
