@@ -57,6 +57,14 @@ class Case:
 
     def __init__(self, instance: str, method: str, backend: str | None = None, **over):
         self.instance, self.method = instance, method
+        grid = over.pop("gridpoints", None)  # the method's discretisation (issue 24 §2)
+        name = method.split("(")[0]
+        if grid is not None and any(p.name == "gridpoints" for p in FAM.methods[name].params):
+            method = (
+                f"{method[:-1]},gridpoints={grid})"
+                if "(" in method
+                else (f"{method}(gridpoints={grid})")
+            )
         base = dict(mt.INSTANCES.get(instance, {}), **over)
         self.params = FAM.resolve_params(base, instance)
         self.inst = get_instance(FAM, instance + repr(sorted(over.items())), self.params)
@@ -86,7 +94,7 @@ class Case:
             "instance": self.instance,
             "method": self.label,
             "backend": self.backend,
-            "N": self.params["gridpoints"],
+            "N": int(self.mp.get("gridpoints") or len(self.inst.grid)),
             "status": o.status,
             "success": o.success,
             "solved": bool(o.solved),
@@ -214,9 +222,9 @@ def speed(repeat: int) -> None:
         colloc = N in (200, 1000)
         print_speed(
             speed_rows(
-                f"panda_grid{N}", N, repeat if N <= 1000 else max(3, repeat // 2), colloc=colloc
+                "panda_spline", N, repeat if N <= 1000 else max(3, repeat // 2), colloc=colloc
             ),
-            f"panda_grid{N} (panda spline, velocity + torque limits)",
+            f"panda_spline at N = {N} (velocity + torque limits)",
         )
 
 
@@ -233,11 +241,11 @@ def profile(repeat: int) -> None:
     for name, N in (
         ("ur5_line", 200),
         ("ur5_line", 1000),
-        ("panda_grid200", 200),
-        ("panda_grid1000", 1000),
+        ("panda_spline", 200),
+        ("panda_spline", 1000),
     ):
         c = Case(name, "convex", "direct:clarabel-socp", gridpoints=N)
-        inst, s = c.inst, c.inst.grid
+        inst, s = c.inst, np.linspace(0.0, 1.0, N)
         T = {
             k: []
             for k in (
@@ -308,8 +316,8 @@ def profile(repeat: int) -> None:
     rows = []
     for name, N in (
         ("ur5_line", 1000),
-        ("panda_grid200", 200),
-        ("panda_grid1000", 1000),
+        ("panda_spline", 200),
+        ("panda_spline", 1000),
         ("panda_line_jerk", 1000),
     ):
         for m in ("collocation", "collocation(warm_start=path)", "collocation(codegen=false)"):
@@ -462,11 +470,7 @@ def scaled(scales: list[float]) -> None:
         "## Every built-in instance scaled (path displacement and kinematic limits × "
         "scale; torque limits dropped: they do not scale)\n"
     )
-    names = [
-        i
-        for i in mt.INSTANCES
-        if not i.startswith("panda_grid") and "infeasible" not in i and i not in mt.JERK_INSTANCES
-    ]
+    names = [i for i in mt.INSTANCES if "infeasible" not in i and i not in mt.JERK_INSTANCES]
     rows, far_t, bad_t, spread_t = [], 0, 0, 0.0
     far_rows = []
     for name in names:
@@ -718,13 +722,13 @@ def sweep(repeat: int, colloc_max: int) -> None:
         ("cycloidal", "numpy"),
     ]
     rows = []
-    print("## grid sweep: panda_grid<N> (panda, velocity + torque limits)\n")
+    print("## grid sweep: panda_spline at N grid points (velocity + torque limits)\n")
     out = []
     for method, be in cases:
         for n in mt.GRID_SWEEP:
             if method == "collocation" and n > colloc_max:
                 continue
-            c = Case(f"panda_grid{n}", method, be)
+            c = Case("panda_spline", method, be, gridpoints=n)
             for _ in range(1 if method == "collocation" and n > 200 else repeat):
                 c.run()
             r = c.result()
