@@ -297,11 +297,11 @@ def _path(r: str | Path | Run) -> Path:
 
 @dataclass
 class Comparison:
-    """Two runs compared (bench/compare.py): the changes, one row each, and the verdict."""
+    """Two runs compared (bench/gate/compare.py): the changes, one row each, and the verdict."""
 
     base: Run
     new: Run
-    raw: object  # bench.compare.Comparison
+    raw: object  # bench.gate.compare.Comparison
 
     @property
     def regression(self) -> bool:
@@ -336,11 +336,11 @@ def compare(
 ) -> Comparison:
     """Compare two runs (folders or :class:`Run`), as ``trajbench compare`` does; ``history``:
     the ``--out`` folder of earlier nightlies, to take each case's noise from them."""
-    from . import compare as cmp
+    from .gate import compare as cmp
 
     b, n = _path(base), _path(new)
     if history:
-        from .history import noise_for
+        from .gate.history import noise_for
 
         raw = cmp.compare_runs(b, n, noise_for(history, cmp.load_run(b), cmp.load_run(n)))
     else:

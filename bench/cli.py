@@ -130,11 +130,11 @@ def build_parser() -> argparse.ArgumentParser:
         "(--family, --repeat, ...) make a smoke run: it is compared only with smoke runs of "
         "the same selection and is never the full suite's baseline.",
     )
-    from .nightly import add_arguments as nightly_arguments  # the nightly's options live there
+    from .gate.nightly import add_arguments as nightly_arguments  # the nightly's options live there
 
     nightly_arguments(n, _add_filters)
     h = sub.add_parser("history", help="print the nightly history of the cases selected")
-    from .history import add_arguments as history_arguments
+    from .gate.history import add_arguments as history_arguments
 
     history_arguments(h, _add_filters)
     return p
@@ -478,11 +478,11 @@ def main(argv: list[str] | None = None) -> int:
         if a.cmd == "export":
             return cmd_export(a, argv)
         if a.cmd == "nightly":
-            from .nightly import cmd_nightly
+            from .gate.nightly import cmd_nightly
 
             return cmd_nightly(a, argv)
         if a.cmd == "history":
-            from .history import cmd_history
+            from .gate.history import cmd_history
 
             return cmd_history(a)
     except TrajbenchError as e:  # bad input, an unwritable folder: one line, exit 2

@@ -2,7 +2,7 @@
 
 The machine's *fingerprint* (:func:`fingerprint`) is what makes two runs' timings comparable:
 CPU model and count, memory, kernel, Python and the BLAS numpy uses, beside the host name
-(generic on VMs and containers). The nightly chooses its baseline by it (bench/history.py).
+(generic on VMs and containers). The nightly chooses its baseline by it (bench/gate/history.py).
 """
 
 from __future__ import annotations

@@ -267,7 +267,7 @@ class Metric:
     is judged by the timing gate on ``solve_time_s``). ``caption``: the short column heading
     the report prints. ``tolerance``: ``(rel, abs)``, how far the median of a directed metric
     may move before ``compare`` flags it (``|new − base| > abs + rel·|base|``); None: the
-    one in bench/compare.py ``TOLERANCES`` (recorded in run.json either way). ``trials``: for
+    one in bench/gate/compare.py ``TOLERANCES`` (recorded in run.json either way). ``trials``: for
     a directed metric that counts (unit ``""``) or shares (unit ``"fraction"``) the outcomes of
     ``n`` independent trials that depend on the wall clock (a time budget per IK target), the
     metric column of the same row that holds ``n``: ``compare`` then judges its change as a

@@ -77,7 +77,7 @@ def family_records(jobs: list[CaseSpec]) -> dict[str, dict]:
     insts: dict[str, dict[str, dict]] = {}
     for j in jobs:
         insts.setdefault(j.family, {}).setdefault(j.instance, {k: thaw(v) for k, v in j.params})
-    from .compare import tolerance
+    from .gate.compare import tolerance
 
     out = {}
     for name, fam in families().items():

@@ -20,7 +20,7 @@ In ``--out``, in this order, with ``--workers`` worker processes (default 2):
    factor found in ≥ 90 % of the backend's cases ≥ 20 µs in one night, measured;
 5. from the last two unchanged nightlies, a replay: each QP backend's cases shifted by a
    factor in the comparison's own drift-corrected residuals, judged by the nightly's first
-   pass (bench/noise.py); the smallest factor that flags ≥ 90 % of a backend's cases ≥ 20 µs,
+   pass (bench/gate/noise.py); the smallest factor that flags ≥ 90 % of a backend's cases ≥ 20 µs,
    median over the backends (the confirmation pass is not replayed: it re-runs cases).
 
 Prints one table and writes ``gate.json`` in ``--out``. Nothing is asserted: these are
@@ -101,7 +101,7 @@ def nightly(out: Path, run_id: str, args, env_extra: dict | None = None) -> dict
 
 
 def folder_sizes(out: Path) -> dict:
-    from bench.history import folder_bytes
+    from bench.gate.history import folder_bytes
 
     return {d.name: round(folder_bytes(d) / 2**20, 1) for d in sorted(out.iterdir()) if d.is_dir()}
 
@@ -111,7 +111,7 @@ def typical_times(out: Path, run_ids: list[str]) -> dict:
     typical solve time, steadier than one run's (which decides whether it is ≥ 20 µs)."""
     import numpy as np
 
-    from bench.compare import load_run
+    from bench.gate.compare import load_run
 
     per: dict = {}
     for rid in run_ids:
@@ -128,7 +128,7 @@ def planted_check(
 ) -> dict:
     """Which cases the planted run flagged (regression, confirmed) against those it should:
     the backend's cases whose typical solve (``typical``, else the base run's) is ≥ 20 µs."""
-    from bench.compare import load_run
+    from bench.gate.compare import load_run
 
     base = load_run(out / base_id)
     cmp = json.loads((out / run_id / "compare.json").read_text())
@@ -161,8 +161,8 @@ def replay(out: Path, base_id: str, new_id: str, factors) -> dict:
     from dataclasses import replace
 
     from bench import noise
-    from bench.compare import load_run, timing_input
-    from bench.history import noise_for
+    from bench.gate.compare import load_run, timing_input
+    from bench.gate.history import noise_for
 
     base, new = load_run(out / base_id), load_run(out / new_id)
     hist = noise_for(out, base, new)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from bench.compare import tolerance
+from bench.gate.compare import tolerance
 from tests.helpers import bench_run
 
 
@@ -134,7 +134,7 @@ def test_memory_and_the_verdict_rates_are_watched(base, tmp_path):
 
 
 def _stats(status: str, wall: float, message: str = ""):
-    from bench.compare import CaseStats
+    from bench.gate.compare import CaseStats
 
     ok = status == "ok"
     return CaseStats(
@@ -151,7 +151,7 @@ def _stats(status: str, wall: float, message: str = ""):
 def test_a_timeout_near_the_limit_is_not_a_regression_of_the_algorithm():
     """Issue 17 §7: base median above half the limit, then a timeout → "near the time limit";
     a fast case that times out, or a failure with another message, is a regression."""
-    from bench.compare import compare_cases
+    from bench.gate.compare import compare_cases
 
     k = ("f", "i", "m", "b", "default")
     timeout = _stats("timeout", 60.0, "no result after 60 s")
@@ -182,7 +182,7 @@ def test_a_timeout_near_the_limit_is_not_a_regression_of_the_algorithm():
 def test_directions_come_from_run_json(base, tmp_path):
     """compare gates the metrics run.json declares with a direction, and only those; its
     tolerance table names only metrics some family declares so."""
-    from bench.compare import DEFAULT_TOL, TOLERANCES, load_run
+    from bench.gate.compare import DEFAULT_TOL, TOLERANCES, load_run
     from bench.registry import _load_test_family, families
 
     run = load_run(base)
@@ -262,7 +262,7 @@ def test_a_run_folder_from_before_the_new_columns_still_compares(base, tmp_path)
 def test_clock_dependent_counts_are_judged_as_binomial_proportions():
     """Issue 17: IK targets reached within a time budget move with the machine's load. A move
     within the binomial noise of n targets is no regression; a real loss of targets is."""
-    from bench.compare import CaseStats, judge_trials, trial_tests
+    from bench.gate.compare import CaseStats, judge_trials, trial_tests
 
     def case(rate, over, n):
         return CaseStats(

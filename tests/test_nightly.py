@@ -104,7 +104,7 @@ def test_history_store_and_keep(nightlies):
     out, _ = nightlies
     import pandas as pd
 
-    from bench.history import read_history
+    from bench.gate.history import read_history
 
     df = read_history(out)
     assert sorted(set(df["run_id"])) == ["n1", "n2", "n3", "smoke"]
@@ -245,8 +245,8 @@ def test_a_clock_dependent_count_the_re_run_does_not_confirm_is_not_a_regression
     """The other side of the same rule, on the comparison's own objects: a worse count the
     re-run did not reproduce is "not confirmed", and the verdict it had moved becomes a
     change."""
-    from bench.compare import Change, Comparison
-    from bench.nightly import Confirmation, apply_confirmation
+    from bench.gate.compare import Change, Comparison
+    from bench.gate.nightly import Confirmation, apply_confirmation
 
     k = ("ik_targets", "panda_10000", "tracik", "trac_ik:pytracik", "default")
     cmp = Comparison(

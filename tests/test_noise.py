@@ -1,4 +1,4 @@
-"""The timing gate's statistics (bench/noise.py) on synthetic nightlies: a run-wide drift,
+"""The timing gate's statistics (bench/gate/noise.py) on synthetic nightlies: a run-wide drift,
 heavy-tailed noise whose size depends on the time scale, a planted slowdown, and a step that
 persists over history. Seeds are fixed: every figure here is deterministic."""
 
@@ -157,7 +157,7 @@ def test_bh_is_scipys():
 
 def test_a_base_that_is_the_median_of_several_nightlies_carries_less_noise():
     """σ of the log ratio: √2·σ_h against one base run, √(1 + π/(2m))·σ_h against the median
-    of m nightlies (the nightly's base, bench/history.py levels_for)."""
+    of m nightlies (the nightly's base, bench/gate/history.py levels_for)."""
     one = {0: noise.CaseTiming(0.0, 0.1, 0.0, 0.0, 0.05, 8)}
     three = {0: noise.CaseTiming(0.0, 0.1, 0.0, 0.0, 0.05, 8, 3)}
     s1 = noise.judge(one, d=0.0)[1][0].sigma

@@ -192,7 +192,7 @@ def test_compare_reports_a_changed_instance_definition(interrupted, tmp_path):
 def test_a_urdf_robot_read_from_another_checkout_is_the_same_definition():
     """A URDF robot is recorded with its absolute path and its sha256: the same file under
     another path (a folder from a colleague or CI) is the same definition; other content not."""
-    from bench.compare import _same_files
+    from bench.gate.compare import _same_files
 
     robot = {"name": "arm", "urdf": "/home/a/arm.urdf", "sha256": "ab12", "tool": "tool0"}
     here = {"robot": robot, "n": 3}
@@ -293,7 +293,7 @@ def test_keep_gzips_an_older_folders_large_tables_and_every_reader_still_opens_t
 
     import pandas as pd
 
-    from bench import history
+    from bench.gate import history
     from bench import api
     from report.aggregate import load_run as report_load
 

@@ -3,7 +3,7 @@
 PELT (Killick et al. 2012, through ruptures) with the least-squares cost on the series scaled
 by its noise σ, and a penalty of :data:`PENALTY_K` · log(n) per change (a BIC-like choice:
 under pure noise a spurious change is rare, a step of several σ is kept). Only where a step
-happened is decided here; whether it is large and certain enough to report is bench/noise.py's.
+happened is decided here; whether it is large and certain enough to report is bench/gate/noise.py's.
 """
 
 from __future__ import annotations

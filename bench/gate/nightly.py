@@ -2,12 +2,12 @@
 what looks slower, record the history, report — a job a team can leave in cron.
 
 1. The baseline is ``--baseline RUN_DIR`` or the latest earlier complete nightly under
-   ``--out`` of the same selection on the same machine fingerprint (bench/history.py): a smoke
+   ``--out`` of the same selection on the same machine fingerprint (bench/gate/history.py): a smoke
    run (``--family``/``--repeat``/... given) only ever compares with smoke runs of the same
    selection, and a full nightly never with a smoke run.
 2. The suite runs through the same code path as ``trajbench run`` (:func:`bench.run.start_run`).
-3. ``bench.compare`` compares the two, each case's noise taken from the history store, and its
-   base time the median of its last :data:`bench.history.LEVEL_RUNS` nightlies up to the
+3. ``bench.gate.compare`` compares the two, each case's noise taken from the history store, and its
+   base time the median of its last :data:`bench.gate.history.LEVEL_RUNS` nightlies up to the
    baseline (drift-corrected) once the store holds the three earlier nightlies that also give
    the case its own noise: one slow or fast baseline
    night no longer decides a case. A case's window starts again at the last nightly that
@@ -28,7 +28,7 @@ what looks slower, record the history, report — a job a team can leave in cron
    pass flagged it for being high), so it alone decides. The others are listed as "not
    confirmed". All of it is in run.json.
 5. **Steps**: a slowdown too small for one night that has persisted over two nightlies is
-   reported once, when its step is established (bench/noise.py ``established_steps``).
+   reported once, when its step is established (bench/gate/noise.py ``established_steps``).
 6. The run's rows are appended to the history store; ``changes.md``, ``compare.json``, trend
    plots with the steps marked and the report are written; ``--keep N`` prunes the recordings
    and series of older nightly folders (never the history).
@@ -49,9 +49,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from . import noise
-from .registry import InputError
-from .run import RunOptions, start_run, summary_lines
-from .suites import Filters
+from ..registry import InputError
+from ..run import RunOptions, start_run, summary_lines
+from ..suites import Filters
 
 TREND_RUNS = 10  # earlier runs shown in the trend plots (plus this one)
 CONFIRM_BUDGET_S = 180.0
@@ -215,8 +215,8 @@ def _median(x) -> float:
 def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> Confirmation:
     """Re-run the cases the timing gate flagged slower (see the module docstring)."""
     from .compare import load_run
-    from .results import RunWriter, read_jobs, write_json
-    from .runner import run_job
+    from ..results import RunWriter, read_jobs, write_json
+    from ..runner import run_job
 
     conf = Confirmation(budget_s, repeats)
     flagged = [c.key for c in cmp.changes if c.kind == "timing" and c.severity == "regression"]
@@ -474,7 +474,7 @@ class NightlyResult:
     baseline: Path | None
     regression: bool
     summary: str
-    comparison: object | None = None  # bench.compare.Comparison
+    comparison: object | None = None  # bench.gate.compare.Comparison
     confirmation: Confirmation | None = None
 
     @property
@@ -514,9 +514,9 @@ def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
         trend_frame,
         trend_plots,
     )
-    from .metadata import describe_machine, machine
-    from .results import OutputError, write_json
-    from .suites import load_suite
+    from ..metadata import describe_machine, machine
+    from ..results import OutputError, write_json
+    from ..suites import load_suite
 
     ro = o.run
     if o.keep is not None and o.keep < 1:

@@ -14,7 +14,7 @@
   never deletes a history row.
 - **Noise and steps** (:func:`noise_for`, :func:`steps_for`): each case's spread over its past
   medians (drift-corrected run by run) and the steps established at the end of its series
-  (bench/noise.py, bench/changepoints.py).
+  (bench/gate/noise.py, bench/gate/changepoints.py).
 - **Trends** (:func:`trend_frame`, :func:`trend_plots`): median solve time and success rate of
   each method × backend over the last runs, with the established steps marked.
 """
@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from . import noise
-from .metadata import machine, same_machine
+from ..metadata import machine, same_machine
 
 HISTORY_DIR = "history"
 KEY = ("family", "instance", "method", "backend", "settings")
@@ -479,8 +479,8 @@ def _large_tables(run_dir: Path) -> list[Path]:
     """The extra tables (``ik_targets_detail.csv``, ...) of ``run_dir`` and its confirmation
     pass of at least :data:`PACK_BYTES`: every row kept, gzipped (the readers open ``.csv.gz``
     alike); the family CSVs stay plain (``compare`` reads them)."""
-    from .registry import InputError
-    from .results import open_run_folder
+    from ..registry import InputError
+    from ..results import open_run_folder
 
     out = []
     for d in (run_dir, run_dir / "confirm"):
@@ -618,7 +618,7 @@ def add_arguments(h, add_filters) -> None:
 
 def cmd_history(a) -> int:
     """Print the history of the cases matching the filters, one block per case."""
-    from .registry import InputError
+    from ..registry import InputError
 
     def flat(v):
         return [t.strip() for s in v for t in s.split(",") if t.strip()] if v else None

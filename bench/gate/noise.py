@@ -5,12 +5,12 @@ Per case, y = log(median solve time over the repeats). Between a base run and a 
 
 0. **Base.** y_base is the base run's, or, in the nightly when the history holds them, the
    median of the case's drift-corrected log medians over the last nightlies up to the base
-   run (bench/history.py ``levels_for``, on the base run's scale): one slow or fast baseline
+   run (bench/gate/history.py ``levels_for``, on the base run's scale): one slow or fast baseline
    night no longer decides a case.
 1. **Drift.** The run-wide drift D = median over every case timed in both of (y_new − y_base)
    (the machine was busier that night, the CPU clock lower) is removed: r = y_new − y_base − D.
 2. **Noise.** The spread of r under unchanged code, per case:
-   - from the case's *history* (earlier nightlies on the same machine, bench/history.py) when
+   - from the case's *history* (earlier nightlies on the same machine, bench/gate/history.py) when
      it has at least :data:`MIN_HISTORY` points: the robust spread (1.4826 · MAD) of its past
      drift-corrected y, shrunk towards the pooled spread of cases of the same time scale with
      the weight of :data:`PRIOR_RUNS` runs (few points give a poor spread), times √2 (both runs
@@ -26,7 +26,7 @@ Per case, y = log(median solve time over the repeats). Between a base run and a 
    A change counts only when it is also at least :data:`MIN_FACTOR` after the drift.
 
 Steps over history (:func:`established_steps`): the change point of each case's series
-(bench/changepoints.py) and a test of the step's size against the case's noise, across cases
+(bench/gate/changepoints.py) and a test of the step's size against the case's noise, across cases
 with the same false-discovery control: a slowdown too small for one night is reported once it
 has persisted over :data:`STEP_MIN_AFTER` nightlies.
 """
@@ -260,7 +260,7 @@ def _median_var(n: int) -> float:
 def established_steps(series: dict, pooled: dict | None = None, floor: dict | None = None) -> dict:
     """The upward or downward steps established at the end of each series: ``series``
     {key: drift-corrected log medians, oldest first, the current run last}. A step is the
-    last change point (bench/changepoints.py) that has at least :data:`STEP_MIN_AFTER` points
+    last change point (bench/gate/changepoints.py) that has at least :data:`STEP_MIN_AFTER` points
     after it (and :data:`MIN_HISTORY` before), whose size is ≥ :data:`MIN_FACTOR` and
     significant for every nightly after it: each nightly beyond the level before by more than
     :data:`MIN_FACTOR` (a minimum-effect test), in units of the error of one nightly and of

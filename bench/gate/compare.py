@@ -19,7 +19,7 @@ timings are gated separately:
   is watched the same way (lower is better, :data:`MEMORY_TOL`).
 - **clock-dependent counts** (``Metric.trials``: e.g. the IK targets reached within a time
   budget per target, whose restarts stop on the wall clock): k of n trials in each run,
-  Fisher's exact test, Benjamini–Hochberg at :data:`bench.noise.FDR` over all such changed
+  Fisher's exact test, Benjamini–Hochberg at :data:`bench.gate.noise.FDR` over all such changed
   counts, and beyond the metric's tolerance. A verdict rate of such a case that moved while
   none of its counts moved significantly for the worse is listed as a change, not a regression.
 - **timing**: the CPU time per call where the case's solve keeps the CPU busy (in the least
@@ -30,7 +30,7 @@ timings are gated separately:
   CPU time (``solve_cpu_s``). The run-wide drift is removed, each
   case's noise is taken from its own history when there is one (else from cases of the same
   time scale), and the false-discovery rate is controlled over all timed cases
-  (Benjamini–Hochberg): bench/noise.py. A change counts only when it is ≥ 10 % after the drift.
+  (Benjamini–Hochberg): bench/gate/noise.py. A change counts only when it is ≥ 10 % after the drift.
 - **cases added or gone**: listed. A gone case is a regression only when it was successful in the
   base run (a working case silently lost from the suite); otherwise it is an informational change.
 
@@ -49,8 +49,8 @@ from pathlib import Path
 import numpy as np
 
 from . import noise
-from .registry import COMMON_COLUMNS, InputError
-from .results import complete_common_columns, family_records, open_run_folder
+from ..registry import COMMON_COLUMNS, InputError
+from ..results import complete_common_columns, family_records, open_run_folder
 
 KEY = ("family", "instance", "method", "backend", "settings")
 RATES = ("success", "solved", "meets_task")  # the verdicts, compared as rates over the repeats
@@ -459,7 +459,7 @@ def timing_input(
     """The timing gate's view of one case: (figure, noise.CaseTiming) or None when it is not
     timed in both runs. ``hist``: {figure: (σ, runs)} of its history; ``level``: {figure:
     (log level, m)}, the median of its last m nightlies up to the base run, on the base run's
-    scale (bench/history.py ``levels_for``), which then stands for the base run; ``backend``:
+    scale (bench/gate/history.py ``levels_for``), which then stands for the base run; ``backend``:
     the case's, its noise pool when its solve works off-thread."""
     fig = b.timing_figure(n)
     if fig == "cpu" and not (b.cpu_times and n.cpu_times):
@@ -678,7 +678,7 @@ def trial_tests(
 
 def judge_trials(tests: list[TrialTest], fdr: float = noise.FDR) -> list[TrialTest]:
     """The tests significant at false-discovery rate ``fdr`` (Benjamini–Hochberg over all of
-    them, bench/noise.py) and beyond their metric's tolerance."""
+    them, bench/gate/noise.py) and beyond their metric's tolerance."""
     if not tests:
         return []
     adj = noise.bh_adjust(np.array([t.p for t in tests]))
@@ -695,7 +695,7 @@ def compare_runs(
     levels: dict | None = None,
 ) -> Comparison:
     """Compare two run folders (or loaded Runs). ``history``: {key: {figure: (σ, runs)}}, each
-    case's spread over earlier nightlies on this machine (bench/history.py ``noise_for``);
+    case's spread over earlier nightlies on this machine (bench/gate/history.py ``noise_for``);
     ``fdr``: the timing gate's false-discovery rate (the nightly screens at a higher one and
     confirms what it flags); ``levels``: {key: {figure: (log level, m)}}, each case's median
     over its last m nightlies up to the base run (``levels_for``; the nightly's base)."""
@@ -850,7 +850,7 @@ def _cpu_kinds(base: Run, new: Run, figure: dict) -> str:
 def _notes(
     base: Run, new: Run, d: float, verdicts: dict, figure: dict, directions: dict, fdr: float
 ) -> list[str]:
-    from .metadata import same_machine
+    from ..metadata import same_machine
 
     notes = []
     mb, mn = base.meta.get("machine", {}), new.meta.get("machine", {})
