@@ -123,6 +123,7 @@ class Change:
     new: str = ""
     detail: str = ""
     clock: bool = False  # a clock-dependent count (Metric.trials): the nightly re-runs it
+    cases: list = field(default_factory=list)  # a group change: its member case keys
 
 
 @dataclass
@@ -201,13 +202,24 @@ class Run:
 # ---------------------------------------------------------------- loading
 
 
-def _rate(col) -> float:
-    return float(col.eq("True").mean()) if len(col) else math.nan
+def _rate(flags, idx) -> float:
+    """Share of True over the rows ``idx`` (NaN without the column or rows)."""
+    return float(flags[idx].mean()) if flags is not None and len(idx) else math.nan
+
+
+def _finite(x) -> list:
+    return [float(v) for v in x[~np.isnan(x)]]
+
+
+def _nanmedian(x) -> float:
+    x = x[~np.isnan(x)]
+    return float(np.median(x)) if len(x) else math.nan
 
 
 def _best_share(cpu, wall) -> float:
     """The largest CPU / wall share over paired repeats (NaN without one)."""
-    r = (cpu / wall)[(wall > 0) & cpu.notna()]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = (cpu / wall)[(wall > 0) & ~np.isnan(cpu)]
     return float(r.max()) if len(r) else math.nan
 
 
@@ -271,36 +283,43 @@ def load_run(run_dir) -> Run:
                 "batch",
             )
         }
-        for key, g in df.groupby(list(KEY), sort=False):
-            st = g["status"].value_counts()
-            okm = g["status"] == "ok"
+        # per case by positions (numpy): a pandas operation per case took ~20 ms each
+        arr = {c: num[c].to_numpy(float) for c in num}
+        status = df["status"].to_numpy(object)
+        message = df["message"].to_numpy(object) if "message" in df else None
+        verdicts = {c: df[c].to_numpy(object) == "True" for c in RATES if c in df}
+        mets_arr = {c: df[c].to_numpy(float) for c in metric_cols}
+        for key, idx in df.groupby(list(KEY), sort=False).indices.items():
+            st = Counter(status[idx]).most_common()
+            okm = status[idx] == "ok"
+            ok = idx[okm]
             mets = {}
-            for c in metric_cols:
-                v = g[c].dropna()
-                mets[c] = float(v.median()) if len(v) else math.nan
-            bad = g.loc[~okm, "message"] if "message" in g else []
-            idx = g.index
-            thread = num["solve_cpu_s"][idx][okm]
-            proc = num["solve_proc_cpu_s"][idx][okm]
-            kind = "process" if okm.any() and proc.notna().all() else "thread"
+            for c, col in mets_arr.items():
+                v = col[idx]
+                v = v[~np.isnan(v)]
+                mets[c] = float(np.median(v)) if len(v) else math.nan
+            bad = [m for m in message[idx[~okm]]] if message is not None else []
+            thread, proc = arr["solve_cpu_s"][ok], arr["solve_proc_cpu_s"][ok]
+            kind = "process" if len(ok) and not np.isnan(proc).any() else "thread"
             cpu = proc if kind == "process" else thread
+            wall = arr["solve_time_s"][ok]
             cases[tuple(key)] = CaseStats(
-                n=len(g),
-                status=str(st.index[0]),
-                statuses={k: int(v) for k, v in st.items()},
-                success_rate=_rate(g["success"]),
-                times=num["solve_time_s"][idx][okm].dropna().tolist(),
+                n=len(idx),
+                status=str(st[0][0]),
+                statuses={str(k): int(v) for k, v in st},
+                success_rate=_rate(verdicts.get("success"), idx),
+                times=_finite(wall),
                 metrics=mets,
-                solved_rate=_rate(g["solved"]) if "solved" in g else math.nan,
-                meets_task_rate=_rate(g["meets_task"]) if "meets_task" in g else math.nan,
-                cpu_times=cpu.dropna().tolist(),
-                thread_times=thread.dropna().tolist(),
+                solved_rate=_rate(verdicts.get("solved"), idx),
+                meets_task_rate=_rate(verdicts.get("meets_task"), idx),
+                cpu_times=_finite(cpu),
+                thread_times=_finite(thread),
                 cpu_kind=kind,
-                wall_median=float(num["wall_time_s"][idx].median()),
-                peak_rss_mb=float(num["peak_rss_mb"][idx][okm].median()),
-                batch=float(num["batch"][idx][okm].median()),
+                wall_median=_nanmedian(arr["wall_time_s"][idx]),
+                peak_rss_mb=_nanmedian(arr["peak_rss_mb"][ok]),
+                batch=_nanmedian(arr["batch"][ok]),
                 failure=Counter(bad).most_common(1)[0][0] if len(bad) else "",
-                best_share=_best_share(cpu, num["solve_time_s"][idx][okm]),
+                best_share=_best_share(cpu, wall),
             )
     _peer_shares(cases)
     return Run(d, meta, cases, directions, tolerances, instances, _time_limits(Path(d)), trials)
@@ -471,7 +490,8 @@ def timing_input(
     yb, yn = noise.log_median(tb), noise.log_median(tn)
     if not (math.isfinite(yb) and math.isfinite(yn)):
         return None
-    hs, hn = (hist or {}).get(fig, (math.nan, 0))
+    h = (hist or {}).get(fig, (math.nan, 0, math.nan))
+    hs, hn, hdf = (*h, math.nan)[:3]
     se_b, m = noise.median_se(tb), 1
     lv = None if mixed else (level or {}).get(fig)
     if lv is not None and math.isfinite(lv[0]) and lv[1] >= 2 and math.isfinite(hs):
@@ -482,7 +502,18 @@ def timing_input(
     # spread of 0.094 in log between two nightlies of unchanged code, the others' 0.022
     off = fig == "cpu" and min(b.thread_share(), n.thread_share()) < OFF_THREAD
     group = f"off-thread {backend}" if off else ""
-    return fig, noise.CaseTiming(yb, yn, se_b, noise.median_se(tn), hs, hn, m, group)
+    return fig, noise.CaseTiming(
+        yb,
+        yn,
+        se_b,
+        noise.median_se(tn),
+        hs,
+        hn,
+        m,
+        group,
+        hdf,
+        min(len(tb), len(tn)),
+    )
 
 
 def _same_files(value):
@@ -527,6 +558,7 @@ class Comparison:
     drift: float = 0.0
     timing: dict = field(default_factory=dict)  # key -> (figure, noise.TimingVerdict)
     base_y: dict = field(default_factory=dict)  # key -> (log base time the gate used, runs)
+    groups: list = field(default_factory=list)  # noise.GroupVerdict of every fitted group
 
     @property
     def regressions(self) -> list[Change]:
@@ -621,6 +653,12 @@ class Comparison:
                 cells = [*c.key, c.what, c.base, c.new, c.detail]
                 lines.append("| " + " | ".join(str(x).replace("|", "\\|") for x in cells) + " |")
             lines.append("")
+        grouped = [c for c in self.changes if c.kind == "group" and c.cases]
+        if grouped:
+            lines += [f"{heading}# Cases of the groups that moved", ""]
+            for c in grouped:
+                names = [" · ".join(k[1:4]) for k in c.cases]
+                lines += [f"- {c.what.split(': solve time')[0]} ({c.severity}): " + "; ".join(names), ""]
         if not self.changes:
             lines += ["Nothing changed beyond the tolerances.", ""]
         return "\n".join(lines)
@@ -693,12 +731,15 @@ def compare_runs(
     history: dict | None = None,
     fdr: float = noise.FDR,
     levels: dict | None = None,
+    group_noise: dict | None = None,
 ) -> Comparison:
-    """Compare two run folders (or loaded Runs). ``history``: {key: {figure: (σ, runs)}}, each
+    """Compare two run folders (or loaded Runs). ``history``: {key: {figure: (σ, runs, df)}}, each
     case's spread over earlier nightlies on this machine (bench/gate/history.py ``noise_for``);
     ``fdr``: the timing gate's false-discovery rate (the nightly screens at a higher one and
     confirms what it flags); ``levels``: {key: {figure: (log level, m)}}, each case's median
-    over its last m nightlies up to the base run (``levels_for``; the nightly's base)."""
+    over its last m nightlies up to the base run (``levels_for``; the nightly's base);
+    ``group_noise``: {group name: (σ, df, m)}, each group's run-to-run spread from history
+    (``group_noise_for``)."""
     base, new = (
         base_dir if isinstance(base_dir, Run) else load_run(base_dir),
         new_dir if isinstance(new_dir, Run) else load_run(new_dir),
@@ -755,12 +796,15 @@ def compare_runs(
                 c.severity = "change"
                 c.detail += "; its clock-dependent counts moved within their binomial noise"
         changes += cs
-    d, verdicts = noise.judge(timed, fdr=fdr)
+    jd = noise.judge(timed, fdr=fdr, group_noise=group_noise)
+    d, verdicts = jd.drift, jd.cases
+    changes += group_changes(jd, figure, timed)
     for k, v in verdicts.items():
         if not v.severity:
             continue
         fig, c = figure[k], timed[k]
         lvl = f", base: median of {c.base_runs} nightlies" if c.base_runs > 1 else ""
+        grp = f", its groups × {v.group_ratio:.2f}" if abs(v.group_ratio - 1) >= 0.005 else ""
         changes.append(
             Change(
                 "timing",
@@ -769,8 +813,9 @@ def compare_runs(
                 f"solve {'CPU' if fig == 'cpu' else 'wall'} time median",
                 _fmt(math.exp(c.y_base)),
                 _fmt(math.exp(c.y_new)),
-                f"× {v.ratio:.2f} after the drift (× {v.raw_ratio:.2f} measured{lvl}), "
-                f"σ {v.sigma:.3f} ({v.source}), BH-adjusted p {v.p_adj:.2g}",
+                f"× {v.ratio:.2f} on its own, after the drift{' and its groups' if grp else ''} "
+                f"(× {v.raw_ratio:.2f} measured{grp}{lvl}), σ {v.sigma:.3f} ({v.source}, "
+                f"{_df(v.df)}), BH-adjusted p {v.p_adj:.2g}",
             )
         )
     for (fam, inst), what in sorted(defs.items()):
@@ -815,7 +860,7 @@ def compare_runs(
                 else "was not successful",
             )
         )
-    notes += _notes(base, new, d, verdicts, figure, directions, fdr)
+    notes += _notes(base, new, d, verdicts, figure, directions, fdr, jd)
     lv = Counter(c.base_runs for c in timed.values() if c.base_runs > 1)
     if lv:
         notes.append(
@@ -833,7 +878,45 @@ def compare_runs(
         d,
         {k: (figure[k], v) for k, v in verdicts.items()},
         {k: (c.y_base, c.base_runs) for k, c in timed.items()},
+        jd.groups,
     )
+
+
+def _df(df: float) -> str:
+    return "normal" if not math.isfinite(df) else f"t with {df:.1f} df"
+
+
+def _case_name(k: tuple, group) -> str:
+    """A member case named by the key columns its group does not fix."""
+    return " · ".join(x for x, g in zip(k, group.key) if g == "*")
+
+
+def group_changes(jd, figure: dict, timed: dict) -> list[Change]:
+    """One change per group found slower or faster (noise.Judgement.groups), its cases
+    listed."""
+    out = []
+    for gv in jd.groups:
+        if not gv.severity:
+            continue
+        g = gv.group
+        lo, hi = gv.ci()
+        figs = Counter(figure.get(k, "wall") for k in g.cases)
+        out.append(
+            Change(
+                "group",
+                gv.severity,
+                tuple(g.key),
+                f"{g.factor} {g.label}: solve time of its {len(g.cases)} cases",
+                "",
+                f"× {gv.ratio:.2f}",
+                f"× {gv.ratio:.2f} over its {len(g.cases)} cases (95 % CI × {lo:.2f}–× {hi:.2f}) "
+                f"after the drift and the coarser groups, σ {gv.sigma:.3f} ({gv.source}, "
+                f"{_df(gv.df)}), BH-adjusted p {gv.p_adj:.2g} over the {len(jd.groups)} groups; "
+                + ", ".join(f"{v} on {f} time" for f, v in sorted(figs.items())),
+                cases=[list(k) for k in g.cases],
+            )
+        )
+    return out
 
 
 def _cpu_kinds(base: Run, new: Run, figure: dict) -> str:
@@ -848,7 +931,14 @@ def _cpu_kinds(base: Run, new: Run, figure: dict) -> str:
 
 
 def _notes(
-    base: Run, new: Run, d: float, verdicts: dict, figure: dict, directions: dict, fdr: float
+    base: Run,
+    new: Run,
+    d: float,
+    verdicts: dict,
+    figure: dict,
+    directions: dict,
+    fdr: float,
+    jd=None,
 ) -> list[str]:
     from ..metadata import same_machine
 
@@ -881,14 +971,19 @@ def _notes(
         for v in verdicts.values()
     )
     figs = Counter(figure.values())
+    factors = Counter(gv.group.factor for gv in (jd.groups if jd is not None else []))
     notes.append(
         f"timing: {len(verdicts)} cases timed in both runs ({figs.get('cpu', 0)} on CPU time "
-        f"({_cpu_kinds(base, new, figure)}), {figs.get('wall', 0)} on wall time); run-wide drift × {math.exp(d):.3f} removed "
-        f"(median ratio over them); noise from "
+        f"({_cpu_kinds(base, new, figure)}), {figs.get('wall', 0)} on wall time); run-wide "
+        f"drift × {math.exp(d):.3f} and the effects of "
+        + (", ".join(f"{v} {f} groups" for f, v in factors.items()) or "no group")
+        + " (≥ 5 cases each) fitted robustly and removed (bench/gate/groups.py); each group "
+        f"tested, then each case's residual; noise from "
         + ", ".join(f"{s} ({v})" for s, v in src.most_common())
-        + f"; flagged when ≥ × {noise.MIN_FACTOR:g} after the drift and significant with the "
-        f"false-discovery rate controlled at {fdr:g} over all timed cases "
-        f"(Benjamini–Hochberg, Student-t with {noise.T_DF} degrees of freedom)"
+        + f"; flagged when significantly beyond × {noise.MIN_FACTOR:g} (a minimum-effect "
+        f"test) with the false-discovery rate controlled at {fdr:g} once over the groups and "
+        "once over the cases, both directions (Benjamini–Hochberg, Student-t with the degrees "
+        "of freedom of each σ's source; docs/gate.md)"
     )
     undeclared = sorted(f for f, dd in directions.items() if not dd)
     if undeclared:

@@ -272,6 +272,9 @@ def _corrected(df, fig: str) -> tuple[dict, list[str], dict]:
 
 
 LEVEL_RUNS = 3  # the nightly's timing base: the median of the last 3 nightlies, baseline included
+#: flags that start a case's base window again: a confirmed regression (of the case or of a
+#: group it is in) and an established step — never an unconfirmed improvement
+RESETS = ("regression", "group regression", "step")
 
 
 def levels_for(out_dir, base, new, runs: int = LEVEL_RUNS) -> dict:
@@ -281,8 +284,10 @@ def levels_for(out_dir, base, new, runs: int = LEVEL_RUNS) -> dict:
     baseline run, put back on the baseline's scale (+ its drift); m the nightlies behind it,
     only m ≥ 2, none when the baseline is not in the history.
 
-    The window of a case starts again at the last nightly that flagged its timing (a
-    confirmed regression, an improvement, a step): from there on its level is the new one, so
+    The window of a case starts again at the last nightly that confirmed a change of its
+    timing (:data:`RESETS`: a confirmed regression of it or of one of its groups, an
+    established step; an improvement is never confirmed, so it never moves a base): from
+    there on its level is the new one, so
     a slowdown reported once is not reported again the next night against a median that
     still holds the level from before it."""
     df = history_of(out_dir, new.meta, exclude=str(new.meta.get("run_id", "")))
@@ -295,7 +300,7 @@ def levels_for(out_dir, base, new, runs: int = LEVEL_RUNS) -> dict:
     pos = {r: i for i, r in enumerate(window)}
     start: dict = {}  # key -> index in the window of its last flagged nightly
     for k, r, f in zip(zip(*(df[c] for c in KEY)), df["run_id"], df["timing_flag"]):
-        if f in ("regression", "improvement", "step"):
+        if f in RESETS:
             start[tuple(k)] = max(start.get(tuple(k), 0), pos[r])
     out: dict = {}
     for fig in ("cpu", "wall"):
@@ -309,27 +314,33 @@ def levels_for(out_dir, base, new, runs: int = LEVEL_RUNS) -> dict:
 
 
 def _pooled(table: dict) -> dict:
-    """Per key: the robust spread of the deviations from their case medians over the
-    :data:`noise.NEIGHBOURS` cases nearest in time scale (the shrinkage target)."""
+    """Per key: the pooled σ of one run over the :data:`noise.NEIGHBOURS` cases nearest in
+    time scale (the moderation target of :func:`noise.history_sigma`): the median of their
+    sample variances (each on n − 1 df) over the median of χ²_ν/ν at their median ν, a
+    consistent and robust pool (a case that bursts now and then does not inflate it)."""
+    from scipy.stats import chi2
+
     keys = [k for k, rs in table.items() if len(rs) >= 2]
     if len(keys) < noise.MIN_CASES:
         return {}
-    med = {k: float(np.median(list(table[k].values()))) for k in keys}
+    ys = {k: np.array(list(table[k].values()), float) for k in keys}
+    var = {k: float(np.var(ys[k], ddof=1)) for k in keys}
+    med = {k: float(np.median(ys[k])) for k in keys}
     order = sorted(keys, key=lambda k: med[k])
     w = min(noise.NEIGHBOURS, len(order))
     out = {}
     for rank, k in enumerate(order):
         lo = min(max(0, rank - w // 2), len(order) - w)
-        dev = [y - med[j] for j in order[lo : lo + w] for y in table[j].values()]
-        # deviations from a median of few points understate σ: scale by n/(n-1) on average
-        n = np.mean([len(table[j]) for j in order[lo : lo + w]])
-        out[k] = noise.robust_sigma(dev) * math.sqrt(n / max(n - 1, 1))
+        near = order[lo : lo + w]
+        nu = float(np.median([len(ys[j]) - 1 for j in near]))
+        v = float(np.median([var[j] for j in near])) / (chi2.median(nu) / nu)
+        out[k] = math.sqrt(v)
     return out
 
 
 def noise_for(out_dir, base, new) -> dict:
-    """{key: {figure: (σ, runs)}}: each case's spread over the earlier nightlies comparable
-    with ``new`` (compare.Run objects; the new run itself excluded)."""
+    """{key: {figure: (σ, runs, df)}}: each case's moderated spread over the earlier
+    nightlies comparable with ``new`` (compare.Run objects; the new run itself excluded)."""
     df = history_of(out_dir, new.meta, exclude=str(new.meta.get("run_id", "")))
     out: dict = {}
     if df.empty:
@@ -338,9 +349,136 @@ def noise_for(out_dir, base, new) -> dict:
         table, _ = corrected_series(df, fig)
         pooled = _pooled(table)
         for k, rs in table.items():
-            s, n = noise.history_sigma(list(rs.values()), pooled.get(k, math.nan))
+            s, n, nu = noise.history_sigma(list(rs.values()), pooled.get(k, math.nan))
             if math.isfinite(s):
-                out.setdefault(k, {})[fig] = (s, n)
+                out.setdefault(k, {})[fig] = (s, n, nu)
+    return out
+
+
+GROUP_RUNS = 20  # earlier nightlies whose group effects give a group its own spread
+
+
+def _case_table(df, figs: dict | None) -> tuple[dict, list[str]]:
+    """{key: {run_id: drift-corrected log median}} with each case on its own figure (``figs``
+    {key: "cpu" | "wall"}; wall where not given), and the run order."""
+    out: dict = {}
+    order: list[str] = []
+    for fig in ("cpu", "wall"):
+        table, order = corrected_series(df, fig)
+        for k, rs in table.items():
+            if (figs or {}).get(k, "wall") == fig:
+                out[k] = rs
+    return out, order
+
+
+def group_series(df, figs: dict | None = None, last: int = GROUP_RUNS) -> tuple[dict, list]:
+    """{group name: {run_id: (effect, se)}} and the groups by name, over the last ``last``
+    runs of history rows ``df``: each run's deviations from every case's median over the
+    runs (drift-corrected, each case on its figure ``figs``), fitted by the group model
+    (bench/gate/groups.py) as a comparison would be."""
+    from . import groups as gr
+
+    runs = list(dict.fromkeys(df["run_id"]))[-last:]
+    table, order = _case_table(df[df["run_id"].isin(runs)], figs)
+    level = {k: float(np.median(list(rs.values()))) for k, rs in table.items() if len(rs) >= 2}
+    glist = gr.case_groups(level)
+    out: dict = {}
+    for run in order:
+        r = {k: rs[run] - level[k] for k, rs in table.items() if run in rs and k in level}
+        if len(r) < 3:
+            continue
+        keep = [g for g in glist if sum(k in r for k in g.cases) >= gr.MIN_GROUP_CASES]
+        fit = gr.fit(r, None, keep, drift=0.0)
+        for g, (u, se) in fit.effects.items():
+            out.setdefault(g.name, {})[run] = (u, se)
+    return out, {g.name: g for g in glist}
+
+
+def group_steps_for(out_dir, new) -> list[EstablishedStep]:
+    """Steps of whole groups established at the end of their series (history + ``new``):
+    :func:`noise.established_steps` on each group's effect per nightly, H0 no step (a
+    group's effect per night is already an average over its cases), σ the spread of its
+    effects before (moderated towards the median spread of all groups), never below the
+    typical standard error of its effect."""
+    import pandas as pd
+
+    df = history_of(out_dir, new.meta, exclude=str(new.meta.get("run_id", "")))
+    if df.empty:
+        return []
+    rid = str(new.meta.get("run_id", new.dir.name))
+    figs = {k: c.timing_figure() for k, c in new.cases.items()}
+    rows = [
+        {
+            **dict(zip(KEY, k)),
+            "run_id": rid,
+            "time_median_s": _med(c.times),
+            "cpu_median_s": _med(c.cpu_times),
+        }
+        for k, c in new.cases.items()
+    ]
+    both = pd.concat([df[[*KEY, "run_id", "time_median_s", "cpu_median_s"]], pd.DataFrame(rows)])
+    series, by_name = group_series(both, figs)
+    info = {r: (c, d) for r, c, d in zip(df["run_id"], df["commit"], df["date"])} | {
+        rid: (str(new.meta.get("commit", "")), str(new.meta.get("date", "")))
+    }
+    order = list(dict.fromkeys(both["run_id"]))
+    seqs, floor, spreads = {}, {}, []
+    for name, by_run in series.items():
+        if rid not in by_run:
+            continue
+        seq = [r for r in order if r in by_run]
+        seqs[name] = seq
+        floor[name] = float(np.median([by_run[r][1] for r in seq]))
+        ys = [by_run[r][0] for r in seq[:-noise.STEP_MIN_AFTER]]
+        if len(ys) >= 2:
+            spreads.append(float(np.std(ys, ddof=1)))
+    pooled_all = float(np.median(spreads)) if spreads else math.nan
+    found = noise.established_steps(
+        {n: [series[n][r][0] for r in seq] for n, seq in seqs.items()},
+        {n: pooled_all for n in seqs},
+        floor,
+        min_effect=False,
+        tail_df=math.inf,
+    )
+    flags = set(df.loc[df["timing_flag"].isin(["group regression", "step"]), "run_id"])
+    out = []
+    for name, st in found.items():
+        seq = seqs[name]
+        first = seq[st.index]
+        c, d = info.get(first, ("", ""))
+        g = by_name[name]
+        reported = any(r in flags for r in seq[st.index : -1]) and _flagged_before(
+            df, g, seq[st.index : -1]
+        )
+        out.append(EstablishedStep(tuple(g.key), "group", st, first, c, d, reported, g))
+    return out
+
+
+def _flagged_before(df, group, runs: list) -> bool:
+    """Did a nightly among ``runs`` flag the group's cases (as a group or as steps)?"""
+    keys = set(group.cases)
+    sub = df[df["run_id"].isin(runs) & df["timing_flag"].isin(["group regression", "step"])]
+    hit = {tuple(k) for k in zip(*(sub[c] for c in KEY))} & keys
+    return len(hit) >= max(1, len(keys) // 2)
+
+
+def group_noise_for(out_dir, new, base_runs: int = 1) -> dict:
+    """{group name: (τ, df, m)}: each group's run-to-run spread beyond its cases' noise over
+    the earlier nightlies comparable with ``new`` (the variance of its past effects less
+    their mean squared standard error, never below 0), m = ``base_runs`` (the nightlies
+    behind the base); only groups with :data:`noise.MIN_HISTORY` past effects."""
+    df = history_of(out_dir, new.meta, exclude=str(new.meta.get("run_id", "")))
+    if df.empty:
+        return {}
+    series, _ = group_series(df, {k: c.timing_figure() for k, c in new.cases.items()})
+    out = {}
+    for name, by_run in series.items():
+        if len(by_run) < noise.MIN_HISTORY:
+            continue
+        u = np.array([v[0] for v in by_run.values()])
+        se = np.array([v[1] for v in by_run.values()])
+        extra = float(np.var(u, ddof=1) - np.mean(se**2))
+        out[name] = (math.sqrt(max(extra, 0.0)), float(len(u) - 1), base_runs)
     return out
 
 
@@ -353,6 +491,7 @@ class EstablishedStep:
     commit: str
     date: str
     reported_before: bool  # an earlier nightly at or after the step already flagged it
+    group: object = None  # groups.Group for a step of a whole group (key: its wildcard key)
 
 
 def steps_for(out_dir, new) -> list[EstablishedStep]:

@@ -12,24 +12,18 @@ what looks slower, record the history, report — a job a team can leave in cron
    the case its own noise: one slow or fast baseline
    night no longer decides a case. A case's window starts again at the last nightly that
    flagged its timing, so a slowdown is reported once.
-4. **Confirmation**: a clock-dependent count (``Metric.trials``: IK targets reached within a
-   wall-clock budget) found worse is re-counted on a re-run of its case and stands only when
-   the re-run is worse too (Fisher exact test against the base, Benjamini–Hochberg at
-   :data:`CONFIRM_ALPHA`); such counts move with the load of the moment beyond their
-   binomial noise (measured: TRAC-IK's targets over 5 ms on panda_10000, 240 → 380 of 10,000
-   between two nightlies of unchanged code). Every case the timing gate flags is re-run (``--confirm-repeats``
-   repeats, same calls per sample, in one fresh worker, interleaved with a few unflagged
-   *control* cases of the same time scale that measure the drift of the moment) within
-   ``--confirm-budget`` seconds; a timing regression stands only when the re-run is also
-   significantly more than 10 % slower after the drift: a minimum-effect test, H0 "at most
-   × 1.10" against the larger of the case's noise and the controls' scatter (one-sided
-   Student-t, its false-discovery rate over the re-run cases held at :data:`CONFIRM_ALPHA`
-   by Benjamini–Hochberg). The re-run is the unbiased estimate of a flagged case (the first
-   pass flagged it for being high), so it alone decides. The others are listed as "not
-   confirmed". All of it is in run.json.
-5. **Steps**: a slowdown too small for one night that has persisted over two nightlies is
-   reported once, when its step is established (bench/gate/noise.py ``established_steps``).
-6. The run's rows are appended to the history store; ``changes.md``, ``compare.json``, trend
+4. **Groups first**: the comparison fits the effects of whole groups of cases (a backend, a
+   method, a family, a backend × family, an instance; bench/gate/groups.py) before it
+   judges cases one by one, each group's noise also taken from its own history
+   (``group_noise_for``); a group found slower is one regression with its cases listed.
+5. **Confirmation** (bench/gate/confirm.py): what the first pass flagged — slower cases,
+   slower groups, worse clock-dependent counts — is re-run in fresh worker processes
+   interleaved with control cases, and stands only when the re-run confirms it; the rest is
+   "not confirmed".
+6. **Steps**: a slowdown too small for one night that has persisted over two nightlies is
+   reported once, when its step is established (bench/gate/noise.py ``established_steps``),
+   for a case and for a whole group (``group_steps_for``).
+7. The run's rows are appended to the history store; ``changes.md``, ``compare.json``, trend
    plots with the steps marked and the report are written; ``--keep N`` prunes the recordings
    and series of older nightly folders (never the history).
 
@@ -50,14 +44,18 @@ from pathlib import Path
 
 from . import noise
 from ..registry import InputError
+from .confirm import (
+    CONFIRM_ALPHA,
+    CONFIRM_BUDGET_S,
+    CONFIRM_REPEATS,
+    Confirmation,
+    apply_confirmation,
+    confirm,
+)
 from ..run import RunOptions, start_run, summary_lines
 from ..suites import Filters
 
 TREND_RUNS = 10  # earlier runs shown in the trend plots (plus this one)
-CONFIRM_BUDGET_S = 180.0
-CONFIRM_REPEATS = 10
-CONFIRM_ALPHA = 0.05
-MAX_CONTROLS = 12
 
 
 def log(*parts) -> None:
@@ -133,307 +131,36 @@ def _resume_id(out: str, run_id: str | None, suite: str, here: dict) -> str:
     return runs[-1].dir.name
 
 
-# ---------------------------------------------------------------- confirmation
-
-
-@dataclass
-class Confirmation:
-    """The confirmation pass: what was re-run, in what time, and what it found."""
-
-    budget_s: float
-    repeats: int
-    elapsed_s: float = 0.0
-    flagged: list = field(default_factory=list)  # keys the main pass flagged slower
-    controls: list = field(default_factory=list)
-    confirmed: dict = field(default_factory=dict)  # key -> ratio after the confirm drift
-    not_confirmed: dict = field(default_factory=dict)  # key -> reason
-    # clock-dependent counts (Metric.trials) the main pass found worse: (key, metric) -> text
-    counts_flagged: list = field(default_factory=list)
-    counts_confirmed: dict = field(default_factory=dict)
-    counts_not_confirmed: dict = field(default_factory=dict)
-    drift: float = 0.0
-    spread: float = 0.0  # robust σ of the controls' log ratios around the drift
-    folder: str = ""
-
-    def record(self) -> dict:
-        def k(key):
-            return " · ".join(key)
-
-        return {
-            "budget_s": self.budget_s,
-            "repeats": self.repeats,
-            "elapsed_s": round(self.elapsed_s, 2),
-            "flagged": [k(x) for x in self.flagged],
-            "controls": [k(x) for x in self.controls],
-            "drift": math.exp(self.drift),
-            "controls_spread": round(self.spread, 4),
-            "confirmed": {k(x): round(v, 4) for x, v in self.confirmed.items()},
-            "not_confirmed": {k(x): v for x, v in self.not_confirmed.items()},
-            "counts_flagged": [f"{k(x)} {m}" for x, m in self.counts_flagged],
-            "counts_confirmed": {f"{k(x)} {m}": v for (x, m), v in self.counts_confirmed.items()},
-            "counts_not_confirmed": {
-                f"{k(x)} {m}": v for (x, m), v in self.counts_not_confirmed.items()
-            },
-            "folder": self.folder,
-            "rule": (
-                f"re-run in one fresh worker, flagged and control cases interleaved; confirmed "
-                f"when the re-run's median over the base median, after the controls' drift, is "
-                f"significantly more than × {noise.MIN_FACTOR:g} (minimum-effect test against "
-                f"the larger of the case's σ and the controls' scatter, one-sided Student-t, "
-                f"Benjamini–Hochberg over the re-run cases at {CONFIRM_ALPHA:g})"
-            ),
-        }
-
-
-def _controls(cmp, flagged: list, limit: int) -> list:
-    """Unflagged timed cases nearest in base time to each flagged one (same family first),
-    at least two, at most ``limit``."""
-    cands = [k for k, (_fig, v) in cmp.timing.items() if not v.severity]
-    if not cands:
-        return []
-
-    def yb(k):
-        fig = cmp.timing[k][0]
-        return math.log(max(1e-12, _median(cmp.base.cases[k].sample(fig))))
-
-    out: list = []
-    per = max(2, limit // max(1, len(flagged)))
-    for f in flagged:
-        near = sorted(cands, key=lambda k: (k[0] != f[0], abs(yb(k) - yb(f))))
-        out += [k for k in near if k not in out][:per]
-        if len(out) >= limit:
-            break
-    return out[:limit]
-
-
-def _median(x) -> float:
-    import numpy as np
-
-    return float(np.median(x)) if len(x) else math.nan
-
-
-def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> Confirmation:
-    """Re-run the cases the timing gate flagged slower (see the module docstring)."""
-    from .compare import load_run
-    from ..results import RunWriter, read_jobs, write_json
-    from ..runner import run_job
-
-    conf = Confirmation(budget_s, repeats)
-    flagged = [c.key for c in cmp.changes if c.kind == "timing" and c.severity == "regression"]
-    flagged.sort(key=lambda k: -cmp.timing[k][1].ratio)
-    conf.flagged = flagged
-    conf.counts_flagged = [
-        (c.key, c.what) for c in cmp.changes if c.clock and c.severity == "regression"
-    ]
-    counted = list(dict.fromkeys(k for k, _ in conf.counts_flagged))
-    if not flagged and not counted:
-        return conf
-    if budget_s <= 0:
-        conf.not_confirmed = {k: "no confirmation pass (--confirm-budget 0)" for k in flagged}
-        conf.counts_not_confirmed = {
-            km: "no confirmation pass (--confirm-budget 0)" for km in conf.counts_flagged
-        }
-        return conf
-    conf.controls = _controls(cmp, flagged, MAX_CONTROLS)
-    meta = json.loads((run_dir / "run.json").read_text())
-    jobs = read_jobs(run_dir / "jobs.json", meta)
-    first = {}
-    for j in jobs:
-        first.setdefault((*j.key,), j)
-    wanted = [k for k in flagged + conf.controls if k in first]
-    cdir = run_dir / "confirm"
-    conf.folder = str(cdir)
-    writer = RunWriter(cdir, resume=False)
-    cmeta = dict(meta, run_id=f"{run_id}-confirm", status="running", confirm_of=run_id)
-    cmeta.pop("recordings", None)
-    write_json(cdir / "run.json", cmeta)
-    holder = [None]
-    t0 = time.monotonic()
-    reached: set = set()
-    try:
-        # the clock-dependent counts first: each such case re-run as often as the nightly ran
-        # it (at most 3), its trials counted again (a case re-run for its timing anyway is
-        # counted on those re-runs)
-        for k in [k for k in counted if k in first and k not in wanted]:
-            for r in range(min(3, max(1, cmp.new.cases[k].n))):
-                if time.monotonic() - t0 > budget_s:
-                    break
-                spec = replace(first[k], repeat=r, series=False)
-                writer.write(run_job(holder, spec, f"{run_id}-confirm-counts"))
-        for r in range(repeats):
-            for k in wanted:
-                if time.monotonic() - t0 > budget_s:
-                    break
-                b = cmp.new.cases[k].batch
-                spec = replace(
-                    first[k],
-                    repeat=r,
-                    series=False,
-                    batch=int(b) if b == b and b >= 1 else None,
-                )
-                writer.write(run_job(holder, spec, f"{run_id}-confirm"))
-                if r >= 2:
-                    reached.add(k)
-            else:
-                continue
-            break
-    finally:
-        writer.close()
-        if holder[0] is not None:
-            holder[0].close()
-    conf.elapsed_s = time.monotonic() - t0
-    _confirm_counts(cmp, conf, cdir)
-    cmeta.update(
-        status="complete", finished=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-    )
-    write_json(cdir / "run.json", cmeta)
-    crun = load_run(cdir)
-    if not flagged:
-        return conf
-
-    def y(run, k, fig):
-        return noise.log_median(run.cases[k].sample(fig)) if k in run.cases else math.nan
-
-    def y_base(k, fig):  # the base the first pass used (the baseline, or its nightlies' level)
-        return cmp.base_y[k][0] if k in cmp.base_y else y(cmp.base, k, fig)
-
-    ds = []
-    for k in conf.controls:
-        fig = cmp.timing[k][0]
-        v = y(crun, k, fig) - y_base(k, fig)
-        if math.isfinite(v):
-            ds.append(v)
-    conf.drift = float(_median(ds)) if ds else cmp.drift
-    # the controls' scatter around that drift: the noise between two processes of the moment
-    spread = noise.robust_sigma([d - conf.drift for d in ds]) if len(ds) >= 5 else 0.0
-    conf.spread = float(spread) if math.isfinite(spread) else 0.0
-    from scipy.stats import t
-
-    tested = []  # (key, drift-corrected log ratio of the re-run, one-sided p)
-    for k in flagged:
-        if k not in reached:
-            conf.not_confirmed[k] = "confirmation budget spent before its re-run"
-            continue
-        fig, v = cmp.timing[k]
-        r = y(crun, k, fig) - y_base(k, fig) - conf.drift
-        if not math.isfinite(r):
-            conf.not_confirmed[k] = "the re-run has no ok repeat"
-            continue
-        sigma = max(v.sigma, conf.spread)
-        # H0: at most MIN_FACTOR slower. A re-run "just over × 1.10" (a first pass inflated by
-        # one slow process re-runs near the base) is not evidence of a slowdown that counts
-        z = (r - math.log(noise.MIN_FACTOR)) / sigma
-        tested.append((k, r, float(t.sf(z, noise.T_DF)), math.log(v.ratio)))
-    # the re-run tests as many cases as the screen flagged (most of them noise on unchanged
-    # code): Benjamini–Hochberg over them, or ~5 % of the flagged would be "confirmed"
-    adj = noise.bh_adjust([p for _, _, p, _ in tested])
-    for (k, r, p, first), pa in zip(tested, adj):
-        if pa <= CONFIRM_ALPHA:
-            conf.confirmed[k] = math.exp(r)
-        else:
-            conf.not_confirmed[k] = (
-                f"re-run × {math.exp(r):.2f} after the drift, first pass × {math.exp(first):.2f} "
-                f"(p {p:.2g}, BH-adjusted {pa:.2g} over the {len(tested)} re-run cases)"
-            )
-    return conf
-
-
-def _confirm_counts(cmp, conf: Confirmation, cdir: Path) -> None:
-    """The clock-dependent counts the main pass found worse, judged again on the re-run: the
-    same Fisher exact test of the base's k/n against the re-run's, worse, beyond the metric's
-    tolerance, Benjamini–Hochberg over the re-run counts at :data:`CONFIRM_ALPHA`. Such a
-    count (targets reached within a wall-clock budget) moves with the load of the moment
-    beyond its binomial noise, so one night's drop is re-measured before it fails."""
-    from .compare import load_run, trial_tests
-
-    if not conf.counts_flagged:
-        return
-    rows = {}
-    try:
-        crun = load_run(cdir)
-    except InputError:
-        crun = None
-    for k, m in conf.counts_flagged:
-        fam = k[0]
-        c = crun.cases.get(k) if crun is not None else None
-        if c is None:
-            conf.counts_not_confirmed[(k, m)] = "confirmation budget spent before its re-run"
-            continue
-        tests = trial_tests(
-            k,
-            cmp.base.cases[k],
-            c,
-            cmp.new.directions.get(fam) or cmp.base.directions.get(fam) or {},
-            cmp.new.tolerances.get(fam) or cmp.base.tolerances.get(fam) or {},
-            cmp.new.trials.get(fam) or cmp.base.trials.get(fam) or {},
-        )
-        rows[(k, m)] = next((t for t in tests if t.metric == m), None)
-    got = [km for km, t in rows.items() if t is not None]
-    adj = noise.bh_adjust([rows[km].p for km in got]) if got else []
-    for km, pa in zip(got, adj):
-        t = rows[km]
-        text = f"re-run {t.kn}/{t.nn} against the base's {t.kb}/{t.nb} (BH-adjusted p {pa:.2g})"
-        if t.worse and t.beyond and pa <= CONFIRM_ALPHA:
-            conf.counts_confirmed[km] = text
-        else:
-            conf.counts_not_confirmed[km] = text
-    for km, t in rows.items():
-        if t is None:
-            conf.counts_not_confirmed[km] = "the re-run's count equals the base's"
-
-
-def apply_confirmation(cmp, conf: Confirmation) -> None:
-    """Turn the unconfirmed timing regressions and clock-dependent counts into "not
-    confirmed" changes; a verdict of a case none of whose worse counts stood is a change."""
-    for c in cmp.changes:
-        if not c.clock or c.severity != "regression":
-            continue
-        km = (c.key, c.what)
-        if km in conf.counts_confirmed:
-            c.detail += f"; confirmed: {conf.counts_confirmed[km]}"
-        elif km in conf.counts_not_confirmed:
-            c.severity = "not confirmed"
-            c.detail += f"; not confirmed: {conf.counts_not_confirmed[km]}"
-    stood = {k for k, _ in conf.counts_confirmed}
-    for k in {k for k, _ in conf.counts_flagged} - stood:
-        for c in cmp.changes:
-            if (
-                c.key == k
-                and c.kind in ("success", "solved", "meets_task")
-                and (c.severity == "regression")
-            ):
-                c.severity = "change"
-                c.detail += "; its clock-dependent counts were not confirmed by the re-run"
-    for c in cmp.changes:
-        if c.kind != "timing" or c.severity != "regression":
-            continue
-        if c.key in conf.confirmed:
-            c.detail += f"; confirmed: re-run × {conf.confirmed[c.key]:.2f}"
-        elif c.key in conf.not_confirmed:
-            c.severity = "not confirmed"
-            c.detail += f"; not confirmed: {conf.not_confirmed[c.key]}"
-
-
 def add_steps(cmp, steps: list) -> list:
-    """Established steps not reported before become changes (slower: a regression)."""
+    """Established steps not reported before become changes (slower: a regression); a step
+    of a case already flagged tonight, or of a group whose change tonight is already listed,
+    is not added twice."""
     from .compare import Change
 
-    flagged = {c.key for c in cmp.changes if c.kind == "timing"}
+    flagged = {c.key for c in cmp.changes if c.kind in ("timing", "group")}
     added = []
     for st in steps:
         if st.reported_before or st.key in flagged:
             continue
         up = st.step.factor > 1
+        g = st.group
+        what = (
+            f"persistent {'slowdown' if up else 'speed-up'} of {g.factor} {g.label} "
+            f"({len(g.cases)} cases)"
+            if g is not None
+            else f"persistent {'slowdown' if up else 'speed-up'} ({st.figure} time)"
+        )
         c = Change(
             "step",
             "regression" if up else "improvement",
             st.key,
-            f"persistent {'slowdown' if up else 'speed-up'} ({st.figure} time)",
+            what,
             "",
             f"× {st.step.factor:.2f}",
             f"a step of × {st.step.factor:.2f} since run {st.run_id} (commit "
-            f"{st.commit[:12]}), over {st.step.n_after} nightlies against {st.step.n_before} "
-            f"before (z {st.step.z:.1f}, BH-adjusted p {st.step.p_adj:.2g})",
+            f"{st.commit[:12]}), over {st.step.n_after} nightlies against the level of the "
+            f"{st.step.n_before} before (z {st.step.z:.1f}, BH-adjusted p {st.step.p_adj:.2g})",
+            cases=[list(k) for k in g.cases] if g is not None else [],
         )
         cmp.changes.append(c)
         added.append(c)
@@ -504,6 +231,8 @@ def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
     from .history import (
         append_history,
         folder_bytes,
+        group_noise_for,
+        group_steps_for,
         latest_before,
         levels_for,
         nightly_runs,
@@ -578,18 +307,24 @@ def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
         base = load_run(baseline)
         hist = noise_for(ro.out, base, new)
         levels = levels_for(ro.out, base, new)
-        cmp = compare_runs(base, new, hist, fdr=noise.SCREEN_FDR, levels=levels)
+        m = max((lv[1] for v in levels.values() for lv in v.values()), default=1)
+        gnoise = group_noise_for(ro.out, new, base_runs=m)
+        cmp = compare_runs(
+            base, new, hist, fdr=noise.SCREEN_FDR, levels=levels, group_noise=gnoise
+        )
         conf = confirm(cmp, run_dir, run_id, o.confirm_budget, o.confirm_repeats)
         apply_confirmation(cmp, conf)
-        steps = steps_for(ro.out, new)
+        steps = steps_for(ro.out, new) + group_steps_for(ro.out, new)
         step_changes = add_steps(cmp, steps)
         regression = cmp.regression
-        if conf.flagged:
+        if conf.flagged or conf.groups_flagged:
             cmp.notes.append(
-                f"confirmation: {len(conf.flagged)} flagged slower, re-run with "
-                f"{len(conf.controls)} controls in {conf.elapsed_s:.0f} s (budget "
-                f"{conf.budget_s:g} s): {len(conf.confirmed)} confirmed, "
-                f"{len(conf.not_confirmed)} not confirmed"
+                f"confirmation: {len(conf.flagged)} cases and {len(conf.groups_flagged)} "
+                f"groups flagged slower, re-run with {len(conf.controls)} controls in "
+                f"{conf.processes} fresh worker processes in {conf.elapsed_s:.0f} s (budget "
+                f"{conf.budget_s:g} s): {len(conf.confirmed)} cases and "
+                f"{len(conf.groups_confirmed)} groups confirmed, {len(conf.not_confirmed)} "
+                f"cases and {len(conf.groups_not_confirmed)} groups not confirmed"
             )
         if conf.counts_flagged:
             cmp.notes.append(
@@ -599,7 +334,8 @@ def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
                 f"base again, Benjamini–Hochberg at {CONFIRM_ALPHA:g})"
             )
         cmp.notes.append(
-            f"history: {len(hist)} cases with a noise estimate from earlier nightlies; "
+            f"history: {len(hist)} cases and {len(gnoise)} groups with a noise estimate from "
+            "earlier nightlies; "
             f"{len(steps)} steps established at the end of their series, "
             f"{len(step_changes)} reported now (a step is reported once)"
         )
@@ -618,10 +354,17 @@ def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
         log(changes_md)
     flags = {}
     if cmp is not None:
+        for c in cmp.changes:  # a group's cases carry its flag (its confirmed regression
+            if c.kind == "group" and c.severity == "regression":  # starts their window)
+                for k in c.cases:
+                    flags[tuple(k)] = ("group regression", math.nan)
+            elif c.kind == "step" and c.cases:
+                for k in c.cases:
+                    flags[tuple(k)] = ("step", math.nan)
         for c in cmp.changes:
             if c.kind == "timing":
                 flags[c.key] = (c.severity, cmp.timing[c.key][1].ratio)
-            elif c.kind == "step":
+            elif c.kind == "step" and not c.cases:
                 flags[c.key] = ("step", math.nan)
     hist_file = append_history(ro.out, new, flags)
 

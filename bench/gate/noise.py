@@ -1,63 +1,108 @@
-"""How much a case's solve time moves between runs of unchanged code, and whether a change is
-beyond it: the statistics behind ``compare``'s timing gate (docs/architecture.md, "compare").
+"""How much a solve time moves between runs of unchanged code, and whether a change is beyond
+it: the statistics behind the timing gate (docs/gate.md says each choice and why).
 
-Per case, y = log(median solve time over the repeats). Between a base run and a new run:
+Per case, y = log(median solve time over its repeats); r = y_new − y_base, where y_base is the
+base run's, or in the nightly the median of the case's last m drift-corrected nightlies
+(bench/gate/history.py ``levels_for``).
 
-0. **Base.** y_base is the base run's, or, in the nightly when the history holds them, the
-   median of the case's drift-corrected log medians over the last nightlies up to the base
-   run (bench/gate/history.py ``levels_for``, on the base run's scale): one slow or fast baseline
-   night no longer decides a case.
-1. **Drift.** The run-wide drift D = median over every case timed in both of (y_new − y_base)
-   (the machine was busier that night, the CPU clock lower) is removed: r = y_new − y_base − D.
-2. **Noise.** The spread of r under unchanged code, per case:
-   - from the case's *history* (earlier nightlies on the same machine, bench/gate/history.py) when
-     it has at least :data:`MIN_HISTORY` points: the robust spread (1.4826 · MAD) of its past
-     drift-corrected y, shrunk towards the pooled spread of cases of the same time scale with
-     the weight of :data:`PRIOR_RUNS` runs (few points give a poor spread), times √2 (both runs
-     carry it; √(1 + π/(2m)) when the base is the median of m nightlies);
-   - else from this comparison: the robust spread of r over the :data:`NEIGHBOURS` cases
-     nearest in time scale (a microsecond solve is noisier than a one-second one);
-   - never below the case's own repeat scatter (standard error of both medians) nor
-     :data:`SIGMA_FLOOR`.
-3. **Test.** p = P(T > r/σ), T Student-t with :data:`T_DF` degrees of freedom (heavier tails
-   than a normal: a neighbour's burst during a case's repeats happens); the
-   Benjamini–Hochberg procedure (``scipy.stats.false_discovery_control``) over every timed
-   case controls the false-discovery rate at :data:`FDR` for slowdowns and for speedups apart.
-   A change counts only when it is also at least :data:`MIN_FACTOR` after the drift.
+1. **Groups first** (bench/gate/groups.py): r = drift + the effects of the case's groups
+   (backend, method, family, backend × family, instance) + a residual, fitted robustly. Each
+   group's effect is tested (:func:`judge`): a group found slower is one regression.
+2. **Noise of a case** (σ of its residual, with the degrees of freedom of where it came from):
+   its *history* (earlier nightlies): the standard deviation of its drift-corrected log
+   medians, moderated towards the pooled spread of cases of its time scale with
+   :data:`PRIOR_DF` degrees of freedom (Smyth's moderated variance), times √(1 + v_m) (the
+   new run carries σ², a base that is the median of m nightlies v_m·σ², v_m the exact
+   variance of a median of m normal points, :func:`median_var`); else the MAD of the
+   residuals of the :data:`NEIGHBOURS` cases nearest in time scale (small-sample consistent,
+   :func:`mad_sigma`, with the MAD's 37 % efficiency in its degrees of freedom); never below
+   the case's repeat scatter nor :data:`SIGMA_FLOOR`.
+3. **Test**: a minimum-effect test, H0 |change| ≤ log :data:`MIN_FACTOR` (a change under 10 %
+   is never flagged, and group drifts of that size are what unchanged code shows), Student-t
+   with the degrees of freedom of σ combined with the noise's own tails (:data:`TAIL_DF`);
+   Benjamini–Hochberg once over every tested case, both directions together (and once over
+   the groups).
 
-Steps over history (:func:`established_steps`): the change point of each case's series
-(bench/gate/changepoints.py) and a test of the step's size against the case's noise, across cases
-with the same false-discovery control: a slowdown too small for one night is reported once it
-has persisted over :data:`STEP_MIN_AFTER` nightlies.
+Steps over history (:func:`established_steps`): the last :data:`STEP_MIN_AFTER` nightlies
+against the level of the nightlies before them — a split fixed in advance, so nothing is
+chosen on the data being tested.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-MIN_FACTOR = 1.10  # a timing change smaller than 10 % (after the drift) is never flagged
-FDR = 0.01  # Benjamini–Hochberg false-discovery rate over all timed cases (compare)
+MIN_FACTOR = 1.10  # a timing change smaller than 10 % (after drift and groups) is never flagged
+FDR = 0.01  # Benjamini–Hochberg false-discovery rate (compare)
 SCREEN_FDR = 0.05  # the nightly's first pass: what it flags is re-run and must be confirmed
-T_DF = 5  # degrees of freedom of the Student-t reference distribution
+TAIL_DF = 5.0  # tails of a case's noise between runs (a neighbour's burst): Student-t(5)
 SIGMA_FLOOR = 0.01  # no case is assumed steadier than 1 % between runs
 NEIGHBOURS = 100  # cases nearest in time scale that pool their spread (no history)
 MIN_CASES = 12  # fewer matched cases: the spread comes from the repeats alone
 MIN_HISTORY = 3  # earlier nightlies a case needs before its own spread is used
-PRIOR_RUNS = 4.0  # weight, in runs, of the pooled spread in a case's history spread
+PRIOR_DF = 4.0  # degrees of freedom of the pooled spread in a case's moderated spread
 STEP_MIN_AFTER = 2  # nightlies after a step before it counts as established
-MAD_K = 1.4826  # MAD → σ for normal data
+STEP_WINDOW = 10  # nightlies before them that give the level a step is measured from
+MAD_K = 1.4826  # MAD → σ for normal data (large samples)
+MAD_EFFICIENCY = 0.37  # the MAD's asymptotic efficiency at the normal (its df ≈ 0.37 (n − 1))
+
+#: Var(median of n standard normal points), n = 1..30 (Monte Carlo, 4·10⁵ samples each,
+#: scripts/noise_tables.py; tests/test_noise.py checks it against order statistics)
+MEDIAN_VAR = (
+    1.0, 0.5, 0.4493, 0.2975, 0.2875, 0.215, 0.2102, 0.1679, 0.166, 0.1385,
+    0.1375, 0.117, 0.1171, 0.1024, 0.1016, 0.09, 0.09, 0.0809, 0.0807, 0.0735,
+    0.0736, 0.0672, 0.067, 0.062, 0.0619, 0.0574, 0.0573, 0.0534, 0.0532, 0.05,
+)  # fmt: skip
+#: E[1.4826 · MAD] / σ for n = 2..30 standard normal points (same source): the MAD of a few
+#: points understates σ (by a third at n = 3)
+MAD_MEAN = (
+    0.8368, 0.671, 0.7349, 0.8228, 0.84, 0.8793, 0.8857, 0.9083, 0.9125, 0.9267,
+    0.928, 0.9383, 0.9399, 0.9474, 0.9481, 0.9536, 0.9549, 0.9585, 0.9587, 0.9622,
+    0.9635, 0.9662, 0.9654, 0.9687, 0.9687, 0.971, 0.9712, 0.9729, 0.9731,
+)  # fmt: skip
+
+
+def median_var(n: int) -> float:
+    """Var(median of n standard normal points): :data:`MEDIAN_VAR`, π/(2n) beyond 30."""
+    n = int(n)
+    if n < 1:
+        return math.inf
+    return MEDIAN_VAR[n - 1] if n <= len(MEDIAN_VAR) else math.pi / (2.0 * n)
 
 
 def robust_sigma(x) -> float:
-    """1.4826 · median absolute deviation (NaN for fewer than two values)."""
+    """1.4826 · median absolute deviation (NaN for fewer than two values): σ for many points."""
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     if len(x) < 2:
         return math.nan
     return float(MAD_K * np.median(np.abs(x - np.median(x))))
+
+
+def mad_sigma(x) -> float:
+    """:func:`robust_sigma` made unbiased at the normal for n points (:data:`MAD_MEAN`)."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    n = len(x)
+    if n < 2:
+        return math.nan
+    bias = MAD_MEAN[n - 2] if n - 2 < len(MAD_MEAN) else n / (n + 0.8)
+    return robust_sigma(x) / bias
+
+
+def mad_df(n: int) -> float:
+    """Degrees of freedom of a MAD-based σ from n points: 0.37 (n − 1) (its efficiency)."""
+    return max(MAD_EFFICIENCY * (n - 1), 0.5)
+
+
+def combine_df(*dfs: float) -> float:
+    """Degrees of freedom of a t whose heavy tails come from several sources:
+    1/ν = Σ 1/ν_i (the excess kurtoses of the sources add, to first order)."""
+    inv = sum(1.0 / d for d in dfs if d and math.isfinite(d))
+    return 1.0 / inv if inv > 0 else math.inf
 
 
 def log_median(times) -> float:
@@ -68,12 +113,13 @@ def log_median(times) -> float:
 
 
 def median_se(times) -> float:
-    """Standard error of log(median) from the repeats: 1.2533 · σ_log / √n (0 for n < 3)."""
+    """Standard error of log(median) from the repeats: σ̂_log · √v_n (v_n the variance of a
+    median of n normal points, σ̂ the small-sample consistent MAD); 0 for n < 3."""
     t = np.asarray(times, float)
     t = t[np.isfinite(t) & (t > 0)]
     if len(t) < 3:
         return 0.0
-    return float(1.2533 * robust_sigma(np.log(t)) / math.sqrt(len(t)))
+    return float(mad_sigma(np.log(t)) * math.sqrt(median_var(len(t))))
 
 
 @dataclass(frozen=True)
@@ -84,23 +130,66 @@ class CaseTiming:
     y_new: float
     se_base: float = 0.0
     se_new: float = 0.0
-    hist_sigma: float = math.nan  # robust spread of its past drift-corrected log medians
+    hist_sigma: float = math.nan  # moderated spread of one run's drift-corrected log median
     hist_n: int = 0  # past runs behind hist_sigma
     base_runs: int = 1  # runs behind y_base: 1 the base run, m > 1 the median of m nightlies
-    group: str = ""  # noise pool: "" (solves on the calling thread), else its own (see below)
+    group: str = ""  # noise pool: "" (solves on the calling thread), else its own
+    hist_df: float = math.nan  # degrees of freedom of hist_sigma
+    n_repeats: int = 0  # repeats behind the smaller of the two medians (df of se)
 
 
 @dataclass(frozen=True)
 class TimingVerdict:
-    """The timing gate's answer for one case."""
+    """The timing gate's answer for one case (on its residual after drift and groups)."""
 
-    ratio: float  # new / base median, drift removed
+    ratio: float  # residual ratio: new / base after the drift and the case's group effects
     raw_ratio: float  # new / base median as measured
-    sigma: float  # σ of the drift-corrected log ratio
+    sigma: float  # σ of the residual log ratio
     source: str  # where σ came from
-    p: float  # one-sided p-value in the direction of the change
-    p_adj: float  # Benjamini–Hochberg adjusted
+    p: float  # minimum-effect p-value (two-sided)
+    p_adj: float  # Benjamini–Hochberg adjusted over every tested case
     severity: str  # "regression" | "improvement" | ""
+    df: float = math.inf
+    group_ratio: float = 1.0  # exp(Σ of its groups' effects)
+
+
+@dataclass(frozen=True)
+class GroupVerdict:
+    """The gate's answer for one group of cases (bench/gate/groups.py)."""
+
+    group: object  # groups.Group
+    effect: float  # log ratio beyond the drift and the coarser groups
+    se: float  # its standard error from this comparison's fit
+    sigma: float  # the σ it is tested against (se, and the group's own history)
+    df: float
+    p: float
+    p_adj: float
+    severity: str
+    source: str = "this comparison"
+
+    @property
+    def ratio(self) -> float:
+        return math.exp(self.effect)
+
+    def ci(self, level: float = 0.95) -> tuple[float, float]:
+        """Confidence interval of the ratio (Student-t with :attr:`df`)."""
+        from scipy.stats import t
+
+        q = float(t.ppf(0.5 + level / 2.0, self.df)) if math.isfinite(self.df) else 1.96
+        return math.exp(self.effect - q * self.sigma), math.exp(self.effect + q * self.sigma)
+
+
+@dataclass
+class Judgement:
+    """:func:`judge`'s answer: the drift, each case's verdict, each group's, and the fit."""
+
+    drift: float
+    cases: dict = field(default_factory=dict)  # key -> TimingVerdict
+    groups: list = field(default_factory=list)  # GroupVerdict, in groups.FACTORS order
+    fit: object = None  # groups.GroupFit
+
+    def flagged_groups(self, severity: str = "regression") -> list:
+        return [g for g in self.groups if g.severity == severity]
 
 
 def drift(cases: dict) -> float:
@@ -109,62 +198,67 @@ def drift(cases: dict) -> float:
     return float(np.median(d)) if d else 0.0
 
 
-def scale_sigmas(cases: dict, d: float) -> dict:
-    """σ of the drift-corrected log ratio per case from the :data:`NEIGHBOURS` cases nearest in
-    time scale (log base median) within its noise pool (``CaseTiming.group``: a solve that runs
-    on threads it starts is exposed to the scheduler and pools with its own backend's cases;
-    a pool of fewer than :data:`MIN_CASES` joins the main one); {} when fewer than
-    :data:`MIN_CASES` cases in all."""
-    keys = [k for k, c in cases.items() if math.isfinite(c.y_new - c.y_base)]
+def scale_sigmas(values: dict, cases: dict) -> dict:
+    """{key: (σ, df)} of ``values`` {key: residual} from the :data:`NEIGHBOURS` cases nearest
+    in time scale (log base median) within its noise pool (``CaseTiming.group``: a solve that
+    runs on threads it starts pools with its own backend's cases; a pool of fewer than
+    :data:`MIN_CASES` joins the main one); {} when fewer than :data:`MIN_CASES` cases."""
+    keys = [k for k in values if math.isfinite(values[k])]
     if len(keys) < MIN_CASES:
         return {}
     pools: dict = {}
     for k in keys:
         pools.setdefault(cases[k].group, []).append(k)
-    small = [g for g, ks in pools.items() if g and len(ks) < MIN_CASES]
-    for g in small:
+    for g in [g for g, ks in pools.items() if g and len(ks) < MIN_CASES]:
         pools.setdefault("", []).extend(pools.pop(g))
     out = {}
     for ks in pools.values():
-        out.update(_scale_sigmas(cases, ks, d))
+        if len(ks) < 2:
+            continue
+        yb = np.array([cases[k].y_base for k in ks])
+        r = np.array([values[k] for k in ks])
+        order = np.argsort(yb)
+        w = min(NEIGHBOURS, len(ks))
+        for rank, i in enumerate(order):
+            lo = min(max(0, rank - w // 2), len(ks) - w)
+            out[ks[i]] = (mad_sigma(r[order[lo : lo + w]]), mad_df(w))
     return out
 
 
-def _scale_sigmas(cases: dict, keys: list, d: float) -> dict:
-    if len(keys) < 2:
-        return {}
-    yb = np.array([cases[k].y_base for k in keys])
-    r = np.array([cases[k].y_new - cases[k].y_base - d for k in keys])
-    order = np.argsort(yb)
-    w = min(NEIGHBOURS, len(keys))
-    out = {}
-    for rank, i in enumerate(order):
-        lo = min(max(0, rank - w // 2), len(keys) - w)
-        near = order[lo : lo + w]
-        out[keys[i]] = robust_sigma(r[near])
-    return out
-
-
-def history_sigma(series, pooled: float) -> tuple[float, int]:
-    """(σ of one run's drift-corrected log median, runs behind it) from a case's past series,
-    shrunk towards ``pooled`` (the same σ over cases of its time scale) with the weight of
-    :data:`PRIOR_RUNS` runs; (NaN, n) below :data:`MIN_HISTORY` runs."""
+def history_sigma(series, pooled: float = math.nan) -> tuple[float, int, float]:
+    """(σ of one run's drift-corrected log median, runs behind it, degrees of freedom) from a
+    case's past series: its standard deviation (n − 1 df) moderated towards ``pooled`` (the
+    same σ over cases of its time scale) with :data:`PRIOR_DF` df, s̃² = ((n−1)s² +
+    d₀s₀²)/(n − 1 + d₀) on n − 1 + d₀ df (Smyth 2004); (NaN, n, NaN) below
+    :data:`MIN_HISTORY` runs."""
     y = np.asarray(series, float)
     y = y[np.isfinite(y)]
     n = len(y)
     if n < MIN_HISTORY:
-        return math.nan, n
-    s = robust_sigma(y)
+        return math.nan, n, math.nan
+    s2 = float(np.var(y, ddof=1))
     if not math.isfinite(pooled):
-        return s, n
-    s2 = ((n - 1) * s * s + PRIOR_RUNS * pooled * pooled) / (n - 1 + PRIOR_RUNS)
-    return math.sqrt(s2), n
+        return math.sqrt(s2), n, float(n - 1)
+    m2 = ((n - 1) * s2 + PRIOR_DF * pooled * pooled) / (n - 1 + PRIOR_DF)
+    return math.sqrt(m2), n, float(n - 1 + PRIOR_DF)
 
 
-def _t_sf(z: np.ndarray) -> np.ndarray:
-    from scipy.stats import t
+def _sf(z, df):
+    from scipy.stats import norm, t
 
-    return t.sf(z, T_DF)
+    z = np.asarray(z, float)
+    df = np.broadcast_to(np.asarray(df, float), z.shape)
+    out = np.where(np.isfinite(df), t.sf(z, np.where(np.isfinite(df), df, 1.0)), norm.sf(z))
+    return out
+
+
+def min_effect_p(x, sigma, df, delta: float = math.log(MIN_FACTOR)) -> np.ndarray:
+    """Two-sided p-value of H0 |μ| ≤ δ for an estimate x with standard error σ (Student-t
+    with ``df``; normal for df = inf): P(T > (|x| − δ)/σ) + P(T > (|x| + δ)/σ), the size at
+    the least favourable μ = ±δ."""
+    x = np.abs(np.asarray(x, float))
+    sigma = np.asarray(sigma, float)
+    return np.clip(_sf((x - delta) / sigma, df) + _sf((x + delta) / sigma, df), 0.0, 1.0)
 
 
 def bh_adjust(p) -> np.ndarray:
@@ -177,47 +271,135 @@ def bh_adjust(p) -> np.ndarray:
     return false_discovery_control(np.clip(p, 0.0, 1.0), method="bh")
 
 
-def judge(cases: dict, d: float | None = None, fdr: float = FDR) -> tuple[float, dict]:
-    """(drift, {key: TimingVerdict}) for the cases timed in both runs (see module doc);
-    ``fdr``: the false-discovery rate (:data:`FDR`, or :data:`SCREEN_FDR` for a first pass
-    that a confirmation follows)."""
-    d = drift(cases) if d is None else d
-    scale = scale_sigmas(cases, d)
+def _prior_sigmas(cases: dict, keys: list, r: dict) -> dict:
+    """The per-case scale the group fit weighs rows by: the history σ where known, else the
+    spread of r around its median among cases of its time scale (group effects included: an
+    overestimate, which only evens the weights)."""
+    med = float(np.median([r[k] for k in keys]))
+    scale = scale_sigmas({k: r[k] - med for k in keys}, cases)
+    out = {}
+    for k in keys:
+        c = cases[k]
+        if math.isfinite(c.hist_sigma):
+            s = c.hist_sigma * math.sqrt(1.0 + _base_var(c.base_runs))
+        else:
+            s = scale.get(k, (math.nan, 0))[0]
+        out[k] = max(s if math.isfinite(s) else 0.0, math.hypot(c.se_base, c.se_new), SIGMA_FLOOR)
+    return out
+
+
+def _base_var(m: int) -> float:
+    """Variance of the base, in units of one run's σ²: 1 (one run) or v_m (a median of m)."""
+    return 1.0 if m <= 1 else median_var(m)
+
+
+def judge(
+    cases: dict,
+    d: float | None = None,
+    fdr: float = FDR,
+    group_noise: dict | None = None,
+    groups: list | None = None,
+) -> Judgement:
+    """Judge the cases timed in both runs (see the module doc): the group model first, then
+    each case's residual. ``d``: a fixed drift instead of the fitted one; ``fdr``: the
+    false-discovery rate (:data:`FDR`, or :data:`SCREEN_FDR` for a first pass that a
+    confirmation follows); ``group_noise``: {group name: (σ, df, m)}, a group's own run-to-run
+    spread beyond its cases' noise from history (bench/gate/history.py ``group_noise_for``),
+    m the nightlies behind the base; ``groups``: the groups to fit (default: all of
+    bench/gate/groups.py ``case_groups``)."""
+    from . import groups as gr
+
     keys = [k for k, c in cases.items() if math.isfinite(c.y_new - c.y_base)]
-    r = np.array([cases[k].y_new - cases[k].y_base - d for k in keys])
-    sig, src = [], []
+    if not keys:
+        return Judgement(0.0 if d is None else d)
+    r = {k: cases[k].y_new - cases[k].y_base for k in keys}
+    glist = gr.case_groups(keys) if groups is None else groups
+    s0 = _prior_sigmas(cases, keys, r)
+    fit = gr.fit(r, s0, glist, drift=d)
+    # the scale of each case again, now from the residuals (group effects removed), and fit
+    scale = scale_sigmas(fit.residual, cases)
+    s1 = {
+        k: max(scale[k][0], s0[k] if math.isfinite(cases[k].hist_sigma) else 0.0, SIGMA_FLOOR)
+        if k in scale
+        else s0[k]
+        for k in keys
+    }
+    fit = gr.fit(r, s1, glist, drift=d)
+    out = Judgement(fit.drift, fit=fit)
+    out.groups = _judge_groups(fit, group_noise or {}, fdr)
+    scale = scale_sigmas(fit.residual, cases)
+    sig, src, dfs = [], [], []
     for k in keys:
         c = cases[k]
         rep = math.hypot(c.se_base, c.se_new)
         if math.isfinite(c.hist_sigma):
-            # the new run carries σ², the base σ² (one run) or (π/2)·σ²/m (a median of m)
-            base_var = 1.0 if c.base_runs <= 1 else (math.pi / 2.0) / c.base_runs
-            s = c.hist_sigma * math.sqrt(1.0 + base_var)
+            s = c.hist_sigma * math.sqrt(1.0 + _base_var(c.base_runs))
+            nu = c.hist_df if math.isfinite(c.hist_df) else float(max(c.hist_n - 1, 1))
             where = f"history of {c.hist_n} runs"
-        elif math.isfinite(scale.get(k, math.nan)):
-            s, where = scale[k], "spread of cases of its time scale"
+        elif k in scale and math.isfinite(scale[k][0]):
+            s, nu = scale[k]
+            where = "spread of cases of its time scale"
         else:
-            s, where = 0.0, "repeats"
+            s, nu, where = 0.0, math.inf, "repeats"
         if rep > s:
-            s, where = rep, "repeats"
+            s, nu, where = rep, mad_df(max(c.n_repeats, 3)), "repeats"
         if s < SIGMA_FLOOR:
-            s, where = SIGMA_FLOOR, f"floor {SIGMA_FLOOR:g}"
+            s, nu, where = SIGMA_FLOOR, math.inf, f"floor {SIGMA_FLOOR:g}"
         sig.append(s)
         src.append(where)
-    sig = np.array(sig)
-    z = r / sig if len(keys) else np.zeros(0)
-    p_up, p_down = _t_sf(z), _t_sf(-z)
-    a_up, a_down = bh_adjust(p_up), bh_adjust(p_down)
-    out = {}
+        dfs.append(combine_df(nu, TAIL_DF))
+    e = np.array([fit.residual[k] for k in keys])
+    p = min_effect_p(e, np.array(sig), np.array(dfs))
+    pa = bh_adjust(p)
     for i, k in enumerate(keys):
-        up = r[i] > 0
-        p, pa = (p_up[i], a_up[i]) if up else (p_down[i], a_down[i])
-        ratio = math.exp(r[i])
-        big = ratio >= MIN_FACTOR if up else ratio <= 1.0 / MIN_FACTOR
-        sev = ("regression" if up else "improvement") if big and pa <= fdr else ""
-        raw = math.exp(cases[k].y_new - cases[k].y_base)
-        out[k] = TimingVerdict(ratio, raw, float(sig[i]), src[i], float(p), float(pa), sev)
-    return d, out
+        sev = ""
+        if pa[i] <= fdr:
+            sev = "regression" if e[i] > 0 else "improvement"
+        out.cases[k] = TimingVerdict(
+            ratio=math.exp(e[i]),
+            raw_ratio=math.exp(r[k]),
+            sigma=float(sig[i]),
+            source=src[i],
+            p=float(p[i]),
+            p_adj=float(pa[i]),
+            severity=sev,
+            df=float(dfs[i]),
+            group_ratio=math.exp(fit.fitted.get(k, 0.0)),
+        )
+    return out
+
+
+def satterthwaite(parts: list[tuple[float, float]]) -> float:
+    """Welch–Satterthwaite degrees of freedom of a sum of variances [(v_i, df_i)]."""
+    num = sum(v for v, _ in parts) ** 2
+    den = sum(v * v / d for v, d in parts if v > 0 and math.isfinite(d) and d > 0)
+    return num / den if den > 0 else math.inf
+
+
+def _judge_groups(fit, group_noise: dict, fdr: float) -> list:
+    """Each fitted group's minimum-effect test, Benjamini–Hochberg once over all of them."""
+    rows = []
+    for g, (u, se) in fit.effects.items():
+        parts = [(se * se, max(len(g.cases) - 1, 1))]
+        source = "this comparison"
+        gn = group_noise.get(g.name)
+        if gn is not None and math.isfinite(gn[0]):
+            tau, tdf, m = gn
+            parts.append((tau * tau * (1.0 + _base_var(m)), tdf))
+            source = "this comparison and its history"
+        sigma = math.sqrt(sum(v for v, _ in parts))
+        rows.append((g, u, se, sigma, satterthwaite(parts), source))
+    if not rows:
+        return []
+    p = min_effect_p(
+        np.array([x[1] for x in rows]), np.array([x[3] for x in rows]), np.array([x[4] for x in rows])
+    )
+    pa = bh_adjust(p)
+    out = []
+    for (g, u, se, sigma, df, source), pi, ai in zip(rows, p, pa):
+        sev = ("regression" if u > 0 else "improvement") if ai <= fdr else ""
+        out.append(GroupVerdict(g, u, se, sigma, df, float(pi), float(ai), sev, source))
+    return out
 
 
 # ---------------------------------------------------------------- history: run drifts, steps
@@ -241,82 +423,72 @@ def run_drifts(table: dict) -> dict:
 
 @dataclass(frozen=True)
 class Step:
-    """An established change of level in one case's series."""
+    """An established change of level at the end of one series."""
 
     index: int  # position of the first point after the step
-    factor: float  # exp(median after − median before)
-    z: float  # the weakest nightly after the step, in standard errors beyond level × MIN_FACTOR
+    factor: float  # exp(mean after − median before)
+    z: float  # (|step| − δ) / its standard error
     p_adj: float
     n_before: int
     n_after: int
+    p: float = math.nan
 
 
-def _median_var(n: int) -> float:
-    """Variance of the median of n normal points over σ²/n: 1 for n ≤ 2 (the mean), π/2
-    beyond (its large-n value, an upper bound for small n)."""
-    return 1.0 if n <= 2 else math.pi / 2.0
-
-
-def established_steps(series: dict, pooled: dict | None = None, floor: dict | None = None) -> dict:
-    """The upward or downward steps established at the end of each series: ``series``
-    {key: drift-corrected log medians, oldest first, the current run last}. A step is the
-    last change point (bench/gate/changepoints.py) that has at least :data:`STEP_MIN_AFTER` points
-    after it (and :data:`MIN_HISTORY` before), whose size is ≥ :data:`MIN_FACTOR` and
-    significant for every nightly after it: each nightly beyond the level before by more than
-    :data:`MIN_FACTOR` (a minimum-effect test), in units of the error of one nightly and of
-    that level, σ·√(1 + v/n_before) (v: :func:`_median_var`); the weakest one decides, the
-    p-value is that of all of them, Benjamini–Hochberg over the keys at :data:`FDR`. σ is the pre-step spread (shrunk towards ``pooled``), never below the
-    case's own repeat scatter (``floor``: {key: standard error of one run's log median}) nor
-    :data:`SIGMA_FLOOR`: three tight nightlies before a step say little of a case whose
-    repeats scatter by 15 %."""
-    from .changepoints import change_points
-
+def established_steps(
+    series: dict,
+    pooled: dict | None = None,
+    floor: dict | None = None,
+    min_effect: bool = True,
+    tail_df: float = TAIL_DF,
+    fdr: float = FDR,
+) -> dict:
+    """The steps established at the end of each series: ``series`` {key: drift-corrected log
+    values, oldest first, the current run last}. The split is fixed in advance: the last
+    :data:`STEP_MIN_AFTER` points against the level of the (up to :data:`STEP_WINDOW`)
+    points before them, which need :data:`MIN_HISTORY` of them — no split is chosen on the
+    data it is tested on. Step = mean after − median before, standard error
+    σ·√(1/n_a + v_{n_b}) (v: :func:`median_var`), σ the moderated spread of the points before
+    (:func:`history_sigma`, shrunk towards ``pooled`` {key: σ}), never below ``floor`` {key:
+    one run's standard error from its repeats} nor :data:`SIGMA_FLOOR`; every point after on
+    the same side of the level; the minimum-effect test (``min_effect``; else H0 no step, and
+    the step ≥ × :data:`MIN_FACTOR`); Student-t with the df of σ combined with ``tail_df``;
+    Benjamini–Hochberg once over the keys, both directions, at ``fdr``."""
     pooled = pooled or {}
     floor = floor or {}
+    na = STEP_MIN_AFTER
+    delta = math.log(MIN_FACTOR) if min_effect else 0.0
     cand = {}
     for k, ys in series.items():
         y = np.asarray(ys, float)
         y = y[np.isfinite(y)]
-        if len(y) < MIN_HISTORY + STEP_MIN_AFTER:
+        if len(y) < MIN_HISTORY + na:
             continue
-        # the spread for locating change points: from successive differences, which a step
-        # barely moves (a spread around one median would count the step as noise)
-        s0 = robust_sigma(np.diff(y)) / math.sqrt(2.0)
-        if not math.isfinite(s0):
-            continue
-        cps = [c for c in change_points(y, max(s0, SIGMA_FLOOR)) if len(y) - c >= STEP_MIN_AFTER]
-        if not cps:
-            continue
-        cp = cps[-1]  # the last change with enough nightlies after it
-        nb, na = cp, len(y) - cp
-        if nb < MIN_HISTORY or na < STEP_MIN_AFTER:
-            continue
-        sb, _ = history_sigma(y[:cp], pooled.get(k, math.nan))
+        before, after = y[:-na][-STEP_WINDOW:], y[-na:]
+        nb = len(before)
+        s, _, nu = history_sigma(before, pooled.get(k, math.nan))
         fl = floor.get(k, 0.0)
-        s = max(sb if math.isfinite(sb) else s0, fl if math.isfinite(fl) else 0.0, SIGMA_FLOOR)
-        before = float(np.median(y[:cp]))
-        step = float(np.median(y[cp:]) - before)
-        # every nightly after the step must be beyond the level before it, judged with the
-        # error of that level too (it is the median of a few nightlies): the weakest one
-        # decides, and the p-value is that of all of them
-        # and beyond MIN_FACTOR, not just beyond that level (a minimum-effect test, as the
-        # nightly's confirmation: a persistent shift of about 10 % is what unchanged code
-        # shows between processes)
-        err = s * math.sqrt(1.0 + _median_var(nb) / nb)
-        if step > 0:
-            z = float((y[cp:] - before - math.log(MIN_FACTOR)).min() / err)
-        else:
-            z = float((before - y[cp:] - math.log(MIN_FACTOR)).min() / err)
-        cand[k] = (cp, step, z, nb, na)
+        s = max(s, fl if math.isfinite(fl) else 0.0, SIGMA_FLOOR)
+        level = float(np.median(before))
+        step = float(np.mean(after) - level)
+        if not np.all(np.sign(after - level) == np.sign(step)) or step == 0.0:
+            continue
+        err = s * math.sqrt(1.0 / na + median_var(nb))
+        cand[k] = (len(y) - na, step, err, nb, combine_df(nu, tail_df))
     if not cand:
         return {}
     keys = list(cand)
-    p = np.array([float(_t_sf(np.array([cand[k][2]]))[0]) ** cand[k][4] for k in keys])
+    p = min_effect_p(
+        [cand[k][1] for k in keys],
+        [cand[k][2] for k in keys],
+        [cand[k][4] for k in keys],
+        delta,
+    )
     adj = bh_adjust(p)
     out = {}
-    for k, pa in zip(keys, adj):
-        cp, step, z, nb, na = cand[k]
+    for k, pk, pa in zip(keys, p, adj):
+        idx, step, err, nb, _ = cand[k]
         factor = math.exp(step)
-        if z > 0 and pa <= FDR and (factor >= MIN_FACTOR or factor <= 1 / MIN_FACTOR):
-            out[k] = Step(cp, factor, z, float(pa), nb, na)
+        if pa <= fdr and (factor >= MIN_FACTOR or factor <= 1 / MIN_FACTOR):
+            z = (abs(step) - delta) / err
+            out[k] = Step(idx, factor, z, float(pa), nb, na, float(pk))
     return out
