@@ -438,7 +438,7 @@ def group_steps_for(out_dir, new) -> list[EstablishedStep]:
         {n: pooled_all for n in seqs},
         floor,
         min_effect=False,
-        tail_df=math.inf,
+        tails=math.inf,
     )
     flags = set(df.loc[df["timing_flag"].isin(["group regression", "step"]), "run_id"])
     out = []

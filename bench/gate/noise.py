@@ -19,7 +19,8 @@ base run's, or in the nightly the median of the case's last m drift-corrected ni
    the case's repeat scatter nor :data:`SIGMA_FLOOR`.
 3. **Test**: a minimum-effect test, H0 |change| ≤ log :data:`MIN_FACTOR` (a change under 10 %
    is never flagged, and group drifts of that size are what unchanged code shows), Student-t
-   with the degrees of freedom of σ combined with the noise's own tails (:data:`TAIL_DF`);
+   with the degrees of freedom of σ combined with the noise's own tails (:func:`tail_df`,
+   fitted to the comparison's standardised residuals);
    Benjamini–Hochberg once over every tested case, both directions together (and once over
    the groups).
 
@@ -38,7 +39,9 @@ import numpy as np
 MIN_FACTOR = 1.10  # a timing change smaller than 10 % (after drift and groups) is never flagged
 FDR = 0.01  # Benjamini–Hochberg false-discovery rate (compare)
 SCREEN_FDR = 0.05  # the nightly's first pass: what it flags is re-run and must be confirmed
-TAIL_DF = 5.0  # tails of a case's noise between runs (a neighbour's burst): Student-t(5)
+TAIL_DF_RANGE = (3.0, 200.0)  # the tails' degrees of freedom fitted to a comparison's residuals
+MIN_TAIL_POINTS = 50  # fewer standardised residuals: tails of Student-t(TAIL_DF_DEFAULT)
+TAIL_DF_DEFAULT = 5.0
 SIGMA_FLOOR = 0.01  # no case is assumed steadier than 1 % between runs
 NEIGHBOURS = 100  # cases nearest in time scale that pool their spread (no history)
 MIN_CASES = 12  # fewer matched cases: the spread comes from the repeats alone
@@ -96,6 +99,46 @@ def mad_sigma(x) -> float:
 def mad_df(n: int) -> float:
     """Degrees of freedom of a MAD-based σ from n points: 0.37 (n − 1) (its efficiency)."""
     return max(MAD_EFFICIENCY * (n - 1), 0.5)
+
+
+def tail_df(z) -> float:
+    """Degrees of freedom of the Student-t whose quantiles fit standardised residuals ``z``:
+    ν with t.ppf(0.95, ν)/t.ppf(0.75, ν) = q₀.₉/q₀.₅ of |z| (a quantile match, so up to a
+    tenth of the cases that really moved do not make the reference heavier), within
+    :data:`TAIL_DF_RANGE`; :data:`TAIL_DF_DEFAULT` below :data:`MIN_TAIL_POINTS` points. The
+    tails of a timing's noise (a neighbour's burst during one run) are measured on the
+    comparison itself: normal-looking residuals give a normal-like reference, heavy ones a
+    heavy one."""
+    from scipy.optimize import brentq
+    from scipy.stats import t
+
+    z = np.abs(np.asarray(z, float))
+    z = z[np.isfinite(z)]
+    if len(z) < MIN_TAIL_POINTS:
+        return TAIL_DF_DEFAULT
+    q50, q90 = np.quantile(z, [0.5, 0.9])
+    if not q50 > 0:
+        return TAIL_DF_DEFAULT
+    ratio = float(q90 / q50)
+    lo, hi = TAIL_DF_RANGE
+
+    def gap(nu: float) -> float:
+        return float(t.ppf(0.95, nu) / t.ppf(0.75, nu)) - ratio
+
+    if gap(hi) >= 0:  # as light as a normal or lighter
+        return hi
+    if gap(lo) <= 0:
+        return lo
+    return float(brentq(gap, lo, hi, xtol=1e-3))
+
+
+def noise_tails(fitted: float, sigma_dfs) -> float:
+    """The noise's own tails, ν_e, from the tails ``fitted`` to residuals standardised by
+    estimated σ's with ``sigma_dfs`` degrees of freedom: 1/ν_e = 1/ν_fit − median 1/ν_σ (the
+    excess kurtoses add), ∞ when nothing is left."""
+    inv = [1.0 / d for d in sigma_dfs if d and math.isfinite(d)]
+    left = 1.0 / fitted - (float(np.median(inv)) if inv else 0.0)
+    return 1.0 / left if left > 1e-9 else math.inf
 
 
 def combine_df(*dfs: float) -> float:
@@ -187,6 +230,7 @@ class Judgement:
     cases: dict = field(default_factory=dict)  # key -> TimingVerdict
     groups: list = field(default_factory=list)  # GroupVerdict, in groups.FACTORS order
     fit: object = None  # groups.GroupFit
+    tail_df: float = math.inf  # the tails of the cases' standardised residuals (tail_df)
 
     def flagged_groups(self, severity: str = "regression") -> list:
         return [g for g in self.groups if g.severity == severity]
@@ -347,8 +391,11 @@ def judge(
             s, nu, where = SIGMA_FLOOR, math.inf, f"floor {SIGMA_FLOOR:g}"
         sig.append(s)
         src.append(where)
-        dfs.append(combine_df(nu, TAIL_DF))
+        dfs.append(nu)
     e = np.array([fit.residual[k] for k in keys])
+    # the fitted tails hold σ's own estimation noise already: what is left is the noise's
+    out.tail_df = noise_tails(tail_df(e / np.array(sig)), dfs)
+    dfs = [combine_df(nu, out.tail_df) for nu in dfs]
     p = min_effect_p(e, np.array(sig), np.array(dfs))
     pa = bh_adjust(p)
     for i, k in enumerate(keys):
@@ -439,7 +486,7 @@ def established_steps(
     pooled: dict | None = None,
     floor: dict | None = None,
     min_effect: bool = True,
-    tail_df: float = TAIL_DF,
+    tails: float | None = None,
     fdr: float = FDR,
 ) -> dict:
     """The steps established at the end of each series: ``series`` {key: drift-corrected log
@@ -451,13 +498,15 @@ def established_steps(
     (:func:`history_sigma`, shrunk towards ``pooled`` {key: σ}), never below ``floor`` {key:
     one run's standard error from its repeats} nor :data:`SIGMA_FLOOR`; every point after on
     the same side of the level; the minimum-effect test (``min_effect``; else H0 no step, and
-    the step ≥ × :data:`MIN_FACTOR`); Student-t with the df of σ combined with ``tail_df``;
+    the step ≥ × :data:`MIN_FACTOR`); Student-t with the df of σ combined with the tails
+    (``tails``, else :func:`tail_df` of every series' points before, standardised);
     Benjamini–Hochberg once over the keys, both directions, at ``fdr``."""
     pooled = pooled or {}
     floor = floor or {}
     na = STEP_MIN_AFTER
     delta = math.log(MIN_FACTOR) if min_effect else 0.0
     cand = {}
+    std: list = []
     for k, ys in series.items():
         y = np.asarray(ys, float)
         y = y[np.isfinite(y)]
@@ -473,9 +522,12 @@ def established_steps(
         if not np.all(np.sign(after - level) == np.sign(step)) or step == 0.0:
             continue
         err = s * math.sqrt(1.0 / na + median_var(nb))
-        cand[k] = (len(y) - na, step, err, nb, combine_df(nu, tail_df))
+        cand[k] = (len(y) - na, step, err, nb, nu)
+        std.extend((before - level) / s)
     if not cand:
         return {}
+    nu_tail = noise_tails(tail_df(std), [v[4] for v in cand.values()]) if tails is None else tails
+    cand = {k: (*v[:4], combine_df(v[4], nu_tail)) for k, v in cand.items()}
     keys = list(cand)
     p = min_effect_p(
         [cand[k][1] for k in keys],
