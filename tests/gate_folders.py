@@ -95,10 +95,16 @@ def write_run(
     run_id: str | None = None,
     status: dict | None = None,
     meta: dict | None = None,
+    metrics: dict | None = None,
+    values: dict | None = None,
+    columns: dict | None = None,
 ) -> Path:
-    """A run folder: run.json (families recorded with no metrics) and one CSV per family,
-    ``times`` {key: [solve_time_s of each repeat]} (wall = thread = process CPU time, the
-    figure a busy single-threaded solve gives), ``status`` {key: status of every repeat}."""
+    """A run folder: run.json and one CSV per family, ``times`` {key: [solve_time_s of each
+    repeat]} (wall = thread = process CPU time, the figure a busy single-threaded solve
+    gives), ``status`` {key: status of every repeat}, ``metrics`` {family: [run.json metric
+    records]} (their columns after the common ones), ``values`` {key: {column: value}} (every
+    repeat; common columns too, e.g. ``solved``), ``columns`` {key: {column: [value per
+    repeat]}}."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     run_id = run_id or folder.name
@@ -110,8 +116,8 @@ def write_run(
         "status": "complete",
         "suite": "synthetic",
         "families": {
-            f: {"doc": "", "metrics": [], "methods": [], "peers": [], "tables": {},
-                "report": "", "instances": {}}
+            f: {"doc": "", "metrics": list((metrics or {}).get(f, [])), "methods": [],
+                "peers": [], "tables": {}, "report": "", "instances": {}}
             for f in fams
         },
     }  # fmt: skip
@@ -120,7 +126,8 @@ def write_run(
     for f in fams:
         with (folder / f"{f}.csv").open("w", newline="") as fh:
             w = csv.writer(fh, lineterminator="\n")
-            w.writerow(COMMON_COLUMNS)
+            mcols = [d["name"] for d in (metrics or {}).get(f, [])]
+            w.writerow([*COMMON_COLUMNS, *mcols])
             for k, ts in sorted(times.items()):
                 if k[0] != f:
                     continue
@@ -137,7 +144,10 @@ def write_run(
                         "solve_cpu_s": t if ok else "", "peak_rss_mb": 1.0,
                         "solve_proc_cpu_s": t if ok else "",
                     }  # fmt: skip
-                    w.writerow([row[c] for c in COMMON_COLUMNS])
+                    row.update({c: "" for c in mcols})
+                    row.update((values or {}).get(k, {}))
+                    row.update({c: v[rep] for c, v in (columns or {}).get(k, {}).items()})
+                    w.writerow([row[c] for c in (*COMMON_COLUMNS, *mcols)])
     return folder
 
 

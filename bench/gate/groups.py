@@ -101,10 +101,11 @@ class GroupFit:
     residual: dict = field(default_factory=dict)  # case key -> r − d − fitted
     scale: float = 1.0  # robust scale of the standardised residuals (≈ 1 when s is right)
     passes: int = 0
+    df: float = math.inf  # residual degrees of freedom (cases − fitted effects)
 
 
 def _centring(groups: list[Group]) -> list[tuple[np.ndarray, int | None]]:
-    """The sibling sets median polish centres: (indices of ≥ 3 groups of one factor with the
+    """The sibling sets that are centred: (indices of ≥ 3 groups of one factor with the
     same first constraint set, index of the parent group or None for the drift)."""
     by_label = {g.name: j for j, g in enumerate(groups)}
     sets: dict = {}
@@ -115,6 +116,18 @@ def _centring(groups: list[Group]) -> list[tuple[np.ndarray, int | None]]:
         if len(js) >= 3:
             out.append((np.array(js, int), by_label.get(parent) if parent else None))
     return out
+
+
+def _centre(u: np.ndarray, n: np.ndarray) -> float:
+    """Huber mean of sibling effects ``u`` weighted by their case counts ``n`` (their scale
+    the small-sample MAD; their mean when they agree to 1e-12)."""
+    from .noise import mad_sigma
+
+    s = mad_sigma(u)
+    if not (math.isfinite(s) and s > 1e-12):
+        return float(np.average(u, weights=n))
+    mu, _ = huber_location(u, 1.0 / np.sqrt(n / n.mean()), s, float(np.median(u)))
+    return mu
 
 
 def _psi(z: np.ndarray) -> np.ndarray:
@@ -174,6 +187,7 @@ def fit(
     members = [np.array([idx[k] for k in g.cases if k in idx], int) for g in groups]
     u = np.zeros(len(groups))
     centring = _centring(groups)
+    sizes = np.array([len(m) for m in members], float)
     d = float(np.median(y)) if drift is None else drift
     scale = _robust_scale((y - d) / sk)
     passes = 0
@@ -188,11 +202,13 @@ def fit(
             total[m] -= u[j]
             u[j], _ = huber_location(y[m] - d - total[m], sk[m], scale, u[j])
             total[m] += u[j]
-        # median polish: each set of sibling groups centred on its median, which goes to
-        # their parent (the drift, the family, the backend): one slow backend among many
-        # leaves the others and the drift where they were
+        # each set of sibling groups centred on their Huber mean (weighted by their cases),
+        # which goes to their parent (the drift, the family): one slow backend among many
+        # leaves the others and the drift where they were (Huber), and the centre of many
+        # groups that drift a little is as steady as their mean (a median moves by their
+        # spread over √n: a false "× 0.8" of one backend on noise of the measured size)
         for js, parent in centring:
-            c = float(np.median(u[js]))
+            c = _centre(u[js], sizes[js])
             u[js] -= c
             if parent is None:
                 if drift is None:
@@ -209,8 +225,17 @@ def fit(
     for j, m in enumerate(members):
         total[m] += u[j]
     out = GroupFit(d, scale=scale, passes=passes)
+    # standard errors as statsmodels' RLM gives them (its "H1" covariance): the sandwich
+    # factor κ = mean ψ² / (mean ψ')² over every case's standardised residual, so a group's
+    # error is scale·√(κ / Σ 1/s²) over its cases, on the fit's residual degrees of freedom
+    z = (y - d - total) / (scale * sk)
+    dpsi = float(np.mean(np.abs(z) <= HUBER_T))
+    kappa = float(np.mean(_psi(z) ** 2)) / max(dpsi, 1e-6) ** 2
+    n_par = 1 + len(groups)
+    kappa *= 1.0 + n_par * (1.0 - dpsi) / max(len(keys) * dpsi, 1e-6)  # Huber's small-n term
+    out.df = float(max(len(keys) - n_par, 1))
     for j, (g, m) in enumerate(zip(groups, members)):
-        _, se = huber_location(y[m] - d - (total[m] - u[j]), sk[m], scale, u[j])
+        se = scale * math.sqrt(kappa / float(np.sum(1.0 / sk[m] ** 2)))
         out.effects[g] = (float(u[j]), se)
     for k, i in idx.items():
         out.fitted[k] = float(total[i])

@@ -427,7 +427,7 @@ def _judge_groups(fit, group_noise: dict, fdr: float) -> list:
     """Each fitted group's minimum-effect test, Benjamini–Hochberg once over all of them."""
     rows = []
     for g, (u, se) in fit.effects.items():
-        parts = [(se * se, max(len(g.cases) - 1, 1))]
+        parts = [(se * se, fit.df)]
         source = "this comparison"
         gn = group_noise.get(g.name)
         if gn is not None and math.isfinite(gn[0]):
