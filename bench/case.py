@@ -23,6 +23,7 @@ backend reports state it cannot reset (``mark_stateful``), is timed as single ca
 from __future__ import annotations
 
 import math
+import os
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
@@ -141,6 +142,7 @@ def base_row(spec: CaseSpec, run_id: str, label: str | None = None) -> dict:
         "solve_cpu_s": math.nan,
         "peak_rss_mb": math.nan,
         "solve_proc_cpu_s": math.nan,
+        "worker": os.getpid(),
     }
 
 

@@ -75,6 +75,9 @@ COMMON_COLUMNS = (
     "solve_cpu_s",
     "peak_rss_mb",
     "solve_proc_cpu_s",
+    # the worker process that ran the row (its pid; bench/runner.py spreads a case's repeats
+    # over two, last: folders written before it still open)
+    "worker",
 )
 PARAM_TYPES = (
     "int",

@@ -324,18 +324,29 @@ def write_json(path: Path, data: dict) -> None:
 OLDER_COMMON_COLUMNS = tuple(
     c
     for c in COMMON_COLUMNS
-    if c not in ("solved", "meets_task", "batch", "solve_cpu_s", "peak_rss_mb", "solve_proc_cpu_s")
+    if c
+    not in (
+        "solved",
+        "meets_task",
+        "batch",
+        "solve_cpu_s",
+        "peak_rss_mb",
+        "solve_proc_cpu_s",
+        "worker",
+    )
 )
 
 
+#: the common columns of run folders written before ``worker`` existed
+BEFORE_WORKER_COLUMNS = tuple(c for c in COMMON_COLUMNS if c != "worker")
 #: the common columns of run folders written before ``solve_proc_cpu_s`` existed
-PREVIOUS_COMMON_COLUMNS = tuple(c for c in COMMON_COLUMNS if c != "solve_proc_cpu_s")
+PREVIOUS_COMMON_COLUMNS = tuple(c for c in BEFORE_WORKER_COLUMNS if c != "solve_proc_cpu_s")
 
 
 def _older_common(header: list[str]) -> bool:
     return any(
         tuple(header[: len(cols)]) == cols
-        for cols in (PREVIOUS_COMMON_COLUMNS, OLDER_COMMON_COLUMNS)
+        for cols in (BEFORE_WORKER_COLUMNS, PREVIOUS_COMMON_COLUMNS, OLDER_COMMON_COLUMNS)
     )
 
 

@@ -265,15 +265,20 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
         meta["resumes"][-1].update(workers=info.workers, scheduler=info.scheduler)
     else:
         meta.update(workers=info.workers, scheduler=info.scheduler)
+    meta["worker_processes"] = info.processes or {}
     if opts.rerun:
         from .rerun_log import write_family_recording
 
-        rrds = []
+        from .rerun_log import LAST_CUT
+
+        rrds, cut = [], {}
         for fam in sorted({j.family for j in jobs}):
             p = write_family_recording(run_dir, fam, run_id)
             if p:
                 rrds.append(p.name)
+                cut[p.name] = dict(LAST_CUT)
         meta["recordings"] = rrds
+        meta["recordings_cut"] = cut  # what the recordings left out (bench/rerun_log.py)
     write_json(run_dir / "run.json", meta)
     try:
         (Path(opts.out) / "LATEST").write_text(str(run_dir) + "\n")

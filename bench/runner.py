@@ -6,10 +6,19 @@ Executors (docs/architecture.md, "Executors"):
 - ``dask``: a Dask cluster (``--scheduler`` or a local one); each Dask worker keeps its own isolated
   worker subprocess, so a crash or a hang is still a row, not a lost task.
 Every worker is single-threaded for BLAS/OpenMP (bench/worker.py sets the variables).
+
+Noise at the source (docs/gate.md, "Noise at the source"): each row records the worker process
+that ran it (``worker``: its pid); a case's repeats are spread over two worker *generations*
+— the rounds before the middle run in one process, the rest in a fresh one
+(:func:`generation`) — so a process's own luck (memory layout, the core it lands on) reaches
+half of a case's repeats, which the median looks past, not all of them; and on a machine with
+three cores or more each worker is pinned to a core of its own and the parent kept off them
+(``os.sched_setaffinity``, :func:`placement`).
 """
 
 from __future__ import annotations
 
+import math
 import os
 import queue
 import threading
@@ -27,6 +36,29 @@ class ExecutorInfo:
     executor: str
     workers: int
     scheduler: str = ""
+    processes: dict | None = None  # how workers were placed: pinning, generations
+
+
+def generation(repeat: int, repeats: int) -> int:
+    """The worker generation of round ``repeat`` of ``repeats``: 0 for the first half of the
+    rounds, 1 for the rest (a fresh process): every case with two repeats or more runs in two
+    worker processes at least."""
+    return 0 if repeats < 2 or repeat < math.ceil(repeats / 2) else 1
+
+
+def placement(n: int, cores: set | None = None) -> tuple[int | None, list]:
+    """(the parent's core, each of the ``n`` workers' core) when pinning applies: three
+    usable cores or more (``os.sched_getaffinity``); the parent on the first, the workers
+    round-robin on the others. (None, [None] * n) otherwise: with two cores, pinning would
+    put a worker and the parent's bookkeeping on one core, or leave none for the machine."""
+    try:
+        avail = sorted(cores if cores is not None else os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return None, [None] * n
+    if len(avail) < 3:
+        return None, [None] * n
+    rest = avail[1:]
+    return avail[0], [rest[i % len(rest)] for i in range(n)]
 
 
 def failure_result(spec: CaseSpec, run_id: str, status: str, message: str) -> CaseResult:
@@ -37,7 +69,7 @@ def failure_result(spec: CaseSpec, run_id: str, status: str, message: str) -> Ca
     except Exception:
         label = spec.method
     row = base_row(spec, run_id, label)
-    row.update(status=status, message=_one_line(message))
+    row.update(status=status, message=_one_line(message), worker="")
     return CaseResult(row)
 
 
@@ -67,20 +99,34 @@ class TimedOut:
 
 
 def run_job(
-    wp_holder: list, spec: CaseSpec, run_id: str, timed_out: TimedOut | None = None
+    wp_holder: list,
+    spec: CaseSpec,
+    run_id: str,
+    timed_out: TimedOut | None = None,
+    gen: int | None = None,
+    core: int | None = None,
 ) -> CaseResult:
-    """Run one job on the worker in ``wp_holder[0]`` (replaced when it dies or hangs)."""
+    """Run one job on the worker in ``wp_holder[0]`` (replaced when it dies or hangs, and by
+    a fresh one when ``gen``, the job's worker generation, differs from the worker's);
+    ``core``: pin a new worker to it."""
     if timed_out is not None:
         skipped = timed_out.skip(spec, run_id)
         if skipped is not None:
             return skipped
-        res = run_job(wp_holder, spec, run_id)
+        res = run_job(wp_holder, spec, run_id, None, gen, core)
         timed_out.note(spec, res)
         return res
-    if wp_holder[0] is None or not wp_holder[0].alive():
-        wp_holder[0] = WorkerProc()
     wp = wp_holder[0]
+    if wp is not None and gen is not None and getattr(wp, "generation", gen) != gen:
+        wp.close()
+        wp_holder[0] = wp = None
+    if wp is None or not wp.alive():
+        wp_holder[0] = WorkerProc(core=core)
+    wp = wp_holder[0]
+    if gen is not None and not hasattr(wp, "generation"):
+        wp.generation = gen
     t0 = time.perf_counter()
+    pid = wp.proc.pid
     try:
         return wp.run((spec, run_id), spec.time_limit)
     except WorkerTimeout:
@@ -98,6 +144,7 @@ def run_job(
         wp_holder[0] = None
         res = failure_result(spec, run_id, "crash", f"{desc} during the case")
     res.row["wall_time_s"] = time.perf_counter() - t0
+    res.row["worker"] = pid
     return res
 
 
@@ -167,16 +214,63 @@ def discard_prestarted() -> None:
         _PRESTARTED.pop().kill()
 
 
+def _repeats(jobs: list[CaseSpec]) -> dict:
+    """{case key: its number of repeats} (the largest repeat index + 1)."""
+    out: dict = {}
+    for j in jobs:
+        k = (j.family, j.instance, j.method, j.backend, j.settings, j.params)
+        out[k] = max(out.get(k, 0), j.repeat + 1)
+    return out
+
+
+def _gen(spec: CaseSpec, reps: dict) -> int:
+    k = (spec.family, spec.instance, spec.method, spec.backend, spec.settings, spec.params)
+    return generation(spec.repeat, reps.get(k, 1))
+
+
 def _thread_pool(
-    jobs: list[CaseSpec], run_id: str, n: int, sink, known_timeouts: dict | None = None
+    jobs: list[CaseSpec],
+    run_id: str,
+    n: int,
+    sink,
+    known_timeouts: dict | None = None,
+    info: ExecutorInfo | None = None,
+    all_jobs: list[CaseSpec] | None = None,
 ) -> None:
     bundles = _Bundles(jobs)
     timed_out = TimedOut(known_timeouts)
     done: queue.Queue = queue.Queue()
+    reps = _repeats(all_jobs or jobs)
+    parent_core, cores = placement(max(1, n))
+    pinned = parent_core is not None
+    before = os.sched_getaffinity(0) if pinned else None
+    if pinned:
+        try:
+            os.sched_setaffinity(0, {parent_core})  # the parent's threads, off the workers'
+        except OSError:
+            pinned, cores = False, [None] * max(1, n)
     spare = [_PRESTARTED.pop() for _ in range(min(n, len(_PRESTARTED)))]
     discard_prestarted()
+    for i, wp in enumerate(spare):
+        wp.generation = 0
+        if cores[i] is not None:
+            try:
+                os.sched_setaffinity(wp.proc.pid, {cores[i]})
+                wp.core = cores[i]
+            except OSError:
+                pass
+    if info is not None:
+        info.processes = {
+            "pinned": pinned,
+            "parent_core": parent_core,
+            "worker_cores": cores if pinned else [],
+            "generations": 2 if max(reps.values(), default=1) >= 2 else 1,
+            "rule": "a case's rounds before the middle run in one worker process, the rest in "
+            "a fresh one; each row's 'worker' column names its process"
+            + ("; workers pinned to their cores, the parent kept off them" if pinned else ""),
+        }
 
-    def loop():
+    def loop(i: int):
         holder = [spare.pop() if spare else None]
         mine = None
         try:
@@ -184,22 +278,29 @@ def _thread_pool(
                 spec, mine = bundles.next(mine)
                 if spec is None:
                     return
-                done.put(run_job(holder, spec, run_id, timed_out))
+                done.put(run_job(holder, spec, run_id, timed_out, _gen(spec, reps), cores[i]))
         finally:
             if holder[0] is not None:
                 holder[0].close()
             done.put(None)
 
-    threads = [threading.Thread(target=loop, daemon=True) for _ in range(max(1, n))]
+    threads = [threading.Thread(target=loop, args=(i,), daemon=True) for i in range(max(1, n))]
     for t in threads:
         t.start()
     finished = 0
-    while finished < len(threads):
-        item = done.get()
-        if item is None:
-            finished += 1
-        else:
-            sink(item)
+    try:
+        while finished < len(threads):
+            item = done.get()
+            if item is None:
+                finished += 1
+            else:
+                sink(item)
+    finally:
+        if before is not None:
+            try:
+                os.sched_setaffinity(0, before)
+            except OSError:
+                pass
 
 
 # ---------------------------------------------------------------- dask
@@ -207,13 +308,15 @@ def _thread_pool(
 _DASK_LOCAL = threading.local()  # one isolated worker subprocess per Dask worker thread
 
 
-def _dask_task(specs: list[CaseSpec], run_id: str) -> list[CaseResult]:
-    """A chunk of one instance's jobs, in order, on this Dask thread's isolated worker."""
+def _dask_task(specs: list[CaseSpec], run_id: str, gens: list | None = None) -> list[CaseResult]:
+    """A chunk of one instance's jobs, in order, on this Dask thread's isolated worker (a
+    fresh one when the chunk's worker generation changes, ``gens``)."""
     holder = getattr(_DASK_LOCAL, "holder", None)
     if holder is None:
         holder = _DASK_LOCAL.holder = [None]
     timed_out = TimedOut()  # a chunk holds one round: the parent skips later repeats
-    return [run_job(holder, spec, run_id, timed_out) for spec in specs]
+    gens = gens or [None] * len(specs)
+    return [run_job(holder, spec, run_id, timed_out, g) for spec, g in zip(specs, gens)]
 
 
 def _chunks(jobs: list[CaseSpec], slots: int) -> list[list[CaseSpec]]:
@@ -316,7 +419,14 @@ def _tls_security(scheduler: str):
 
 
 def _dask_pool(
-    jobs, run_id, n, scheduler, sink, info: ExecutorInfo, known_timeouts: dict | None = None
+    jobs,
+    run_id,
+    n,
+    scheduler,
+    sink,
+    info: ExecutorInfo,
+    known_timeouts: dict | None = None,
+    all_jobs: list | None = None,
 ) -> None:
     from distributed import as_completed
 
@@ -329,6 +439,9 @@ def _dask_pool(
         by_key: dict[str, list[CaseSpec]] = {}
 
         timed_out = TimedOut(known_timeouts)
+        reps = _repeats(all_jobs or jobs)
+        info.processes = {"pinned": False, "generations": 2 if max(reps.values(), default=1)
+                          >= 2 else 1}  # fmt: skip
 
         def submit():
             chunk = pending.pop()
@@ -337,7 +450,8 @@ def _dask_pool(
                 sink(timed_out.skip(spec, run_id))
             key = f"trajbench-{run_id}-{len(pending)}-{time.monotonic_ns()}"
             by_key[key] = chunk
-            return client.submit(_dask_task, chunk, run_id, pure=False, key=key)
+            gens = [_gen(j, reps) for j in chunk]
+            return client.submit(_dask_task, chunk, run_id, gens, pure=False, key=key)
 
         ac = as_completed([submit() for _ in range(min(len(pending), 2 * slots))])
         for fut in ac:
@@ -389,9 +503,9 @@ def execute_jobs(
             on_result(res)
 
     if executor in ("serial", "process"):
-        _thread_pool(todo, run_id, n, sink, writer.timed_out)
+        _thread_pool(todo, run_id, n, sink, writer.timed_out, info, jobs)
     elif executor == "dask":
-        _dask_pool(todo, run_id, n, scheduler, sink, info, writer.timed_out)
+        _dask_pool(todo, run_id, n, scheduler, sink, info, writer.timed_out, jobs)
     else:
         from .registry import InputError
 

@@ -78,7 +78,7 @@ def _read_exact(fd: int, n: int, deadline: float | None) -> bytes:
 class WorkerProc:
     """Parent-side handle of one worker subprocess."""
 
-    def __init__(self):
+    def __init__(self, core: int | None = None):
         r_job, w_job = os.pipe()
         r_res, w_res = os.pipe()
         self.proc = subprocess.Popen(
@@ -92,6 +92,13 @@ class WorkerProc:
         )
         os.close(r_job)
         os.close(w_res)
+        self.core = None
+        if core is not None:  # pinned to its core (bench/runner.py placement)
+            try:
+                os.sched_setaffinity(self.proc.pid, {core})
+                self.core = core
+            except OSError:
+                pass
         self._w, self._r = w_job, r_res
         self._ready = False  # the worker sends one byte once its imports are done
 

@@ -1,6 +1,15 @@
-"""Measure issue 17's targets for ``trajbench nightly`` with the suite itself.
+"""Measure the regression gate's targets (issues 17 and 26) with the suite itself, on a quiet
+machine; one command per target:
 
-    .venv/bin/python scripts/bench_nightly_gate.py --out /tmp/gate            # full nightly
+    # plain compare of unchanged runs: N + 1 runs of `--suite nightly --family synthesis
+    # --repeat 5`, each consecutive pair compared (target: exit 0 on 5 of 5 pairs)
+    .venv/bin/python scripts/bench_nightly_gate.py --out /tmp/g-pairs --compare-pairs 5
+    # one backend planted at × 1.5, a different one each try, each planted run compared with
+    # an unchanged one (target: exit 1, that backend a group regression, nothing else, 5 of 5)
+    .venv/bin/python scripts/bench_nightly_gate.py --out /tmp/g-planted --compare-planted 1.5
+    # three unchanged full nightlies (0 confirmed regressions, folder sizes, ≤ 20 min each),
+    # then × 1.5 and two nightlies of × 1.2 on one backend (reported within two nightlies)
+    .venv/bin/python scripts/bench_nightly_gate.py --out /tmp/gate
     .venv/bin/python scripts/bench_nightly_gate.py --out /tmp/gate-syn --family synthesis
 
 In ``--out``, in this order, with ``--workers`` worker processes (default 2):
@@ -84,7 +93,9 @@ def nightly(out: Path, run_id: str, args, env_extra: dict | None = None) -> dict
             (c["kind"], " · ".join(c["key"].values())) for c in ch if c["severity"] == "regression"
         ]
         rec["timing_regressions"] = sum(
-            1 for c in ch if c["severity"] == "regression" and c["kind"] in ("timing", "step")
+            1
+            for c in ch
+            if c["severity"] == "regression" and c["kind"] in ("timing", "step", "group")
         )
         rec["not_confirmed"] = sum(1 for c in ch if c["severity"] == "not confirmed")
         rec["matched"] = cmp["matched_cases"]
@@ -132,11 +143,16 @@ def planted_check(
 
     base = load_run(out / base_id)
     cmp = json.loads((out / run_id / "compare.json").read_text())
-    flagged = {
-        tuple(c["key"].values())
-        for c in cmp["changes"]
-        if c["severity"] == "regression" and c["kind"] in ("timing", "step")
-    }
+    flagged = set()
+    groups = []
+    for c in cmp["changes"]:
+        if c["severity"] != "regression" or c["kind"] not in ("timing", "step", "group"):
+            continue
+        if c.get("cases"):  # a group's regression or step: its cases
+            flagged |= {tuple(k) for k in c["cases"]}
+            groups.append(c["what"])
+        else:
+            flagged.add(tuple(c["key"].values()))
     should = set()
     for k, c in base.cases.items():
         if k[3] == backend and c.status == "ok" and len(c.times):
@@ -153,11 +169,13 @@ def planted_check(
         "missed": sorted(" · ".join(k) for k in should - flagged),
         "flagged_elsewhere": sorted(" · ".join(k) for k in flagged - should),
         "flagged_other_backends": sorted(" · ".join(k) for k in flagged if k[3] != backend),
+        "groups": groups,
     }
 
 
 def replay(out: Path, base_id: str, new_id: str, factors) -> dict:
-    """The smallest factor detected in ≥ 90 % of a QP backend's cases (see the module doc)."""
+    """The smallest factor at which a QP backend is flagged as a group (or in ≥ 90 % of its
+    cases; see the module doc)."""
     from dataclasses import replace
 
     from bench import noise
@@ -184,9 +202,10 @@ def replay(out: Path, base_id: str, new_id: str, factors) -> dict:
                 k: replace(c, y_new=c.y_new + math.log(f)) if k in mine else c
                 for k, c in timed.items()
             }
-            _, v = noise.judge(cases, d=d0, fdr=noise.SCREEN_FDR)
-            share = sum(v[k].severity == "regression" for k in mine) / len(mine)
-            if share >= 0.9:
+            j = noise.judge(cases, d=d0, fdr=noise.SCREEN_FDR)
+            hit = any(g.group.label == b and g.severity == "regression" for g in j.groups)
+            share = sum(j.cases[k].severity == "regression" for k in mine) / len(mine)
+            if hit or share >= 0.9:
                 found = f
                 break
         per_backend[b] = found
@@ -223,6 +242,90 @@ def curve(out: Path, args, last: str) -> list:
     return rows
 
 
+def run_once(out: Path, run_id: str, args, env_extra: dict | None = None) -> dict:
+    """One ``trajbench run --suite nightly --family ... --repeat ...`` into ``out``."""
+    cmd = [sys.executable, "-m", "bench", "run", "--suite", "nightly", "--out", str(out)]
+    cmd += ["--run-id", run_id, "--workers", str(args.workers), "--no-rerun"]
+    for f in args.family or ["synthesis"]:
+        cmd += ["--family", f]
+    cmd += ["--repeat", str(args.repeat or 5)]
+    t0 = time.monotonic()
+    p = subprocess.run(cmd, cwd=ROOT, env={**os.environ, **(env_extra or {})},
+                       capture_output=True, text=True, check=False)  # fmt: skip
+    (out / f"{run_id}.log").write_text(p.stderr)
+    print(f"  run {run_id}: exit {p.returncode}, {(time.monotonic() - t0) / 60:.1f} min",
+          flush=True)  # fmt: skip
+    return {"run_id": run_id, "exit": p.returncode}
+
+
+def compare_once(out: Path, base: str, new: str) -> dict:
+    """``trajbench compare`` of two run folders: exit code and what it flagged."""
+    p = subprocess.run(
+        [sys.executable, "-m", "bench", "compare", str(out / base), str(out / new), "--json"],
+        cwd=ROOT, capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    rec = {"base": base, "new": new, "exit": p.returncode}
+    try:
+        js = json.loads(p.stdout)
+    except ValueError:
+        rec["error"] = p.stderr[-500:]
+        return rec
+    rec["drift"] = js.get("drift")
+    rec["regressions"] = [
+        {"kind": c["kind"], "key": " · ".join(c["key"].values()), "what": c["what"],
+         "detail": c["detail"][:200]}
+        for c in js["changes"] if c["severity"] == "regression"
+    ]  # fmt: skip
+    rec["improvements"] = sum(1 for c in js["changes"] if c["severity"] == "improvement")
+    return rec
+
+
+def compare_pairs(out: Path, args) -> dict:
+    """``--compare-pairs N``: N + 1 unchanged runs, each consecutive pair compared."""
+    runs = [run_once(out, f"r{i}", args) for i in range(args.compare_pairs + 1)]
+    pairs = [compare_once(out, f"r{i}", f"r{i + 1}") for i in range(args.compare_pairs)]
+    for p in pairs:
+        print(f"  {p['base']} → {p['new']}: exit {p['exit']}, regressions {p['regressions']}")
+    ok = sum(p["exit"] == 0 for p in pairs)
+    print(f"unchanged pairs: exit 0 on {ok} of {len(pairs)}")
+    return {"runs": runs, "pairs": pairs, "exit0": ok}
+
+
+def compare_planted(out: Path, args) -> dict:
+    """``--compare-planted F``: one unchanged run, then ``--tries`` runs each with one QP
+    backend planted at × F (the backends with the most cases, a different one each time),
+    each compared with the unchanged run: did it exit 1 with exactly that backend's group?"""
+    from bench.gate.compare import load_run
+
+    run_once(out, "base", args)
+    base = load_run(out / "base")
+    count: dict = {}
+    for k, c in base.cases.items():
+        if c.status == "ok" and k[3] != "numpy":
+            count[k[3]] = count.get(k[3], 0) + 1
+    backends = sorted(count, key=lambda b: -count[b])[: args.tries]
+    rows = []
+    for i, be in enumerate(backends):
+        env = {"TRAJBENCH_TEST_BACKENDS": "1", "TRAJBENCH_SLOWDOWN": f"{be}={args.compare_planted}"}
+        run_once(out, f"p{i}", args, env)
+        rec = compare_once(out, "base", f"p{i}")
+        rec["planted"] = be
+        regs = rec.get("regressions", [])
+        rec["ok"] = (
+            rec["exit"] == 1
+            and len(regs) == 1
+            and regs[0]["kind"] == "group"
+            and regs[0]["what"].startswith(f"backend {be}:")
+        )
+        print(f"  × {args.compare_planted:g} on {be} ({count[be]} cases): exit {rec['exit']}, "
+              f"as required: {rec['ok']}, regressions {regs}", flush=True)  # fmt: skip
+        rows.append(rec)
+    ok = sum(r["ok"] for r in rows)
+    print(f"planted × {args.compare_planted:g}: reported as that backend's group alone on "
+          f"{ok} of {len(rows)}")  # fmt: skip
+    return {"tries": rows, "as_required": ok}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="an empty folder for the nightlies")
@@ -241,9 +344,17 @@ def main() -> int:
         "the unchanged nightlies, reused when gate.json records them): the share of the "
         "backend's cases flagged per factor",
     )
+    ap.add_argument("--compare-pairs", type=int, help="N + 1 unchanged runs, N pairs compared")
+    ap.add_argument("--compare-planted", type=float, help="× F on one backend per try")
+    ap.add_argument("--tries", type=int, default=5, help="planted tries (--compare-planted)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.compare_pairs or args.compare_planted:
+        res = (compare_pairs if args.compare_pairs else compare_planted)(out, args)
+        (out / "gate.json").write_text(json.dumps(res, indent=2, default=str))
+        print(f"written: {out / 'gate.json'}")
+        return 0
     res: dict = {"args": vars(args), "unchanged": []}
     last, prev = f"u{args.unchanged}", f"u{args.unchanged - 1}"
     gate = out / "gate.json"

@@ -142,7 +142,7 @@ def write_run(
                         "solve_time_s": t if ok else "", "iterations": 3, "objective": 0.0,
                         "message": "" if ok else "planted", "batch": 1,
                         "solve_cpu_s": t if ok else "", "peak_rss_mb": 1.0,
-                        "solve_proc_cpu_s": t if ok else "",
+                        "solve_proc_cpu_s": t if ok else "", "worker": 1000 + rep,
                     }  # fmt: skip
                     row.update({c: "" for c in mcols})
                     row.update((values or {}).get(k, {}))

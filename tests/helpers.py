@@ -30,10 +30,17 @@ FAULT_STATUS = {
 }
 
 
+#: the time limit of runs with ``test:hang``: long enough that no real backend's case (a few
+#: ms of solve, its instance build and checks) reaches it on a loaded machine, short enough
+#: that the hang's timeout costs little; no test asserts on a limit a real case could reach
+HANG_S = "5"
+
+
 def fault_selection(instances: str) -> list[str]:
-    """``run`` arguments: testqp on ``instances`` with every FAULT_STATUS backend, 1 s limit."""
+    """``run`` arguments: testqp on ``instances`` with every FAULT_STATUS backend, a
+    :data:`HANG_S` s limit."""
     backends = ",".join(FAULT_STATUS)
-    return ["--family", "testqp", "--instance", instances, "--backend", backends, "--timeout", "1"]
+    return ["--family", "testqp", "--instance", instances, "--backend", backends, "--timeout", HANG_S]
 
 
 #: top-level modules of the solver and engine stacks: a run folder renders without any of them

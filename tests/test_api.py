@@ -40,7 +40,7 @@ def _timing(df: pd.DataFrame) -> list[str]:
         for c in df.columns
         if c == "run_id"
         or "time" in c
-        or c in ("solve_cpu_s", "solve_proc_cpu_s", "peak_rss_mb", "batch")
+        or c in ("solve_cpu_s", "solve_proc_cpu_s", "peak_rss_mb", "batch", "worker")
     ]
 
 

@@ -33,7 +33,10 @@ def read(d: Path) -> pd.DataFrame:
 
 
 def _start_cluster(tmp: Path):
-    """A scheduler on loopback and one single-threaded worker; (address, [procs]) or skip."""
+    """A scheduler on loopback and two single-threaded workers: (address, [procs]). Only a
+    missing ``dask`` command line skips (an installation without the extra); a scheduler or
+    workers that do not start fail the test, with their log (a start-up regression is a
+    failure, never a skip)."""
     exe = Path(sys.executable).with_name("dask")
     if not exe.exists():
         pytest.skip("the 'dask' command line is not installed")
@@ -55,9 +58,9 @@ def _start_cluster(tmp: Path):
         time.sleep(0.2)
     if addr is None:
         sched.kill()
-        pytest.skip(
+        pytest.fail(
             "could not start a Dask scheduler on loopback: "
-            + (tmp / "scheduler.log").read_text()[-300:]
+            + (tmp / "scheduler.log").read_text()[-600:]
         )
     wlog = (tmp / "worker.log").open("w")
     worker = subprocess.Popen(
@@ -76,7 +79,10 @@ def _start_cluster(tmp: Path):
     except (OSError, TimeoutError) as e:
         worker.kill()
         sched.kill()
-        pytest.skip(f"the Dask workers did not register on loopback: {e}")
+        pytest.fail(
+            f"the Dask workers did not register on loopback: {e}; "
+            + (tmp / "worker.log").read_text()[-600:]
+        )
     return addr, [worker, sched]
 
 

@@ -1,7 +1,9 @@
 """The runner end to end (issue 3): fault statuses, SIGKILL + --resume, CSV/run.json/.rrd, output errors.
 
 Everything runs ``python -m bench`` in subprocesses with TRAJBENCH_TEST_BACKENDS=1 (the testqp
-family and the fault backends). The slow runs start together in one module fixture.
+family and the fault backends). The slow runs start together in one module fixture. The time
+limit is :data:`tests.helpers.HANG_S` (5 s): only ``test:hang`` reaches it, never a real
+backend's case on a loaded machine (a limit of 0.6 s did not hold that promise).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from tests.helpers import DET, ENV, FAULT_STATUS, KEYR, bench_popen, fault_selection
+from tests.helpers import DET, ENV, FAULT_STATUS, HANG_S, KEYR, bench_popen, fault_selection
 
 # the reference run and the run killed and resumed: 2 instances × 3 backends × 2 repeats
 REF = [
@@ -31,7 +33,7 @@ REF = [
     "--repeat",
     "2",
     "--timeout",
-    "0.6",
+    HANG_S,
     "--executor",
     "serial",
 ]
@@ -123,7 +125,7 @@ def test_fault_backends(runs, executor):
     assert dict(zip(df["backend"], df["status"])) == EXPECTED
     assert df.set_index("backend").loc["test:raise", "message"].startswith("RuntimeError")
     assert "SIGABRT" in df.set_index("backend").loc["test:abort", "message"]
-    assert "no result after 1 s" in df.set_index("backend").loc["test:hang", "message"]
+    assert f"no result after {HANG_S} s" in df.set_index("backend").loc["test:hang", "message"]
     # the clean rows equal the uninterrupted reference run's, column by column
     ref = read(runs["out"] / "ref")
     ref = ref[
@@ -205,8 +207,11 @@ def test_csv_columns_runjson_and_rrd(runs):
     from bench.rerun_log import entity_root, recording_entities
 
     ents = recording_entities(d / "testqp.rrd")
+    # two backends solving the same QP return the same x: the second is logged as a line
+    # naming the first, not a second copy (run.json says so)
+    assert meta["recordings_cut"]["testqp.rrd"]["same_as_another"] == 2
     for inst, n in (("box", 4), ("equality", 5)):
-        for be in ("direct:daqp", "qpsolvers:quadprog"):
+        for i, be in enumerate(("direct:daqp", "qpsolvers:quadprog")):
             root = entity_root(
                 {
                     "family": "testqp",
@@ -217,8 +222,9 @@ def test_csv_columns_runjson_and_rrd(runs):
                 }
             )
             assert root.startswith(f"/{inst}/qp/")
-            # ts/x of length n over t of length n: one scalar series
-            assert f"{root}/x" in ents, (root, sorted(ents)[:10])
+            # ts/x of length n over t of length n: one scalar series (the first backend's)
+            assert (f"{root}/x" if i == 0 else f"{root}/same_as") in ents, (root, sorted(ents))
+            assert (f"{root}/x" in ents) == (i == 0)
     hang = entity_root(
         {
             "family": "testqp",
@@ -324,3 +330,35 @@ def test_workers_import_the_parents_code_not_a_bench_folder_in_the_current_direc
     assert p.returncode == 0, p.stderr[-2000:]
     rows = pd.read_csv(tmp_path / "out" / "r" / "testqp.csv", dtype=str)
     assert set(rows["status"]) == {"ok"}, rows[["status", "message"]]
+
+
+def test_a_cases_repeats_run_in_two_worker_processes(runs):
+    """Noise at the source: the rounds before the middle run in one worker process, the rest
+    in a fresh one, and each row names its process (the serial reference run, 2 repeats)."""
+    df = read(runs["out"] / "ref")
+    ok = df[df["status"] == "ok"]
+    assert len(ok) == 8 and (ok["worker"].str.len() > 0).all()
+    for _, g in ok.groupby(["instance", "backend"]):
+        by = dict(zip(g["repeat"], g["worker"]))
+        assert by["0"] != by["1"], by
+    meta = json.loads((runs["out"] / "ref" / "run.json").read_text())
+    assert meta["worker_processes"]["generations"] == 2
+
+
+def test_workers_are_pinned_to_cores_of_their_own_on_three_cores_or_more():
+    """With three usable cores or more the parent keeps the first and the workers share the
+    others round-robin; with two, nothing is pinned; a worker started for a core runs on it."""
+    import os
+
+    from bench.runner import placement
+    from bench.worker import WorkerProc
+
+    assert placement(2, {0, 1}) == (None, [None, None])
+    assert placement(3, {0, 1, 2, 3}) == (0, [1, 2, 3])
+    assert placement(4, {2, 5, 7}) == (2, [5, 7, 5, 7])
+    core = sorted(os.sched_getaffinity(0))[-1]
+    wp = WorkerProc(core=core)
+    try:
+        assert os.sched_getaffinity(wp.proc.pid) == {core} and wp.core == core
+    finally:
+        wp.kill()

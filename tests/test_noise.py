@@ -45,7 +45,7 @@ def test_median_variance_of_small_n_is_that_of_the_order_statistic(n):
 
     k = (n + 1) // 2
     c = n * comb(n - 1, k - 1)
-    dens = lambda x: c * norm.pdf(x) * norm.cdf(x) ** (k - 1) * norm.sf(x) ** (n - k)  # noqa: E731
+    dens = lambda x: c * norm.pdf(x) * norm.cdf(x) ** (k - 1) * norm.sf(x) ** (n - k)
     var, _ = integrate.quad(lambda x: x * x * dens(x), -10, 10)
     assert noise.median_var(n) == pytest.approx(var, rel=0.01)
     assert noise.median_var(n) < math.pi / (2 * n)

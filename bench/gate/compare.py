@@ -48,9 +48,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import noise
 from ..registry import COMMON_COLUMNS, InputError
 from ..results import complete_common_columns, family_records, open_run_folder
+from . import noise
 
 KEY = ("family", "instance", "method", "backend", "settings")
 RATES = ("success", "solved", "meets_task")  # the verdicts, compared as rates over the repeats
@@ -978,7 +978,7 @@ def _notes(
         f"drift × {math.exp(d):.3f} and the effects of "
         + (", ".join(f"{v} {f} groups" for f, v in factors.items()) or "no group")
         + " (≥ 5 cases each) fitted robustly and removed (bench/gate/groups.py); each group "
-        f"tested, then each case's residual; noise from "
+        "tested, then each case's residual; noise from "
         + ", ".join(f"{s} ({v})" for s, v in src.most_common())
         + f"; flagged when significantly beyond × {noise.MIN_FACTOR:g} (a minimum-effect "
         f"test) with the false-discovery rate controlled at {fdr:g} once over the groups and "

@@ -28,8 +28,8 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from . import noise
 from ..registry import InputError
+from . import noise
 
 CONFIRM_BUDGET_S = 180.0
 CONFIRM_REPEATS = 9

@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import noise
 from ..metadata import machine, same_machine
+from . import noise
 
 HISTORY_DIR = "history"
 KEY = ("family", "instance", "method", "backend", "settings")

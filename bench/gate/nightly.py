@@ -38,12 +38,13 @@ import datetime as _dt
 import json
 import math
 import sys
-import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from . import noise
 from ..registry import InputError
+from ..run import RunOptions, start_run, summary_lines
+from ..suites import Filters
+from . import noise
 from .confirm import (
     CONFIRM_ALPHA,
     CONFIRM_BUDGET_S,
@@ -52,8 +53,6 @@ from .confirm import (
     apply_confirmation,
     confirm,
 )
-from ..run import RunOptions, start_run, summary_lines
-from ..suites import Filters
 
 TREND_RUNS = 10  # earlier runs shown in the trend plots (plus this one)
 
@@ -227,6 +226,9 @@ def cmd_nightly(a, argv: list[str]) -> int:
 
 def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
     """Run one nightly (module docstring); InputError on bad input before anything runs."""
+    from ..metadata import describe_machine, machine
+    from ..results import OutputError, write_json
+    from ..suites import load_suite
     from .compare import compare_runs, load_run
     from .history import (
         append_history,
@@ -243,9 +245,6 @@ def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
         trend_frame,
         trend_plots,
     )
-    from ..metadata import describe_machine, machine
-    from ..results import OutputError, write_json
-    from ..suites import load_suite
 
     ro = o.run
     if o.keep is not None and o.keep < 1:

@@ -16,7 +16,8 @@ base run's, or in the nightly the median of the case's last m drift-corrected ni
    variance of a median of m normal points, :func:`median_var`); else the MAD of the
    residuals of the :data:`NEIGHBOURS` cases nearest in time scale (small-sample consistent,
    :func:`mad_sigma`, with the MAD's 37 % efficiency in its degrees of freedom); never below
-   the case's repeat scatter nor :data:`SIGMA_FLOOR`.
+   the case's repeat scatter (a floor: it raises σ, the source's degrees of freedom stay)
+   nor :data:`SIGMA_FLOOR`.
 3. **Test**: a minimum-effect test, H0 |change| ≤ log :data:`MIN_FACTOR` (a change under 10 %
    is never flagged, and group drifts of that size are what unchanged code shows), Student-t
    with the degrees of freedom of σ combined with the noise's own tails (:func:`tail_df`,
@@ -384,9 +385,9 @@ def judge(
             s, nu = scale[k]
             where = "spread of cases of its time scale"
         else:
-            s, nu, where = 0.0, math.inf, "repeats"
-        if rep > s:
-            s, nu, where = rep, mad_df(max(c.n_repeats, 3)), "repeats"
+            s, nu, where = 0.0, float(max(c.n_repeats - 1, 1)), "repeats"
+        if rep > s:  # a floor: σ raised to the repeats' scatter, the source's df kept
+            s, where = rep, "repeats"
         if s < SIGMA_FLOOR:
             s, nu, where = SIGMA_FLOOR, math.inf, f"floor {SIGMA_FLOOR:g}"
         sig.append(s)
