@@ -20,7 +20,7 @@ from tests.helpers import ENV, bench_run
 BACKENDS = ["direct:daqp", "direct:quadprog", "direct:osqp", "qpsolvers:daqp", "qpsolvers:quadprog"]
 SUITE = f"""
 name = "testqp-nightly"
-repeat = 3
+repeat = 5
 timeout = 60
 
 [[case]]
@@ -104,7 +104,10 @@ def test_a_planted_slowdown_is_flagged_and_confirmed(nightlies):
         if c["severity"] == "regression" and c["key"]["backend"] == "direct:osqp"
     ]  # fmt: skip
     conf = meta(out, "n3")["nightly"]["confirmation"]
-    assert {c["key"]["instance"] for c in osqp} == {"box", "equality", "inequality"}, conf
+    assert {c["key"]["instance"] for c in osqp} == {"box", "equality", "inequality"}, (
+        json.dumps(conf, indent=1)
+        + "\n".join(f"{c['key']} {c['severity']} {c['detail']}" for c in cmp["changes"])
+    )
     assert all(c["kind"] == "timing" and "confirmed: re-run ×" in c["detail"] for c in osqp)
     assert {k for k in conf["confirmed"] if "direct:osqp" in k} == {
         f"testqp · {i} · qp · direct:osqp · default" for i in ("box", "equality", "inequality")
@@ -126,7 +129,7 @@ def test_history_store_and_keep(nightlies):
     flags = df[(df["run_id"] == "n3") & (df["backend"] == "direct:osqp")]["timing_flag"]
     assert set(flags) == {"regression"}  # × 20, confirmed
     row = df[(df["run_id"] == "n2") & (df["instance"] == "box")].iloc[0]
-    assert len(row["times"]) == 3 and json.loads(row["params"]) == {"problem": "box"}
+    assert len(row["times"]) == 5 and json.loads(row["params"]) == {"problem": "box"}
     assert isinstance(df, pd.DataFrame)
     # --keep 1 on n3: the older folders lost recordings and series, never their CSVs
     for rid in ("n1", "n2", "smoke"):
