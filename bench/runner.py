@@ -39,10 +39,18 @@ class ExecutorInfo:
     processes: dict | None = None  # how workers were placed: pinning, generations
 
 
+#: measurement switches (scripts/bench_noise_source.py compares runs with and without):
+#: TRAJBENCH_GENERATIONS=1 keeps one worker process per case's repeats, TRAJBENCH_PIN=0 never
+#: pins
+GENERATIONS_VAR, PIN_VAR = "TRAJBENCH_GENERATIONS", "TRAJBENCH_PIN"
+
+
 def generation(repeat: int, repeats: int) -> int:
     """The worker generation of round ``repeat`` of ``repeats``: 0 for the first half of the
     rounds, 1 for the rest (a fresh process): every case with two repeats or more runs in two
-    worker processes at least."""
+    worker processes at least (one with ``TRAJBENCH_GENERATIONS=1``)."""
+    if os.environ.get(GENERATIONS_VAR) == "1":
+        return 0
     return 0 if repeats < 2 or repeat < math.ceil(repeats / 2) else 1
 
 
@@ -55,7 +63,7 @@ def placement(n: int, cores: set | None = None) -> tuple[int | None, list]:
         avail = sorted(cores if cores is not None else os.sched_getaffinity(0))
     except (AttributeError, OSError):
         return None, [None] * n
-    if len(avail) < 3:
+    if len(avail) < 3 or os.environ.get(PIN_VAR) == "0":
         return None, [None] * n
     rest = avail[1:]
     return avail[0], [rest[i % len(rest)] for i in range(n)]
@@ -264,7 +272,9 @@ def _thread_pool(
             "pinned": pinned,
             "parent_core": parent_core,
             "worker_cores": cores if pinned else [],
-            "generations": 2 if max(reps.values(), default=1) >= 2 else 1,
+            "generations": 2
+            if max(reps.values(), default=1) >= 2 and os.environ.get(GENERATIONS_VAR) != "1"
+            else 1,
             "rule": "a case's rounds before the middle run in one worker process, the rest in "
             "a fresh one; each row's 'worker' column names its process"
             + ("; workers pinned to their cores, the parent kept off them" if pinned else ""),

@@ -27,10 +27,14 @@ timings are gated separately:
   its time scale, which a loaded machine lowers alike), else the wall time (``solve_time_s``),
   median over the ``ok`` repeats. The CPU time is the worker process's (``solve_proc_cpu_s``:
   every thread, those a solver starts included) where both runs recorded it, else the thread
-  CPU time (``solve_cpu_s``). The run-wide drift is removed, each
-  case's noise is taken from its own history when there is one (else from cases of the same
-  time scale), and the false-discovery rate is controlled over all timed cases
-  (Benjamini–Hochberg): bench/gate/noise.py. A change counts only when it is ≥ 10 % after the drift.
+  CPU time (``solve_cpu_s``). **Groups first** (bench/gate/groups.py, noise.py): the run
+  drift and the effects of every group of five cases or more (backend, method, family,
+  backend × family, instance) are fitted robustly; a group found slower is one regression
+  (kind ``group``, its cases listed), then each case is judged on its residual. Each case's
+  noise is taken from its own history when there is one (else from cases of the same time
+  scale); every test is a minimum-effect test (beyond × 1.10) with the false-discovery rate
+  controlled once over the groups and once over the cases (Benjamini–Hochberg):
+  docs/gate.md.
 - **cases added or gone**: listed. A gone case is a regression only when it was successful in the
   base run (a working case silently lost from the suite); otherwise it is an informational change.
 

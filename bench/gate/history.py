@@ -551,7 +551,8 @@ def steps_for(out_dir, new) -> list[EstablishedStep]:
             after = seq[st.index : -1]
             c, d = info.get(first, ("", ""))
             reported = any(
-                flags.get((k, r)) in ("regression", "step", "improvement") for r in after
+                flags.get((k, r)) in ("regression", "group regression", "step", "improvement")
+                for r in after
             )
             out.append(EstablishedStep(k, fig, st, first, c, d, reported))
     return out
