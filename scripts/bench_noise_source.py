@@ -159,7 +159,11 @@ def main() -> int:
         if isinstance(rec, str):
             print(f"  {name:24s} {rec}")
             continue
-        extra = f"  (σ of one process's effect {rec['sigma_process']:.3f})" if "sigma_process" in rec else ""
+        extra = (
+            f"  (σ of one process's effect {rec['sigma_process']:.3f})"
+            if "sigma_process" in rec
+            else ""
+        )
         print(f"  {name:24s} {rec['between_runs_sigma']:.3f}{extra}")
     if one and two and isinstance(one, dict) and isinstance(two, dict):
         b1, b2 = one["between_runs_sigma"], two["between_runs_sigma"]

@@ -40,7 +40,16 @@ def fault_selection(instances: str) -> list[str]:
     """``run`` arguments: testqp on ``instances`` with every FAULT_STATUS backend, a
     :data:`HANG_S` s limit."""
     backends = ",".join(FAULT_STATUS)
-    return ["--family", "testqp", "--instance", instances, "--backend", backends, "--timeout", HANG_S]
+    return [
+        "--family",
+        "testqp",
+        "--instance",
+        instances,
+        "--backend",
+        backends,
+        "--timeout",
+        HANG_S,
+    ]
 
 
 #: top-level modules of the solver and engine stacks: a run folder renders without any of them

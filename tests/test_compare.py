@@ -112,9 +112,7 @@ def test_quality_gone_and_added(tmp_path):
     csv = (new / "testqp.csv").read_text().splitlines()
     gone = [ln for ln in csv if ",box,qp,qpsolvers:quadprog," in ln]
     added = [ln.replace(",equality,", ",equality2,") for ln in csv if ",equality," in ln]
-    (new / "testqp.csv").write_text(
-        "\n".join([ln for ln in csv if ln not in gone] + added) + "\n"
-    )
+    (new / "testqp.csv").write_text("\n".join([ln for ln in csv if ln not in gone] + added) + "\n")
     cmp = compare_runs(base, new)
     by = {(c.kind, c.key[1]): c.severity for c in cmp.changes}
     assert by[("quality", "inequality")] == "regression"

@@ -332,16 +332,24 @@ def test_workers_import_the_parents_code_not_a_bench_folder_in_the_current_direc
     assert set(rows["status"]) == {"ok"}, rows[["status", "message"]]
 
 
-def test_a_cases_repeats_run_in_two_worker_processes(runs):
+def test_a_cases_repeats_run_in_two_worker_processes(tmp_path):
     """Noise at the source: the rounds before the middle run in one worker process, the rest
-    in a fresh one, and each row names its process (the serial reference run, 2 repeats)."""
-    df = read(runs["out"] / "ref")
-    ok = df[df["status"] == "ok"]
-    assert len(ok) == 8 and (ok["worker"].str.len() > 0).all()
-    for _, g in ok.groupby(["instance", "backend"]):
-        by = dict(zip(g["repeat"], g["worker"]))
-        assert by["0"] != by["1"], by
-    meta = json.loads((runs["out"] / "ref" / "run.json").read_text())
+    in a fresh one, and each row names its process (a serial run of two cases × 4 repeats
+    with no fault that would replace a worker)."""
+    code, _, err = finish(
+        bench(
+            "run", "--family", "testqp", "--instance", "box", "--backend",
+            "direct:daqp,qpsolvers:quadprog", "--repeat", "4", "--executor", "serial",
+            "--no-rerun", "--out", str(tmp_path), "--run-id", "g",
+        )
+    )  # fmt: skip
+    assert code == 0, err
+    df = read(tmp_path / "g")
+    assert len(df) == 8 and (df["status"] == "ok").all() and (df["worker"].str.len() > 0).all()
+    for _, g in df.groupby("backend"):
+        by = dict(zip(g["repeat"].astype(int), g["worker"]))
+        assert by[0] == by[1] != by[2] == by[3], by  # two processes, half the rounds each
+    meta = json.loads((tmp_path / "g" / "run.json").read_text())
     assert meta["worker_processes"]["generations"] == 2
 
 

@@ -104,10 +104,9 @@ def test_a_planted_slowdown_is_flagged_and_confirmed(nightlies):
         if c["severity"] == "regression" and c["key"]["backend"] == "direct:osqp"
     ]  # fmt: skip
     conf = meta(out, "n3")["nightly"]["confirmation"]
-    assert {c["key"]["instance"] for c in osqp} == {"box", "equality", "inequality"}, (
-        json.dumps(conf, indent=1)
-        + "\n".join(f"{c['key']} {c['severity']} {c['detail']}" for c in cmp["changes"])
-    )
+    assert {c["key"]["instance"] for c in osqp} == {"box", "equality", "inequality"}, json.dumps(
+        conf, indent=1
+    ) + "\n".join(f"{c['key']} {c['severity']} {c['detail']}" for c in cmp["changes"])
     assert all(c["kind"] == "timing" and "confirmed: re-run ×" in c["detail"] for c in osqp)
     assert {k for k in conf["confirmed"] if "direct:osqp" in k} == {
         f"testqp · {i} · qp · direct:osqp · default" for i in ("box", "equality", "inequality")
@@ -298,8 +297,7 @@ def test_the_base_is_the_median_of_the_last_nightlies_and_only_a_confirmed_chang
     keys = [("f", f"i{i}", "m", "b", "default") for i in range(20)]
     y = {k: math.log(1e-3) for k in keys}
     nights = [
-        {k: v + 0.02 * ((j + i) % 3 - 1) for i, (k, v) in enumerate(y.items())}
-        for j in range(3)
+        {k: v + 0.02 * ((j + i) % 3 - 1) for i, (k, v) in enumerate(y.items())} for j in range(3)
     ]
     reg, grp, imp = keys[0], keys[1], keys[2]
     for k in (reg, grp, imp):

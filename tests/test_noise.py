@@ -206,9 +206,10 @@ def _series(rng, n_before, n_after, factor, sigma=0.03, df=math.inf):
 
 
 def test_no_step_in_unchanged_heavy_tailed_histories():
-    """600 unchanged series of 12 nightlies, Student-t(4) noise: at most one false step."""
+    """600 unchanged series of 12 nightlies, Student-t(4) noise of 8 % a night (so the 10 %
+    minimum effect alone does not hold them back): at most one false step."""
     rng = np.random.default_rng(5)
-    series = {k: _series(rng, 12, 0, 1.0, df=4.0) for k in range(600)}
+    series = {k: _series(rng, 12, 0, 1.0, sigma=0.08, df=4.0) for k in range(600)}
     assert len(noise.established_steps(series)) <= 1
 
 

@@ -662,7 +662,10 @@ class Comparison:
             lines += [f"{heading}# Cases of the groups that moved", ""]
             for c in grouped:
                 names = [" · ".join(k[1:4]) for k in c.cases]
-                lines += [f"- {c.what.split(': solve time')[0]} ({c.severity}): " + "; ".join(names), ""]
+                lines += [
+                    f"- {c.what.split(': solve time')[0]} ({c.severity}): " + "; ".join(names),
+                    "",
+                ]
         if not self.changes:
             lines += ["Nothing changed beyond the tolerances.", ""]
         return "\n".join(lines)

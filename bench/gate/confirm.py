@@ -371,5 +371,3 @@ def apply_confirmation(cmp, conf: Confirmation) -> None:
         elif c.key in conf.not_confirmed:
             c.severity = "not confirmed"
             c.detail += f"; not confirmed: {conf.not_confirmed[c.key]}"
-
-

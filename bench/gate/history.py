@@ -429,7 +429,7 @@ def group_steps_for(out_dir, new) -> list[EstablishedStep]:
         seq = [r for r in order if r in by_run]
         seqs[name] = seq
         floor[name] = float(np.median([by_run[r][1] for r in seq]))
-        ys = [by_run[r][0] for r in seq[:-noise.STEP_MIN_AFTER]]
+        ys = [by_run[r][0] for r in seq[: -noise.STEP_MIN_AFTER]]
         if len(ys) >= 2:
             spreads.append(float(np.std(ys, ddof=1)))
     pooled_all = float(np.median(spreads)) if spreads else math.nan

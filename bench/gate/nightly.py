@@ -308,9 +308,7 @@ def run_nightly(o: NightlyOptions, argv: list[str]) -> NightlyResult:
         levels = levels_for(ro.out, base, new)
         m = max((lv[1] for v in levels.values() for lv in v.values()), default=1)
         gnoise = group_noise_for(ro.out, new, base_runs=m)
-        cmp = compare_runs(
-            base, new, hist, fdr=noise.SCREEN_FDR, levels=levels, group_noise=gnoise
-        )
+        cmp = compare_runs(base, new, hist, fdr=noise.SCREEN_FDR, levels=levels, group_noise=gnoise)
         conf = confirm(cmp, run_dir, run_id, o.confirm_budget, o.confirm_repeats)
         apply_confirmation(cmp, conf)
         steps = steps_for(ro.out, new) + group_steps_for(ro.out, new)

@@ -440,7 +440,9 @@ def _judge_groups(fit, group_noise: dict, fdr: float) -> list:
     if not rows:
         return []
     p = min_effect_p(
-        np.array([x[1] for x in rows]), np.array([x[3] for x in rows]), np.array([x[4] for x in rows])
+        np.array([x[1] for x in rows]),
+        np.array([x[3] for x in rows]),
+        np.array([x[4] for x in rows]),
     )
     pa = bh_adjust(p)
     out = []
