@@ -611,7 +611,7 @@ def test_compare_matches_two_runs_of_the_same_example_robot_data_robot():
     definition; another file content (hash) is a changed definition."""
     from types import SimpleNamespace
 
-    from bench.compare import definition_changes
+    from bench.gate.compare import definition_changes
 
     rb = erd_definition_of("xarm7")
     elsewhere = {**rb, "file": "/elsewhere/xarm7.urdf"}
