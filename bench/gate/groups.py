@@ -121,7 +121,7 @@ def _centring(groups: list[Group]) -> list[tuple[np.ndarray, int | None]]:
 def _centre(u: np.ndarray, n: np.ndarray) -> float:
     """Huber mean of sibling effects ``u`` weighted by their case counts ``n`` (their scale
     the small-sample MAD; their mean when they agree to 1e-12)."""
-    from .noise import mad_sigma
+    from .robust import mad_sigma
 
     s = mad_sigma(u)
     if not (math.isfinite(s) and s > 1e-12):
@@ -162,7 +162,7 @@ def huber_location(x, s, scale: float, start: float | None = None) -> tuple[floa
 
 
 def _robust_scale(z) -> float:
-    from .noise import robust_sigma
+    from .robust import robust_sigma
 
     v = robust_sigma(z)
     return v if math.isfinite(v) and v > 0 else 1.0

@@ -439,6 +439,7 @@ def group_steps_for(out_dir, new) -> list[EstablishedStep]:
         floor,
         min_effect=False,
         tails=math.inf,
+        floor_df=math.inf,
     )
     flags = set(df.loc[df["timing_flag"].isin(["group regression", "step"]), "run_id"])
     out = []

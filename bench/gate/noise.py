@@ -37,6 +37,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .robust import mad_df, mad_sigma, median_var
+
 MIN_FACTOR = 1.10  # a timing change smaller than 10 % (after drift and groups) is never flagged
 FDR = 0.01  # Benjamini–Hochberg false-discovery rate (compare)
 SCREEN_FDR = 0.05  # the nightly's first pass: what it flags is re-run and must be confirmed
@@ -50,56 +52,6 @@ MIN_HISTORY = 3  # earlier nightlies a case needs before its own spread is used
 PRIOR_DF = 4.0  # degrees of freedom of the pooled spread in a case's moderated spread
 STEP_MIN_AFTER = 2  # nightlies after a step before it counts as established
 STEP_WINDOW = 10  # nightlies before them that give the level a step is measured from
-MAD_K = 1.4826  # MAD → σ for normal data (large samples)
-MAD_EFFICIENCY = 0.37  # the MAD's asymptotic efficiency at the normal (its df ≈ 0.37 (n − 1))
-
-#: Var(median of n standard normal points), n = 1..30 (Monte Carlo, 4·10⁵ samples each,
-#: scripts/noise_tables.py; tests/test_noise.py checks it against order statistics)
-MEDIAN_VAR = (
-    1.0, 0.5, 0.4493, 0.2975, 0.2875, 0.215, 0.2102, 0.1679, 0.166, 0.1385,
-    0.1375, 0.117, 0.1171, 0.1024, 0.1016, 0.09, 0.09, 0.0809, 0.0807, 0.0735,
-    0.0736, 0.0672, 0.067, 0.062, 0.0619, 0.0574, 0.0573, 0.0534, 0.0532, 0.05,
-)  # fmt: skip
-#: E[1.4826 · MAD] / σ for n = 2..30 standard normal points (same source): the MAD of a few
-#: points understates σ (by a third at n = 3)
-MAD_MEAN = (
-    0.8368, 0.671, 0.7349, 0.8228, 0.84, 0.8793, 0.8857, 0.9083, 0.9125, 0.9267,
-    0.928, 0.9383, 0.9399, 0.9474, 0.9481, 0.9536, 0.9549, 0.9585, 0.9587, 0.9622,
-    0.9635, 0.9662, 0.9654, 0.9687, 0.9687, 0.971, 0.9712, 0.9729, 0.9731,
-)  # fmt: skip
-
-
-def median_var(n: int) -> float:
-    """Var(median of n standard normal points): :data:`MEDIAN_VAR`, π/(2n) beyond 30."""
-    n = int(n)
-    if n < 1:
-        return math.inf
-    return MEDIAN_VAR[n - 1] if n <= len(MEDIAN_VAR) else math.pi / (2.0 * n)
-
-
-def robust_sigma(x) -> float:
-    """1.4826 · median absolute deviation (NaN for fewer than two values): σ for many points."""
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    if len(x) < 2:
-        return math.nan
-    return float(MAD_K * np.median(np.abs(x - np.median(x))))
-
-
-def mad_sigma(x) -> float:
-    """:func:`robust_sigma` made unbiased at the normal for n points (:data:`MAD_MEAN`)."""
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    n = len(x)
-    if n < 2:
-        return math.nan
-    bias = MAD_MEAN[n - 2] if n - 2 < len(MAD_MEAN) else n / (n + 0.8)
-    return robust_sigma(x) / bias
-
-
-def mad_df(n: int) -> float:
-    """Degrees of freedom of a MAD-based σ from n points: 0.37 (n − 1) (its efficiency)."""
-    return max(MAD_EFFICIENCY * (n - 1), 0.5)
 
 
 def tail_df(z) -> float:
@@ -491,6 +443,7 @@ def established_steps(
     min_effect: bool = True,
     tails: float | None = None,
     fdr: float = FDR,
+    floor_df: float | None = None,
 ) -> dict:
     """The steps established at the end of each series: ``series`` {key: drift-corrected log
     values, oldest first, the current run last}. The split is fixed in advance: the last
@@ -503,7 +456,9 @@ def established_steps(
     the same side of the level; the minimum-effect test (``min_effect``; else H0 no step, and
     the step ≥ × :data:`MIN_FACTOR`); Student-t with the df of σ combined with the tails
     (``tails``, else :func:`tail_df` of every series' points before, standardised);
-    Benjamini–Hochberg once over the keys, both directions, at ``fdr``."""
+    Benjamini–Hochberg once over the keys, both directions, at ``fdr``. ``floor_df``: the
+    degrees of freedom of the floor when it is the larger (a group's standard error from its
+    fit is known on hundreds; None: the spread's own)."""
     pooled = pooled or {}
     floor = floor or {}
     na = STEP_MIN_AFTER
@@ -519,7 +474,10 @@ def established_steps(
         nb = len(before)
         s, _, nu = history_sigma(before, pooled.get(k, math.nan))
         fl = floor.get(k, 0.0)
-        s = max(s, fl if math.isfinite(fl) else 0.0, SIGMA_FLOOR)
+        fl = fl if math.isfinite(fl) else 0.0
+        if floor_df is not None and fl > s:
+            nu = floor_df
+        s = max(s, fl, SIGMA_FLOOR)
         level = float(np.median(before))
         step = float(np.mean(after) - level)
         if not np.all(np.sign(after - level) == np.sign(step)) or step == 0.0:
