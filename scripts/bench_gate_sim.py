@@ -23,7 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.gate import noise  # noqa: E402
+from bench.gate import noise, robust  # noqa: E402
 from tests.gate_folders import simulate, synthesis_like_keys  # noqa: E402
 
 
@@ -38,7 +38,7 @@ def main() -> int:
     keys = synthesis_like_keys()
     if args.persist:
         return persist(args, keys)
-    se = 0.03 * math.sqrt(noise.median_var(5))
+    se = 0.03 * math.sqrt(robust.median_var(5))
     exit1 = found = others = 0
     for seed in range(args.n):
         rng = np.random.default_rng(1000 + seed)

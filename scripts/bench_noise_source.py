@@ -74,7 +74,7 @@ def medians(d: Path) -> dict:
 
 
 def between(dirs: list[Path]) -> float:
-    from bench.gate.noise import mad_sigma
+    from bench.gate.robust import mad_sigma
 
     ms = [medians(d) for d in dirs]
     spreads = []
@@ -89,7 +89,7 @@ def within(d: Path) -> dict:
     """σ_p from the two worker processes of each case in one run (module doc)."""
     import pandas as pd
 
-    from bench.gate.noise import mad_sigma, median_var
+    from bench.gate.robust import mad_sigma, median_var
 
     diffs, rep = [], []
     for p in d.glob("*.csv"):

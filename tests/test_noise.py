@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from bench.gate import groups, noise
+from bench.gate import groups, noise, robust
 from tests.gate_folders import simulate, synthesis_like_keys
 
 KEYS = synthesis_like_keys()  # 651 cases: 21 instances × (27 QP backends + 4 closed forms)
-REPEAT_SE = 0.03 * math.sqrt(noise.median_var(5))  # repeats scattering by 3 %, median of 5
+REPEAT_SE = 0.03 * math.sqrt(robust.median_var(5))  # repeats scattering by 3 %, median of 5
 
 
 def timings(base: dict, new: dict, hist: dict | None = None) -> dict:
@@ -47,8 +47,8 @@ def test_median_variance_of_small_n_is_that_of_the_order_statistic(n):
     c = n * comb(n - 1, k - 1)
     dens = lambda x: c * norm.pdf(x) * norm.cdf(x) ** (k - 1) * norm.sf(x) ** (n - k)
     var, _ = integrate.quad(lambda x: x * x * dens(x), -10, 10)
-    assert noise.median_var(n) == pytest.approx(var, rel=0.01)
-    assert noise.median_var(n) < math.pi / (2 * n)
+    assert robust.median_var(n) == pytest.approx(var, rel=0.01)
+    assert robust.median_var(n) < math.pi / (2 * n)
 
 
 def test_the_mad_of_few_points_is_made_unbiased():
@@ -57,8 +57,8 @@ def test_the_mad_of_few_points_is_made_unbiased():
     rng = np.random.default_rng(7)
     for n in (3, 5, 10):
         x = rng.standard_normal((3000, n))
-        raw = np.mean([noise.robust_sigma(r) for r in x])
-        fixed = np.mean([noise.mad_sigma(r) for r in x])
+        raw = np.mean([robust.robust_sigma(r) for r in x])
+        fixed = np.mean([robust.mad_sigma(r) for r in x])
         assert fixed == pytest.approx(1.0, abs=0.03), n
         if n == 3:
             assert raw < 0.7

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..registry import InputError
-from . import noise
+from . import noise, robust
 
 CONFIRM_BUDGET_S = 180.0
 CONFIRM_REPEATS = 9
@@ -237,7 +237,7 @@ def confirm(cmp, run_dir: Path, run_id: str, budget_s: float, repeats: int) -> C
             ds.append(v)
     conf.drift = float(_median(ds)) if ds else cmp.drift
     # the controls' scatter around that drift: the noise between two processes of the moment
-    spread = noise.mad_sigma([d - conf.drift for d in ds]) if len(ds) >= 5 else 0.0
+    spread = robust.mad_sigma([d - conf.drift for d in ds]) if len(ds) >= 5 else 0.0
     conf.spread = float(spread) if math.isfinite(spread) else 0.0
     delta = math.log(noise.MIN_FACTOR)
 
