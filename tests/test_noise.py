@@ -81,6 +81,7 @@ def test_huber_location_equals_statsmodels_rlm():
     """The group fit's Huber location (written out for speed) against statsmodels' RLM with
     the HuberT norm and the scale held fixed, on contaminated data."""
     import statsmodels.api as sm
+
     rng = np.random.default_rng(5)
     x = np.concatenate([rng.normal(0.3, 0.1, 40), [2.0, 3.0, 2.5]])
     res = sm.RLM(x, np.ones(len(x)), M=sm.robust.norms.HuberT()).fit(
