@@ -278,7 +278,9 @@ def test_tls_scheduler_runs_with_dasks_security_configuration(tmp_path, monkeypa
 def test_no_pickle_in_the_run_folder_code():
     """The run folder's writer, reader and resume load no pickle (the worker's pipe is
     private to the process pair and carries the only pickles)."""
-    for mod in ("run.py", "results.py", "compare.py", "history.py", "nightly.py"):
+    mods = ("run.py", "results.py", *(f"gate/{m}.py" for m in ("compare", "history", "nightly",
+                                                                 "confirm", "groups")))  # fmt: skip
+    for mod in mods:
         src = (Path(__file__).resolve().parents[1] / "bench" / mod).read_text()
         assert "import pickle" not in src and "pickle.load" not in src, mod
 
