@@ -139,9 +139,11 @@ def test_both_peers_run_a_robot_given_by_its_example_robot_data_name():
     confirmed by the suite's FK; Drake's duration is toppra's on the same grid)."""
     pytest.importorskip("pytracik")
     pytest.importorskip("pydrake")
-    tiago = {"robot": "tiago_no_hand", "targets": 10, "time_budget": 0.05}  # 10 × 5 ms
+    # a budget no machine reaches (tests never depend on timings): TRAC-IK's Speed solve type
+    # returns at its first solution, so 10 targets take milliseconds on a quiet machine
+    tiago = {"robot": "tiago_no_hand", "targets": 10, "time_budget": 10.0}
     ik = run_inline("ik_targets", "x", "tracik", overrides=tiago).row
-    assert ik["status"] == "ok" and ik["success_rate"] >= 0.5, ik["message"]
+    assert ik["status"] == "ok" and ik["success_rate"] >= 0.9, ik["message"]
     path = {"robot": "ur10", "waypoints": [[0.0, -1.2, 1.5, -1.9, -1.57, 0.3],
                                            [0.6, -1.0, 1.2, -1.6, -1.3, 0.7]],
             "torque_scale": 0.5, "gridpoints": 200}  # fmt: skip
