@@ -75,6 +75,9 @@ COMMON_COLUMNS = (
     "solve_cpu_s",
     "peak_rss_mb",
     "solve_proc_cpu_s",
+    # the worker process that ran the row (its pid; bench/runner.py spreads a case's repeats
+    # over two, last: folders written before it still open)
+    "worker",
 )
 PARAM_TYPES = (
     "int",
@@ -274,7 +277,7 @@ class Metric:
     is judged by the timing gate on ``solve_time_s``). ``caption``: the short column heading
     the report prints. ``tolerance``: ``(rel, abs)``, how far the median of a directed metric
     may move before ``compare`` flags it (``|new − base| > abs + rel·|base|``); None: the
-    one in bench/compare.py ``TOLERANCES`` (recorded in run.json either way). ``trials``: for
+    one in bench/gate/compare.py ``TOLERANCES`` (recorded in run.json either way). ``trials``: for
     a directed metric that counts (unit ``""``) or shares (unit ``"fraction"``) the outcomes of
     ``n`` independent trials that depend on the wall clock (a time budget per IK target), the
     metric column of the same row that holds ``n``: ``compare`` then judges its change as a

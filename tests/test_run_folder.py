@@ -192,7 +192,7 @@ def test_compare_reports_a_changed_instance_definition(interrupted, tmp_path):
 def test_a_urdf_robot_read_from_another_checkout_is_the_same_definition():
     """A URDF robot is recorded with its absolute path and its sha256: the same file under
     another path (a folder from a colleague or CI) is the same definition; other content not."""
-    from bench.compare import _same_files
+    from bench.gate.compare import _same_files
 
     robot = {"name": "arm", "urdf": "/home/a/arm.urdf", "sha256": "ab12", "tool": "tool0"}
     here = {"robot": robot, "n": 3}
@@ -278,7 +278,9 @@ def test_tls_scheduler_runs_with_dasks_security_configuration(tmp_path, monkeypa
 def test_no_pickle_in_the_run_folder_code():
     """The run folder's writer, reader and resume load no pickle (the worker's pipe is
     private to the process pair and carries the only pickles)."""
-    for mod in ("run.py", "results.py", "compare.py", "history.py", "nightly.py"):
+    mods = ("run.py", "results.py", *(f"gate/{m}.py" for m in ("compare", "history", "nightly",
+                                                                 "confirm", "groups")))  # fmt: skip
+    for mod in mods:
         src = (Path(__file__).resolve().parents[1] / "bench" / mod).read_text()
         assert "import pickle" not in src and "pickle.load" not in src, mod
 
@@ -293,7 +295,7 @@ def test_keep_gzips_an_older_folders_large_tables_and_every_reader_still_opens_t
 
     import pandas as pd
 
-    from bench import history
+    from bench.gate import history
     from bench import api
     from report.aggregate import load_run as report_load
 
