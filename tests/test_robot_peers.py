@@ -146,8 +146,8 @@ def test_both_peers_run_a_robot_given_by_its_example_robot_data_name():
     assert ik["status"] == "ok" and ik["success_rate"] >= 0.9, ik["message"]
     path = {"robot": "ur10", "waypoints": [[0.0, -1.2, 1.5, -1.9, -1.57, 0.3],
                                            [0.6, -1.0, 1.2, -1.6, -1.3, 0.7]],
-            "torque_scale": 0.5, "gridpoints": 200}  # fmt: skip
-    t = run_inline("min_time", "x", "toppra", overrides=path).row
-    d = run_inline("min_time", "x", "drake_toppra", overrides=path).row
+            "torque_scale": 0.5}  # fmt: skip
+    t = run_inline("min_time", "x", "toppra(gridpoints=200)", overrides=path).row
+    d = run_inline("min_time", "x", "drake_toppra(gridpoints=200)", overrides=path).row
     assert d["status"] == "ok", d["message"]
     assert d["duration_s"] == pytest.approx(t["duration_s"], rel=1e-3)

@@ -322,7 +322,6 @@ robot = "my_ur10"
 waypoints = {UR10_PATH}
 velocity_scale = 1.0
 torque_scale = 1.0
-gridpoints = 1000
 
 [[instance]]
 family = "ik_targets"
