@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from .export import ExportResult, export_qp_testset  # noqa: E402 - re-exported
-from .registry import COMMON_COLUMNS, InputError, TrajbenchError
+from .registry import COMMON_COLUMNS, InputError, TrajbenchError, method_specs, split_specs
 from .results import (
     KEY_COLUMNS,
     case_id,
@@ -54,7 +54,8 @@ _FILTERS = ("family", "instance", "method", "backend", "settings")
 
 def names(value: str | Iterable[str] | None) -> list[str] | None:
     """A filter as a list of names: ``"a,b"`` and ``["a", "b"]`` alike; a method spec with
-    parentheses (``lm(k=0.1,lam=2)``) stays one name."""
+    parentheses (``lm(k=0.1,lam=2)``) stays one name, also in a comma-separated string
+    (``"qp_tube(k_w=10,tube=0.9),dls"`` is two)."""
     if value is None:
         return None
     items = [value] if isinstance(value, str) else list(value)
@@ -62,7 +63,7 @@ def names(value: str | Iterable[str] | None) -> list[str] | None:
     for s in items:
         if not isinstance(s, str):
             raise InputError(f"a filter holds names (strings), got {s!r}")
-        out += [s.strip()] if "(" in s else [t.strip() for t in s.split(",") if t.strip()]
+        out += split_specs(s)
     return out or None
 
 
@@ -124,6 +125,7 @@ def run(
     if executor not in ("serial", "process", "dask"):
         raise InputError(f"executor '{executor}' is not one of serial, process, dask")
     flt = {k: names(v) for k, v in zip(_FILTERS, (family, instance, method, backend, settings))}
+    flt["method"] = method_specs(flt["method"]) or None if flt["method"] else None  # sweeps
     flt |= {"repeat": repeat, "timeout": timeout}
     opts = dict(
         suite=suite,

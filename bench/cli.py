@@ -12,7 +12,7 @@ import re
 import sys
 
 from .names import did_you_mean
-from .registry import InputError, TrajbenchError
+from .registry import InputError, TrajbenchError, split_specs
 from .run import RunOptions, summary_lines
 from .suites import Filters
 
@@ -35,14 +35,15 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(f"{message} (see {self.prog} --help)")
 
 
-def _csv(text: str) -> list[str]:
-    return [t.strip() for t in text.split(",") if t.strip()]
-
-
 def _add_filters(p: argparse.ArgumentParser) -> None:
     p.add_argument("--family", action="append", help="family name(s), comma-separated")
     p.add_argument("--instance", action="append", help="instance name(s)")
-    p.add_argument("--method", action="append", help="method name(s) or spec(s) like dls(k=0.01)")
+    p.add_argument(
+        "--method",
+        action="append",
+        help="method name(s) or spec(s) like 'dls(k=0.01)' (its family's parameters: "
+        "trajbench list methods); a sweep: 'qp_tube(k_w=10|100|1000)'",
+    )
     p.add_argument("--backend", action="append", help="backend name(s), e.g. direct:daqp")
     p.add_argument("--settings", action="append", help="default, low_accuracy, high_accuracy")
     p.add_argument("--repeat", type=int, help="repeats per case (overrides the suite)")
@@ -54,12 +55,11 @@ def _add_filters(p: argparse.ArgumentParser) -> None:
 
 
 def _flat(v):
+    """A repeatable option's values, comma-separated values split (not inside parentheses:
+    ``--method "qp_tube(k_w=10,tube=0.9),dls"`` is two specs)."""
     if not v:
         return None
-    out = []
-    for s in v:
-        out += _csv(s) if "(" not in s else [s]
-    return out
+    return [t for s in v for t in split_specs(s)] or None
 
 
 LISTS = ["families", "instances", "methods", "backends", "suites", "robots", "plugins"]
@@ -416,11 +416,7 @@ def cmd_run(a, argv: list[str]) -> int:
     arguments, then its summary lines."""
     from . import api
 
-    filters = Filters(
-        *(_flat(getattr(a, k)) for k in ("family", "instance", "method", "backend", "settings")),
-        repeat=a.repeat,
-        timeout=a.timeout,
-    )
+    filters = Filters.from_args(a)
     run = api.start(RunOptions.from_args(a, filters), argv)
     for line in summary_lines(run.path):
         print(line, file=sys.stderr)

@@ -43,13 +43,13 @@ from __future__ import annotations
 import json
 import math
 from collections import Counter
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from . import noise
-from .registry import COMMON_COLUMNS, InputError
+from .registry import COMMON_COLUMNS, InputError, align_labels
 from .results import complete_common_columns, family_records, open_run_folder
 
 KEY = ("family", "instance", "method", "backend", "settings")
@@ -687,6 +687,11 @@ def judge_trials(tests: list[TrialTest], fdr: float = noise.FDR) -> list[TrialTe
     return [t for t in tests if t.p_adj <= fdr and t.beyond]
 
 
+def _method_params(meta: dict) -> dict:
+    """family -> its methods' parameter defaults, from run.json (bench.registry.match_label)."""
+    return {f: r.method_params for f, r in family_records(meta).items()}
+
+
 def compare_runs(
     base_dir,
     new_dir,
@@ -703,6 +708,8 @@ def compare_runs(
         base_dir if isinstance(base_dir, Run) else load_run(base_dir),
         new_dir if isinstance(new_dir, Run) else load_run(new_dir),
     )
+    # labels of runs made before labels stated default values (issue 28) read as the new's
+    base = replace(base, cases=align_labels(base.cases, new.cases, _method_params(new.meta)))
     history = history or {}
     levels = levels or {}
     changes: list[Change] = []

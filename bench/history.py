@@ -620,8 +620,10 @@ def cmd_history(a) -> int:
     """Print the history of the cases matching the filters, one block per case."""
     from .registry import InputError
 
-    def flat(v):
-        return [t.strip() for s in v for t in s.split(",") if t.strip()] if v else None
+    from .registry import split_specs
+
+    def flat(v):  # commas inside a method spec's parentheses kept
+        return [t for s in v for t in split_specs(s)] if v else None
 
     if a.last < 1:
         raise InputError(f"--last must be a positive integer, got {a.last}")

@@ -100,22 +100,7 @@ def add_arguments(n, add_filters) -> None:
 
 
 def _selection(a) -> Filters:
-    def flat(v):
-        if not v:
-            return None
-        out = []
-        for s in v:
-            out += [t.strip() for t in s.split(",") if t.strip()] if "(" not in s else [s]
-        return out
-
-    return Filters(
-        *(
-            flat(getattr(a, k, None))
-            for k in ("family", "instance", "method", "backend", "settings")
-        ),
-        repeat=getattr(a, "repeat", None),
-        timeout=getattr(a, "timeout", None),
-    )
+    return Filters.from_args(a)  # specs split outside their parentheses, sweeps expanded
 
 
 def _resume_id(out: str, run_id: str | None, suite: str, here: dict) -> str:

@@ -459,6 +459,60 @@ class Ctx:
 # ---------------------------------------------------------------- method specs "dls(k=0.05)"
 
 _SPEC = re.compile(r"^\s*([A-Za-z_][\w]*)\s*(?:\((.*)\))?\s*$")
+#: the sweep shorthand: alternatives of one parameter's value, ``qp_tube(k_w=10|100|1000)``
+SWEEP = "|"
+
+
+def split_specs(text: str) -> list[str]:
+    """``"qp_tube(k_w=10,tube=0.9),dls"`` -> ``["qp_tube(k_w=10,tube=0.9)", "dls"]``: split at
+    the commas outside parentheses and brackets (a list of specs as the CLI, the API and a
+    suite file take it); blanks dropped."""
+    out, depth, cur = [], 0, []
+    for ch in text:
+        if ch in "([":
+            depth += 1
+        elif ch in ")]":
+            depth = max(0, depth - 1)
+        if ch == "," and depth == 0:
+            out.append("".join(cur))
+            cur = []
+        else:
+            cur.append(ch)
+    out.append("".join(cur))
+    return [t.strip() for t in out if t.strip()]
+
+
+def expand_sweep(spec: str) -> list[str]:
+    """A spec whose values list alternatives, ``qp_tube(k_w=10|100,tube=0.5|0.9)``, as the
+    specs of every combination in order (the last parameter varying fastest):
+    ``qp_tube(k_w=10,tube=0.5)``, ``qp_tube(k_w=10,tube=0.9)``, ...; any other spec as itself.
+    Malformed text is left to :func:`parse_method_spec` to refuse."""
+    m = _SPEC.match(spec)
+    if not m or not m.group(2) or SWEEP not in m.group(2):
+        return [spec.strip()]
+    name, parts = m.group(1), split_specs(m.group(2))
+    combos: list[list[str]] = [[]]
+    for part in parts:
+        k, eq, v = part.partition("=")
+        alts = [a.strip() for a in v.split(SWEEP)] if eq else [part]
+        if eq and not all(alts):
+            raise InputError(
+                f"malformed sweep '{spec}': '{part}' has an empty alternative "
+                f"(write {k.strip()}=A{SWEEP}B{SWEEP}C)"
+            )
+        combos = [c + [f"{k.strip()}={a}" if eq else a] for c in combos for a in alts]
+    return [f"{name}({','.join(c)})" for c in combos]
+
+
+def method_specs(values: str | list[str] | tuple[str, ...]) -> list[str]:
+    """Method specs as the user gives them — one string or several, comma-separated, sweeps
+    included — as the list of single specs they stand for, duplicates dropped."""
+    items = [values] if isinstance(values, str) else list(values)
+    out: list[str] = []
+    for text in items:
+        for spec in split_specs(text):
+            out += expand_sweep(spec)
+    return list(dict.fromkeys(out))
 
 
 def parse_method_spec(spec: str) -> tuple[str, dict[str, str]]:
@@ -469,10 +523,15 @@ def parse_method_spec(spec: str) -> tuple[str, dict[str, str]]:
     name, body = m.group(1), m.group(2)
     kw: dict[str, str] = {}
     if body and body.strip():
-        for part in body.split(","):
+        for part in split_specs(body):
             if "=" not in part:
                 raise InputError(f"malformed method '{spec}': '{part.strip()}' is not key=value")
             k, v = part.split("=", 1)
+            if SWEEP in v:
+                raise InputError(
+                    f"method '{spec}': '{part.strip()}' is a sweep; give it where a list of "
+                    "methods is taken (--method, methods = [...]), which runs each value"
+                )
             kw[k.strip()] = v.strip()
     return name, kw
 
@@ -491,35 +550,103 @@ def _coerce_text(p: Param, text: str) -> Any:
     return text
 
 
+def param_summary(method: Method) -> str:
+    """``"k (float, default 0.05)"``: the parameters a method accepts, for error messages."""
+    if not method.params:
+        return "none"
+    return ", ".join(f"{p.name} ({p.type}, default {_fmt(p.default)})" for p in method.params)
+
+
 def resolve_method(family: Family, spec: str) -> tuple[Method, dict, str]:
-    """Method object, resolved parameters and the canonical label used in the ``method`` column."""
+    """Method object, resolved parameters and the label of the ``method`` column.
+
+    The spec is resolved in ``family``: two families may hold methods of one name with other
+    parameters (ik_tracking's ``dls`` takes ``k``, ik_targets' takes ``lam``), and every error
+    names the family and the parameters its method accepts. The label states every parameter
+    the spec gives, at its default value too, keys sorted (``qp_tube(k_w=1000)``; a plain name
+    stays plain): a sweep's rows say what they ran. Run folders made before labels stated
+    default values wrote the method without them; :func:`match_label` reads both alike."""
     name, kw = parse_method_spec(spec)
     if name not in family.methods:
         raise InputError(
             unknown_message("method", name, list(family.methods), where=f"family {family.name}")
         )
     method = family.methods[name]
+    where = f"family {family.name}: method {name}"
     known = {p.name: p for p in method.params}
     params = {p.name: p.default for p in method.params}
     given = {}
     for k, text in kw.items():
         if k not in known:
             if not known:
-                raise InputError(f"unknown parameter '{k}' for method {name}; it takes none")
-            raise InputError(unknown_message("parameter", k, list(known), where=f"method {name}"))
+                raise InputError(f"{where}: unknown parameter '{k}'; it takes none")
+            hint = did_you_mean(k, known)
+            raise InputError(
+                f"{where}: unknown parameter '{k}'"
+                + (hint if hint != ";" else ";")
+                + f" accepted: {param_summary(method)}"
+            )
         try:
             v = _coerce_text(known[k], text)
         except ValueError:
             raise InputError(
-                f"method {name}: parameter '{k}' must be {known[k]._describe()}, got {text!r}"
+                f"{where}: parameter '{k}' must be {known[k]._describe()}, got {text!r}"
             ) from None
-        params[k] = known[k].check(v, f"method {name}")
+        params[k] = known[k].check(v, where)
         given[k] = params[k]
     label = name
-    changed = {k: v for k, v in given.items() if v != known[k].default}
-    if changed:
-        label += "(" + ",".join(f"{k}={_fmt(changed[k])}" for k in sorted(changed)) + ")"
+    if given:
+        label += "(" + ",".join(f"{k}={_fmt(given[k])}" for k in sorted(given)) + ")"
     return method, params, label
+
+
+def method_defaults(family: Family) -> dict[str, dict[str, str]]:
+    """Every method's parameter defaults as a label writes them (run.json records them, so
+    that :func:`match_label` can read a run's labels without the family's code)."""
+    return {
+        m.name: {p.name: _fmt(p.default) for p in m.params}
+        for m in family.methods.values()
+        if m.params
+    }
+
+
+def match_label(label: str, defaults: dict[str, dict[str, str]] | None = None) -> str:
+    """The form in which labels of different runs are matched (``compare``, the history):
+    the label with the parameters stated at their default value left out
+    (``qp_tube(k_w=1000)`` -> ``qp_tube`` when 1000 is k_w's default), the rest sorted. Labels
+    of runs made before labels stated default values are already in this form. ``defaults``:
+    :func:`method_defaults` of the family (None or a method it lacks: the label as given)."""
+    try:
+        name, kw = parse_method_spec(label)
+    except InputError:
+        return label
+    dflt = (defaults or {}).get(name, {})
+    kept = {k: v for k, v in kw.items() if dflt.get(k) != v}
+    if not kept:
+        return name
+    return f"{name}(" + ",".join(f"{k}={kept[k]}" for k in sorted(kept)) + ")"
+
+
+def align_labels(base: dict[tuple, Any], new: dict[tuple, Any], defaults: dict) -> dict:
+    """``base`` (case key (family, instance, method, backend, settings) -> anything) with the
+    method of each key that ``new`` lacks renamed to the label of ``new``'s one case that
+    :func:`match_label` reads alike (``qp_tube`` of a run made before labels stated default
+    values -> ``qp_tube(k_w=1000)``), so that two runs match case by case. ``defaults``:
+    family -> :func:`method_defaults` (run.json's ``method_params`` of the newer run)."""
+
+    def canon(k: tuple) -> tuple:
+        return (k[0], k[1], match_label(k[2], defaults.get(k[0])), *k[3:])
+
+    spare: dict[tuple, list[tuple]] = {}
+    for k in new:
+        if k not in base:
+            spare.setdefault(canon(k), []).append(k)
+    out = {}
+    for k, v in base.items():
+        if k not in new and len(spare.get(canon(k), [])) == 1:
+            k = spare.pop(canon(k))[0]
+        out[k] = v
+    return out
 
 
 def _fmt(v: Any) -> str:

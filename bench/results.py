@@ -24,7 +24,15 @@ from typing import Any
 
 import numpy as np
 
-from .registry import COMMON_COLUMNS, ExtraTable, Family, Metric, TrajbenchError, families
+from .registry import (
+    COMMON_COLUMNS,
+    ExtraTable,
+    Family,
+    Metric,
+    TrajbenchError,
+    families,
+    method_defaults,
+)
 
 KEY_COLUMNS = ("family", "instance", "method", "backend", "settings")
 TABLE_KEY = ("run_id", "family", "instance", "method", "backend", "settings", "repeat")
@@ -50,6 +58,8 @@ def describe_family(fam: Family, instances: dict[str, dict]) -> dict[str, Any]:
             for m in fam.metrics
         ],
         "methods": list(fam.methods),
+        # each method's parameter defaults as labels write them (bench.registry.match_label)
+        "method_params": method_defaults(fam),
         "peers": [m.name for m in fam.methods.values() if m.peer],
         "tables": {
             t.name: {
@@ -81,6 +91,8 @@ class FamilyRecord:
     instances: dict[str, dict]
     primary: str = ""
     verdicts: dict[str, str] = field(default_factory=dict)  # "solved"/"meets_task" -> meaning
+    # method -> {parameter: default as a label writes it} ({} in runs made before issue 28)
+    method_params: dict[str, dict[str, str]] = field(default_factory=dict)
 
     def metric(self, name: str) -> Metric | None:
         return next((m for m in self.metrics if m.name == name), None)
@@ -119,6 +131,10 @@ def family_records(meta: dict) -> dict[str, FamilyRecord]:
                 instances=dict(d.get("instances") or {}),
                 primary=str(d.get("primary") or ""),
                 verdicts={str(k): str(v) for k, v in (d.get("verdicts") or {}).items()},
+                method_params={
+                    str(m): {str(k): str(v) for k, v in ps.items()}
+                    for m, ps in (d.get("method_params") or {}).items()
+                },
             )
         except (AttributeError, TypeError, ValueError):
             continue

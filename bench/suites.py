@@ -27,8 +27,13 @@ from .registry import (
     InputError,
     families,
     get_family,
+    match_label,
+    method_defaults,
+    method_specs,
+    param_summary,
     parse_method_spec,
     resolve_method,
+    split_specs,
 )
 from .settings import PRESETS
 
@@ -67,6 +72,27 @@ class Filters:
     settings: list[str] | None = None
     repeat: int | None = None
     timeout: float | None = None
+
+    @classmethod
+    def from_args(cls, a) -> Filters:
+        """The filters of parsed ``run`` / ``nightly`` arguments (attributes ``family``, ...,
+        ``timeout``; a missing one is None): values comma-separated or repeated, commas inside
+        a spec's parentheses kept, ``--method`` sweeps expanded
+        (:func:`bench.registry.method_specs`)."""
+
+        def flat(v):
+            return [t for x in v for t in split_specs(x)] or None if v else None
+
+        m = getattr(a, "method", None)
+        return cls(
+            family=flat(getattr(a, "family", None)),
+            instance=flat(getattr(a, "instance", None)),
+            method=(method_specs(m) or None) if m else None,
+            backend=flat(getattr(a, "backend", None)),
+            settings=flat(getattr(a, "settings", None)),
+            repeat=getattr(a, "repeat", None),
+            timeout=getattr(a, "timeout", None),
+        )
 
     @property
     def selects(self) -> bool:
@@ -229,11 +255,17 @@ def parse_toml_suite(data: dict, where: str) -> Suite:
         if extra:
             raise InputError(f"{w}: " + unknown_message("key", extra[0], case_keys))
         fam = get_family(_req(t, "family", str, w))
+        methods = method_specs(_req(t, "methods", list, w, default=list(fam.methods)))
+        for m in methods:  # each spec in its family, the error naming the table
+            try:
+                resolve_method(fam, m)
+            except InputError as e:
+                raise InputError(f"{w}: {e}") from None
         sels.append(
             Selection(
                 fam.name,
                 _req(t, "instances", list, w),
-                _req(t, "methods", list, w, default=list(fam.methods)),
+                methods,
                 _req(t, "backends", list, w) if "backends" in t else None,
                 _req(t, "settings", list, w, default=settings),
                 _req(t, "repeat", int, w) if "repeat" in t else None,
@@ -291,21 +323,109 @@ def check_filters(flt: Filters, suite: Suite) -> None:
     if flt.method:
         by_fam = {f.name: list(f.methods) for f in fams.values()}
         _check_known(
-            [m.split("(")[0].strip() for m in flt.method],
+            [parse_method_spec(m)[0] for m in flt.method],
             by_fam,
             "method",
             "trajbench list methods",
         )
-        for m in flt.method:  # a spec's parameters are checked too (unknown, ill-typed, malformed)
-            name = parse_method_spec(m)[0]
-            for f in fams.values():
-                if name in f.methods:
-                    resolve_method(f, m)
+        method_filter(flt, suite)  # a spec's parameters, in the families it applies to
     if flt.timeout is not None and not (math.isfinite(flt.timeout) and flt.timeout > 0):
         raise InputError(f"--timeout must be a positive number of seconds, got {flt.timeout}")
 
 
 # ---------------------------------------------------------------- expanding
+
+
+def _filter_families(flt: Filters, suite: Suite) -> tuple[list[Family], str]:
+    """The families a method filter is read in: those ``--family`` names, else those that
+    hold an instance ``--instance`` names, else every family; and how they were chosen
+    ("" for every family)."""
+    fams = families()
+    if flt.family:
+        return [fams[f] for f in flt.family if f in fams], "--family"
+    if flt.instance:
+        by = _instances_by_family(suite)
+        owners = [f for f in fams.values() if set(flt.instance) & set(by.get(f.name, ()))]
+        if owners:
+            return owners, "--instance"
+    return list(fams.values()), ""
+
+
+def method_filter(flt: Filters, suite: Suite) -> dict[str, list[str]]:
+    """Per family, the ``--method`` specs that apply to it. A spec is resolved in each
+    family that holds its method among those the filters name or imply (:func:`_filter_
+    families`): a plain name applies to every one; a spec with parameters to each family whose
+    method takes them — InputError, in one line naming the family and the parameters its
+    method accepts, when one of them does not (ik_targets' ``dls`` takes ``lam``,
+    ik_tracking's ``k``: ``dls(k=0.01)`` needs ``--family ik_tracking`` when both families
+    are in the selection)."""
+    cands, how = _filter_families(flt, suite)
+    out: dict[str, list[str]] = {f.name: [] for f in cands}
+    for spec in flt.method or []:
+        name, kw = parse_method_spec(spec)
+        owners = [f for f in cands if name in f.methods]
+        if not kw:
+            for f in owners:
+                out[f.name].append(spec)
+            continue
+        good, bad = [], []
+        for f in owners:
+            try:
+                resolve_method(f, spec)
+                good.append(f)
+            except InputError as e:
+                bad.append((f, str(e)))
+        if bad:
+            takers = [
+                f.name
+                for f in families().values()
+                if f not in good and name in f.methods and _resolves(f, spec)
+            ]
+            if len(good) + len(bad) > 1:  # several families: say whose spec it is
+                takes = "; ".join(
+                    f"{_of(f.name)} takes {param_summary(f.methods[name])}"
+                    for f in [*good, *(b[0] for b in bad)]
+                )
+                head = (
+                    f"method '{spec}' is ambiguous: "
+                    if good
+                    else f"method '{spec}': no {name} of "
+                    + " or ".join(f.name for f, _ in bad)
+                    + " takes these parameters: "
+                )
+                if good:
+                    head += (
+                        "families "
+                        + " and ".join(f.name for f in [*good, *(b[0] for b in bad)])
+                        + f" each have a method {name}, with other parameters: "
+                    )
+                tail = ""
+                if good:
+                    tail = (
+                        f"; '{spec}' is {' and '.join(_of(f.name) for f in good)}: "
+                        + ("add" if not how else "narrow the selection to")
+                        + " --family "
+                        + ",".join(f.name for f in good)
+                    )
+                raise InputError(head + takes + tail)
+            fix = f" ('{spec}' is {' and '.join(_of(t) for t in takers)}: --family {','.join(takers)})"
+            raise InputError(bad[0][1] + (fix if takers else ""))
+        for f in good:
+            out[f.name].append(spec)
+    return out
+
+
+def _of(name: str) -> str:
+    """The possessive of a family name: ``ik_tracking's``, ``ik_targets'``."""
+    return name + ("'" if name.endswith("s") else "'s")
+
+
+def _resolves(fam: Family, spec: str) -> bool:
+    try:
+        resolve_method(fam, spec)
+    except InputError:
+        return False
+    return True
 
 
 @dataclass(frozen=True)
@@ -321,8 +441,14 @@ class _Pick:
 
 
 def _picks(suite: Suite, flt: Filters) -> list[_Pick]:
-    """The suite's case × repeat list after the filters, by name only (no parameters)."""
+    """The suite's case × repeat list after the filters, by name only (no parameters).
+
+    A ``--method`` spec the suite holds (its label, read by :func:`match_label`) selects the
+    suite's cases of that spec; a plain name, every variant of the method; a spec with
+    parameters the suite does not hold runs that variant where the suite runs its method
+    (instances, backends and settings as the other filters leave them)."""
     all_backends = [b.name for b in bk.backend_table()]
+    per_family = method_filter(flt, suite) if flt.method else {}
     out: list[_Pick] = []
     seen: set = set()
     for sel in suite.selections:
@@ -332,6 +458,14 @@ def _picks(suite: Suite, flt: Filters) -> list[_Pick]:
         for s in sel.settings:
             if s not in PRESETS:
                 raise InputError(unknown_message("settings", s, list(PRESETS)))
+        defaults = method_defaults(fam)
+        wanted = per_family.get(fam.name, [])
+        held = {
+            match_label(resolve_method(fam, m)[2], defaults)
+            for x in suite.selections
+            if x.family == fam.name
+            for m in x.methods
+        }
         for inst in sel.instances:
             if (fam.name, inst) not in suite.user_instances and inst not in fam.instances:
                 mine = list(fam.instances) + [n for f, n in suite.user_instances if f == fam.name]
@@ -342,23 +476,50 @@ def _picks(suite: Suite, flt: Filters) -> list[_Pick]:
                 continue
             for mspec in sel.methods:
                 method, _, label = resolve_method(fam, mspec)
-                if flt.method and not (
-                    mspec in flt.method or method.name in flt.method or label in flt.method
-                ):
-                    continue
-                for b in _backends_for(method, sel.backends, all_backends, flt.backend):
-                    if flt.backend and b not in flt.backend:
-                        continue
-                    for s in sel.settings:
-                        if flt.settings and s not in flt.settings:
+                specs = [mspec]
+                if flt.method:
+                    specs = _variants(fam, mspec, method.name, label, wanted, held, defaults)
+                for spec in specs:
+                    label = match_label(resolve_method(fam, spec)[2], defaults)
+                    for b in _backends_for(method, sel.backends, all_backends, flt.backend):
+                        if flt.backend and b not in flt.backend:
                             continue
-                        n = flt.repeat or sel.repeat or suite.repeat
-                        for r in range(n):
-                            k = (fam.name, inst, label, b, s, r)
-                            if k not in seen:
-                                seen.add(k)
-                                out.append(_Pick(fam.name, inst, mspec, b, s, r))
+                        for s in sel.settings:
+                            if flt.settings and s not in flt.settings:
+                                continue
+                            n = flt.repeat or sel.repeat or suite.repeat
+                            for r in range(n):
+                                k = (fam.name, inst, label, b, s, r)
+                                if k not in seen:
+                                    seen.add(k)
+                                    out.append(_Pick(fam.name, inst, spec, b, s, r))
     return out
+
+
+def _variants(
+    fam: Family,
+    mspec: str,
+    name: str,
+    label: str,
+    wanted: list[str],
+    held: set[str],
+    defaults: dict,
+) -> list[str]:
+    """What the method filter ``wanted`` makes of the suite's spec ``mspec`` (see
+    :func:`_picks`): [] when it leaves it out."""
+    out = []
+    own = match_label(label, defaults)
+    for w in wanted:
+        wname, kw = parse_method_spec(w)
+        if wname != name:
+            continue
+        if not kw:
+            out.append(mspec)
+            continue
+        target = match_label(resolve_method(fam, w)[2], defaults)
+        if target == own or target not in held:
+            out.append(w)  # the user's words: the label states what they asked for
+    return list(dict.fromkeys(out))
 
 
 def _params(fam: Family, inst: str, suite: Suite) -> dict:

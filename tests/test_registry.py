@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from bench.registry import ExtraTable, Family, Method, Metric, Outcome, families
+from bench.registry import ExtraTable, Family, InputError, Method, Metric, Outcome, families
 from bench.results import describe_family, family_records
 
 
@@ -70,3 +70,78 @@ def test_run_json_record_reads_back_as_declared():
         assert rec.tables == fam.tables and rec.report == fam.report
         assert rec.instances == insts
     assert family_records({}) == {} and family_records({"families": {"x": 3}}) == {}
+
+
+# ---------------------------------------------------------------- method specs (issue 28 §1)
+
+
+def test_a_list_of_specs_splits_at_the_commas_outside_parentheses():
+    from bench.registry import method_specs, split_specs
+
+    assert split_specs("qp_tube(k_w=10),qp_tube(k_w=100)") == [
+        "qp_tube(k_w=10)",
+        "qp_tube(k_w=100)",
+    ]
+    assert split_specs(" lm(schedule=chan,k=0.1) , dls,") == ["lm(schedule=chan,k=0.1)", "dls"]
+    assert method_specs(["qp_tube(k_w=10|100,tube=0.5|0.9)", "dls"]) == [
+        "qp_tube(k_w=10,tube=0.5)",
+        "qp_tube(k_w=10,tube=0.9)",
+        "qp_tube(k_w=100,tube=0.5)",
+        "qp_tube(k_w=100,tube=0.9)",
+        "dls",
+    ]
+    with pytest.raises(InputError, match="empty alternative"):
+        method_specs("qp_tube(k_w=10||100)")
+
+
+def test_a_label_states_every_parameter_it_was_given_also_at_its_default():
+    from bench.registry import get_family, resolve_method
+
+    fam = get_family("redundancy")
+    default = next(p.default for p in fam.methods["qp_tube"].params if p.name == "k_w")
+    assert resolve_method(fam, "qp_tube")[2] == "qp_tube"
+    assert resolve_method(fam, f"qp_tube(k_w={default:g})")[2] == f"qp_tube(k_w={default:g})"
+    assert resolve_method(fam, "qp_tube(tube=0.9,k_w=10)")[2] == "qp_tube(k_w=10,tube=0.9)"
+
+
+def test_labels_of_older_runs_match_the_labels_that_state_default_values():
+    from bench.registry import align_labels, get_family, match_label, method_defaults
+
+    d = method_defaults(get_family("redundancy"))
+    assert d["qp_tube"]["k_w"] == "1000"
+    assert match_label("qp_tube(k_w=1000)", d) == "qp_tube"
+    assert match_label("qp_tube(k_w=1000,tube=0.9)", d) == "qp_tube(tube=0.9)"
+    assert match_label("qp_tube(k_w=10)", d) == "qp_tube(k_w=10)"
+    old = {
+        ("redundancy", "i", "qp_tube", "b", "default"): 1,
+        ("redundancy", "i", "pinv", "b", "default"): 2,
+    }
+    new = {
+        ("redundancy", "i", "qp_tube(k_w=1000)", "b", "default"): 3,
+        ("redundancy", "i", "pinv", "b", "default"): 4,
+    }
+    assert set(align_labels(old, new, {"redundancy": d})) == set(new)
+    # without the defaults (a run.json of before), nothing is renamed
+    assert set(align_labels(old, new, {})) == set(old)
+
+
+@pytest.mark.parametrize(
+    ("family", "spec", "ok"),
+    [("ik_tracking", "dls(k=0.01)", True), ("ik_targets", "dls(lam=0.1)", True),
+     ("ik_targets", "dls(k=0.01)", False), ("ik_tracking", "dls(lam=0.1)", False)],
+)  # fmt: skip
+def test_a_spec_is_resolved_in_its_family_and_an_error_names_that_family_s_parameters(
+    family, spec, ok
+):
+    from bench.registry import get_family, resolve_method
+
+    fam = get_family(family)
+    if ok:
+        assert resolve_method(fam, spec)[2] == spec
+        return
+    with pytest.raises(InputError) as e:
+        resolve_method(fam, spec)
+    msg = str(e.value)
+    own = [p.name for p in fam.methods["dls"].params]
+    assert msg.startswith(f"family {family}: method dls: unknown parameter")
+    assert all(f"{p} (float" in msg for p in own), msg
