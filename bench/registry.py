@@ -49,6 +49,11 @@ import numpy as np
 from .names import did_you_mean, unknown_message
 
 STATUSES = ("ok", "failed", "infeasible", "timeout", "crash", "error", "skipped")
+#: The words a family's ``evaluate`` puts in the message of an ``infeasible`` case whose
+#: instance the suite itself proves infeasible (min_time: end points that cannot be held at
+#: rest): there "infeasible" is the correct answer, and the run's summary says so
+#: (bench/progress.py).
+PROVEN_INFEASIBLE = "instance infeasible: "
 COMMON_COLUMNS = (
     "run_id",
     "family",

@@ -309,19 +309,19 @@ def _read_meta(run_dir: Path) -> dict:
 
 
 def summary_lines(run_dir: Path) -> list[str]:
-    """One line per family CSV of the run folder: rows, successes and the status counts."""
-    import pandas as pd
+    """One line per family CSV of the run folder: its case × repeat runs, how many the suite
+    judged ``solved`` and ``meets_task``, and the statuses (bench/progress.py ``Counts``: an
+    "infeasible" answer on an instance the suite proves infeasible is counted as correct)."""
+    import csv
+
+    from .progress import count_rows
 
     lines = []
     for fam in sorted(families()):
         p = Path(run_dir) / f"{fam}.csv"
         if not p.exists():
             continue
-        df = pd.read_csv(p)
-        counts = df["status"].value_counts().to_dict()
-        ok = int(df["success"].astype(str).eq("True").sum())
-        lines.append(
-            f"{fam:12s} {len(df):5d} rows, {ok} successful; status "
-            + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
-        )
+        with p.open(newline="") as f:
+            c = count_rows(csv.DictReader(f))
+        lines.append(f"{fam:12s} {c.line()}")
     return lines + [f"results in {run_dir}"]
