@@ -1,6 +1,6 @@
 """Reading a run folder and aggregating timings (docs/references.md, "Benchmark methodology").
 
-- shifted geometric mean: ``sgm = exp(mean ln(t_i + sh)) - sh``, the shift ``sh`` in seconds;
+- shifted geometric mean (sgm): ``sgm = exp(mean ln(t_i + sh)) - sh``, the shift ``sh`` in seconds;
   the report's own sgm runs over the problems a solver solved (failure counts shown beside
   it), with ``sh`` of the order of the family's typical solve time; qpbenchmark's, with
   ``sh = 10 s`` and every unsolved problem charged the run's time limit, is shown as a ratio
@@ -182,6 +182,21 @@ def fmt_time(s) -> str:
     if a < 1:
         return f"{s * 1e3:.3g} ms"
     return f"{s:.3g} s"
+
+
+def fmt_ratio(r, what: str = "") -> str:
+    """A time ratio (other ÷ reference) as a reader says it: ``×40 slower``, ``×2.5 faster``,
+    ``as fast`` (within 0.5 %); ``what`` names the reference (``"than pink"``)."""
+    try:
+        r = float(r)
+    except (TypeError, ValueError):
+        return "–"
+    if not np.isfinite(r) or r <= 0:
+        return "–"
+    tail = f" {what}" if what else ""
+    if abs(r - 1.0) < 5e-3:
+        return "as fast" + (f" as {what.removeprefix('than ')}" if what else "")
+    return f"×{r:.3g} slower{tail}" if r > 1 else f"×{1 / r:.3g} faster{tail}"
 
 
 def fmt_num(v, digits: int = 3) -> str:

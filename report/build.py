@@ -27,6 +27,7 @@ from bench.results import FamilyRecord
 from . import figures
 from .aggregate import Run, fmt_time, load_run
 from .comparisons import (
+    MIN_TIMING_REPEATS,
     VERDICT_NOTE,
     Pick,
     algorithm_blocks,
@@ -41,6 +42,17 @@ from .section import SectionContext
 from .tables import failures, generic_quality, status_counts, summary
 
 ExtraSection = tuple  # (title, markdown, [png paths])
+#: the report's words and abbreviations, spelled out once at the top of the overview
+GLOSSARY = (
+    "**Words and abbreviations.** A *case* is an instance × method × backend × settings; a "
+    "*run* is one repeat of a case; a *problem* is what a comparison counts — an instance, or "
+    "one IK target where a family times each target. sgm = shifted geometric mean, "
+    "exp(mean ln(t + sh)) − sh with shift sh; T = the run's time limit per run; RSS = "
+    "resident set size (memory); QP = quadratic program; NLP = nonlinear program; SOCP = "
+    "second-order cone program; LS = least squares; DLS = damped least squares; IK = inverse "
+    "kinematics; FK = forward kinematics; KKT = the Karush–Kuhn–Tucker optimality conditions; "
+    "RMS = root mean square; ×N slower / faster = a time ratio to the row compared with."
+)
 
 
 def _gib(b) -> str:
@@ -141,6 +153,7 @@ def overview(run: Run, picks: dict[str, tuple[list[Pick], list[Pick]]]) -> Secti
     sec = Section("Overview", level=2)
     if not picks:
         return sec.add(Para("This run has no result rows yet."))
+    sec.add(Para(GLOSSARY))
     rows_s = [p.row() for s, _ in picks.values() for p in s]
     rows_a = [p.row() for _, a in picks.values() for p in a]
     counts = [
@@ -154,18 +167,18 @@ def overview(run: Run, picks: dict[str, tuple[list[Pick], list[Pick]]]) -> Secti
                 "family",
                 "cases",
                 "runs",
-                "solved",
-                "meets task",
-                "success",
-                "skipped",
+                "runs solved",
+                "runs meeting the task",
+                "runs successful",
+                "runs skipped",
                 "primary metric",
             ],
             counts,
-            "Per family: cases (instance × method × backend × settings), case × repeat runs, "
-            "and how many runs the suite judged `solved` (the method solved the problem it "
-            "poses), `meets_task` (the answer meets the instance's tolerance) and `success` "
-            "(both); the primary quality metric each family ranks its algorithms by. Verdicts: "
-            "`solved`, `meets_task`, `success`.",
+            "Per family: cases (instance × method × backend × settings), runs (case × "
+            "repeat), and how many runs the suite judged `solved` (the method solved the "
+            "problem it poses), `meets_task` (the answer meets the instance's tolerance) and "
+            "`success` (both) — every count here counts runs; the primary quality metric each "
+            "family ranks its algorithms by. Verdicts: `solved`, `meets_task`, `success`.",
             align=["l", "r", "r", "r", "r", "r", "r", "l"],
         )
     )
@@ -176,21 +189,25 @@ def overview(run: Run, picks: dict[str, tuple[list[Pick], list[Pick]]]) -> Secti
                     "family",
                     "method",
                     "best backend",
-                    "its verdict",
-                    "sgm solve time, solved",
-                    "median, solved",
+                    "problems solved",
+                    "sgm of solve time over solved",
+                    "median over solved",
                     "runner-up",
-                    "its verdict",
-                    "runner-up ÷ best",
+                    "problems solved",
+                    "runner-up against the best",
                 ],
                 rows_s,
                 "Best solver per method (the qpbenchmark question: one method, several "
                 "backends): the backend qpbenchmark's ranking puts first — most problems "
-                "solved, then its shifted geometric mean of solve time — with the problems it "
-                "solved (failures counted, never charged into the time shown), the sgm and "
-                "median over those, and the runner-up with its time ratio on the problems both "
-                "solved (details in each family's *Solvers* section). A method none of whose "
-                'backends solved any problem gets no best backend ("none"). '
+                "solved, then its shifted geometric mean (sgm) of solve time — with the "
+                "problems it solved, counted in the family's problems (instances, or IK "
+                "targets where the family times each target; failures counted, never charged "
+                "into the time shown), the sgm and median over those, and the runner-up with "
+                "its time on the problems both solved (×N slower or faster; details in each "
+                "family's *Solvers* section). Where a case ran fewer than "
+                f"{MIN_TIMING_REPEATS} repeats the backends are ranked by the problems solved "
+                'alone and a tie is said ("tied with"); the time is then shown, not ranked. '
+                'A method none of whose backends solved any problem gets no best backend ("none"). '
                 + VERDICT_NOTE["solved"],
                 align=["l", "l", "l", "r", "r", "r", "l", "r", "r"],
             )
@@ -207,17 +224,23 @@ def overview(run: Run, picks: dict[str, tuple[list[Pick], list[Pick]]]) -> Secti
                     "median solve time",
                     "runner-up",
                     "its verdict",
-                    "runner-up vs best",
+                    "runner-up against the best",
                 ],
                 rows_a,
                 "Best algorithm per instance (the question of the course notes: different "
                 "methods, one instance): each method on its best backend, ranked by the share "
-                "of repeats that meet the task, then the family's primary quality metric, then "
-                "median solve time; the runner-up with its time ratio and primary metric "
-                "(details in each family's *Algorithms* section). Only a method that meets the "
-                "task in most repeats, with an answer of its own (not a start it returned "
-                "unimproved) and its primary metric measured, is named best; otherwise the row "
-                'says "none" and names the closest. ' + VERDICT_NOTE["meets_task"],
+                "of repeats that meet the task, then the family's primary quality metric in "
+                "bands of the family's tolerance (two methods within it are tied on quality), "
+                f"then — within a band, where every case ran ≥ {MIN_TIMING_REPEATS} repeats — "
+                "median solve time; the runner-up with its time (×N slower or faster) and "
+                "primary metric (details in each family's *Algorithms* section). Tied methods "
+                'on fewer repeats share the first place ("tied with"), their times shown, '
+                "not ranked. Only a method at rank 1 that meets the task in most repeats, with "
+                "an answer of its own (not a start it returned unimproved) and its primary "
+                'metric measured, is named best; otherwise the row says "none" and names the '
+                "closest with the reason it misses the task (from its message); on an instance "
+                "the suite proves infeasible, an infeasible answer is the correct one. "
+                + VERDICT_NOTE["meets_task"],
                 align=["l", "l", "l", "r", "r", "r", "l", "r", "l"],
             )
         )

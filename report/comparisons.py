@@ -19,6 +19,7 @@ the rest (report/figures.py).
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,12 +27,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bench.registry import PROVEN_INFEASIBLE
 from bench.results import FamilyRecord
 
 from .aggregate import (
     KEY,
     QPBENCH_SHIFT_S,
     fmt_num,
+    fmt_ratio,
     fmt_time,
     is_peer,
     method_label,
@@ -45,6 +48,10 @@ from .figures import performance_profile
 from .tables import metric_column
 
 MIN_PROBLEMS = 3  # fewer problems: a table, never a profile
+#: a timing verdict (a ranking by time, a "faster" pick) needs every compared case measured in
+#: at least this many repeats; a table on fewer says so and ranks by quality alone (its time
+#: is shown, not ranked): one repeat is one draw of a shared machine's noise (issue 28 §5)
+MIN_TIMING_REPEATS = 3
 MAX_PROFILES = 3  # profiles per comparison (the largest shared problem sets)
 
 #: how every caption names the verdict it uses
@@ -64,10 +71,22 @@ class Problems:
     """Per (method, backend, settings, problem): ``ok`` (the verdict held in most repeats) and
     ``t`` (median solve time over repeats, s); ``unit`` and ``how`` for captions."""
 
-    table: pd.DataFrame  # columns method, backend, settings, instance, problem, ok, t
+    table: pd.DataFrame  # columns method, backend, settings, instance, problem, ok, t, n
     unit: str
     how: str
     verdict: str  # the VERDICT_NOTE key that applies
+    item: str = "problem"  # what one problem is, in words: "instance", "target"
+
+    def items(self, n: int) -> str:
+        """``"100 targets"``, ``"1 instance"``: a count of problems with its unit."""
+        return f"{n} {self.item}{'s' * (n != 1)}"
+
+    @property
+    def repeats(self) -> int:
+        """The fewest repeats behind a problem's time (1 when the table does not say)."""
+        if "n" not in self.table or not len(self.table):
+            return 1
+        return int(self.table["n"].min())
 
 
 def item_table(record: FamilyRecord, extra: dict[str, pd.DataFrame]):
@@ -101,20 +120,20 @@ def problems(
             problem=d["instance"].astype(str) + "#" + d[decl.problem].astype(str),
         )
         g = d.groupby(["method", "backend", "settings", "instance", "problem"], sort=False)
-        tab = g.agg(ok=("_ok", "mean"), t=("_t", "median")).reset_index()
+        tab = g.agg(ok=("_ok", "mean"), t=("_t", "median"), n=("_ok", "size")).reset_index()
         tab["ok"] = tab["ok"] >= 0.5
         how = (
             f"problem = instance × {decl.problem} (from `{decl.name}.csv`), time `{decl.time}` "
             f"per {decl.problem}, median over repeats"
         )
-        return Problems(tab, f"instance × {decl.problem}", how, "reached")
+        return Problems(tab, f"instance × {decl.problem}", how, "reached", decl.problem)
     d = ran.assign(_ok=ran[verdict].astype(float), _t=pd.to_numeric(ran["solve_time_s"]))
     g = d.groupby(KEY, sort=False)
-    tab = g.agg(ok=("_ok", "mean"), t=("_t", "median")).reset_index()
+    tab = g.agg(ok=("_ok", "mean"), t=("_t", "median"), n=("_ok", "size")).reset_index()
     tab["ok"] = tab["ok"] >= 0.5
     tab["problem"] = tab["instance"]
     how = "problem = instance, `solve_time_s` median over repeats, the verdict in most repeats"
-    return Problems(tab, "instance", how, verdict)
+    return Problems(tab, "instance", how, verdict, "instance")
 
 
 def shared_sets(ran: dict[str, set], max_sets: int = MAX_PROFILES) -> list[tuple[list, list]]:
@@ -215,6 +234,8 @@ class SolverRow:
     sgm: float  # over the solved problems (shift ``shift``)
     qpb: float  # qpbenchmark's sgm (unsolved charged the time limit, shift 10 s)
     median: float  # median time over the solved problems
+    repeats: int = 1  # the fewest repeats behind one of its problems' times
+    rank: int = 0  # 1 = best; tied rows share a rank (a ranking by solved count alone)
 
 
 @dataclass
@@ -226,12 +247,19 @@ class SolverGroup:
     problems: list[str]
     rows: list[SolverRow]
     table: pd.DataFrame  # the Problems rows of these backends on these problems
+    timed: bool = True  # every backend measured in MIN_TIMING_REPEATS repeats: ranked by time
+
+    @property
+    def repeats(self) -> int:
+        return min((r.repeats for r in self.rows), default=1)
 
 
 def solver_ranking(P: Problems, limit: float) -> dict[tuple[str, str], list[SolverGroup]]:
     """Per (method, settings) that ran on several backends: one group per set of backends that
     share their problems (:func:`shared_sets`), each ranked as qpbenchmark ranks (its sgm with
-    every unsolved problem charged ``limit``: most problems solved first, then time)."""
+    every unsolved problem charged ``limit``: most problems solved first, then time) when
+    every backend's times come from at least :data:`MIN_TIMING_REPEATS` repeats; from fewer,
+    by the problems solved alone (equal counts tie, listed by their sgm)."""
     tab = P.table
     shift = nice_shift(tab.loc[tab["ok"], "t"])
     out: dict[tuple[str, str], list[SolverGroup]] = {}
@@ -256,12 +284,36 @@ def solver_ranking(P: Problems, limit: float) -> dict[tuple[str, str], list[Solv
                         sgm(tt[ok], shift),
                         sgm_charged(tt, ok, limit),
                         float(np.median(tt[ok])) if ok.any() else math.nan,
+                        int(h["n"].min()) if "n" in h else 1,
                     )
                 )
-            rows.sort(key=lambda r: (_nan_last(r.qpb), -r.solved, _nan_last(r.sgm), r.backend))
-            groups.append(SolverGroup(m, s, probs, rows, sub))
+            timed = all(r.repeats >= MIN_TIMING_REPEATS for r in rows)
+            if timed:
+                rows.sort(key=lambda r: (_nan_last(r.qpb), -r.solved, _nan_last(r.sgm), r.backend))
+                for i, r in enumerate(rows):
+                    r.rank = i + 1
+            else:
+                rows.sort(key=lambda r: (-r.solved, _nan_last(r.sgm), r.backend))
+                for i, r in enumerate(rows):
+                    r.rank = rows[i - 1].rank if i and r.solved == rows[i - 1].solved else i + 1
+            groups.append(SolverGroup(m, s, probs, rows, sub, timed))
         out[(m, s)] = groups
     return out
+
+
+def rank_text(rank: int, tied: bool) -> str:
+    """``"2"``, ``"2="`` (tied with another row), ``"–"`` (unranked)."""
+    return "–" if rank <= 0 else f"{rank}=" if tied else str(rank)
+
+
+def timing_caveat(repeats: int, short: bool = False) -> str:
+    """What a table or pick built on too few repeats says of its times ("" when enough)."""
+    if repeats >= MIN_TIMING_REPEATS:
+        return ""
+    n = f"{repeats} repeat{'s' * (repeats != 1)}"
+    if short:
+        return f"{n}: time not ranked"
+    return f"{n} per case, fewer than the {MIN_TIMING_REPEATS} a timing verdict needs: not ranked by time"
 
 
 def _nan_last(v: float) -> float:
@@ -318,51 +370,69 @@ def solver_blocks(
         for j, grp in enumerate(groups):
             rows = grp.rows
             best_qpb = min((r.qpb for r in rows if np.isfinite(r.qpb)), default=math.nan)
+            ranks = Counter(r.rank for r in rows)
             body = [
                 [
+                    rank_text(r.rank, ranks[r.rank] > 1),
                     r.backend,
                     str(r.problems),
                     str(r.solved),
                     str(r.problems - r.solved),
                     fmt_time(r.sgm),
                     fmt_time(r.median),
-                    f"{r.qpb / best_qpb:.3g}" if np.isfinite(r.qpb) and best_qpb > 0 else "–",
+                    (
+                        "best"
+                        if r.qpb == best_qpb
+                        else fmt_ratio(r.qpb / best_qpb)
+                        if np.isfinite(r.qpb) and best_qpb > 0
+                        else "–"
+                    ),
                 ]
                 for r in rows
             ]
+            n = len(grp.problems)
             scope = (
-                f"all {len(rows)} of its backends on the {len(grp.problems)} problems they share"
+                f"all {len(rows)} of its backends on the {P.items(n)} they share"
                 if len(rows) == len(all_backends) or len(groups) == 1
-                else f"the {len(rows)} backends that ran on the same {len(grp.problems)} "
-                f"problems ({', '.join(grp.problems[:6])}{', …' if len(grp.problems) > 6 else ''})"
+                else f"the {len(rows)} backends that ran on the same {P.items(n)} "
+                f"({', '.join(grp.problems[:6])}{', …' if n > 6 else ''})"
+            )
+            how_ranked = (
+                "ranked as qpbenchmark ranks them: by its shifted geometric mean (sgm) of "
+                f"solve time with shift {QPBENCH_SHIFT_S:g} s and every problem not solved "
+                f"charged {limit_text} (last column, against the best: most problems solved "
+                "first, then time)"
+                if grp.timed
+                else f"ranked by the problems solved alone ({timing_caveat(grp.repeats)}; "
+                "equal counts share a rank, shown n=, listed by their sgm); the last column "
+                "is qpbenchmark's sgm for information"
             )
             out.append(
                 Table(
                     [
+                        "rank",
                         "backend",
-                        "problems",
+                        f"problems ({P.item}s)",
                         "solved",
                         "not solved",
-                        f"sgm solve time, solved (sh {fmt_time(shift)})",
-                        "median, solved",
-                        "qpbenchmark sgm ×best",
+                        f"sgm of solve time over solved, shift {fmt_time(shift)}",
+                        "median over solved",
+                        f"qpbenchmark sgm (shift {QPBENCH_SHIFT_S:g} s, unsolved = T) vs best",
                     ],
                     body,
-                    f"Solvers of {what}: {scope} ({P.unit}), ranked as qpbenchmark ranks "
-                    f"them — by its shifted geometric mean of solve time with shift "
-                    f"{QPBENCH_SHIFT_S:g} s and every problem not solved charged {limit_text} "
-                    f"(last column, ÷ the best: most problems solved first, then time). "
+                    f"Solvers of {what}: {scope} (one problem = {P.unit}), {how_ranked}. "
                     f"qpbenchmark charges the time limit to every problem a solver fails to "
                     f"solve — no success status, or a solution outside the tolerance; here a "
                     f"problem is charged when it is not `solved` (the residuals at the "
                     f"tolerance and the reference check, whatever the solver's flag). The "
-                    f"sgm beside the counts runs over the problems each backend solved, "
-                    f"sh = {fmt_time(shift)}, nothing charged; {P.how}. "
-                    f"{VERDICT_NOTE[P.verdict]}",
-                    align=["l", "r", "r", "r", "r", "r", "r"],
+                    f"shifted geometric mean beside the counts, sgm = exp(mean ln(t + sh)) − sh, "
+                    f"runs over the problems each backend solved with shift sh = "
+                    f"{fmt_time(shift)} (of the order of the typical time), nothing charged; "
+                    f"{P.how}; repeats per case: {grp.repeats}. {VERDICT_NOTE[P.verdict]}",
+                    align=["r", "l", "r", "r", "r", "r", "r", "r"],
                 )
             )
-            sub = Problems(grp.table, P.unit, P.how, P.verdict)
+            sub = Problems(grp.table, P.unit, P.how, P.verdict, P.item)
             figs, notes = profile_figures(
                 sub,
                 lambda k: k[1],
@@ -385,13 +455,34 @@ def _safe(s: str) -> str:
 
 
 def _primary_key(value: float, direction: str) -> float:
-    """Sort key of a primary-metric value: to three significant digits (as the tables show
-    it; differences below that are a solver's accuracy, not the answer's quality), the
-    better first."""
+    """Sort key of a primary-metric value when a method's backends are compared: to three
+    significant digits (as the tables show it; differences below that are a solver's
+    accuracy, not the answer's quality), the better first."""
     if not np.isfinite(value):
         return math.inf
     v = float(f"{value:.3g}")
     return -v if direction == "higher" else v
+
+
+def _quality_key(value: float, direction: str) -> float:
+    """Sort key of a primary-metric value, the better first (unmeasured last)."""
+    if not np.isfinite(value):
+        return math.inf
+    return -float(value) if direction == "higher" else float(value)
+
+
+def _tied(a: float, b: float, tol: tuple[float, float]) -> bool:
+    """Are two primary-metric values equal within the family's tolerance ``(rel, abs)``
+    (``|a − b| ≤ abs + rel·|a|``, ``a`` the band's best: what compare lets a metric move)?
+    Without a tolerance, equal to three significant digits, as the tables print them. Two
+    unmeasured values tie with each other."""
+    fa, fb = np.isfinite(a), np.isfinite(b)
+    if not (fa and fb):
+        return not (fa or fb)
+    rel, ab = tol
+    if rel == 0 and ab == 0:
+        return float(f"{a:.3g}") == float(f"{b:.3g}")
+    return abs(a - b) <= ab + rel * abs(a)
 
 
 #: a metric column a family may write for methods that start from another method's answer and
@@ -413,18 +504,51 @@ def _own_share(col: pd.Series) -> pd.Series:
     return v.fillna(1.0)
 
 
+def miss_reason(messages: pd.Series, meets: pd.Series) -> str:
+    """Why a case misses its task, in the table (issue 28 §4): the first clause of the message
+    of its first repeat that misses (a "not solved: ..." clause, which is about the other
+    verdict, skipped), at most 90 characters; "" when every repeat meets the task."""
+    for msg, ok in zip(messages, meets):
+        if ok:
+            continue
+        clauses = [c.strip() for c in str(msg if isinstance(msg, str) else "").split(";")]
+        clauses = [c for c in clauses if c and not c.startswith("not solved")]
+        proof = [c for c in clauses if c.startswith(PROVEN_INFEASIBLE)]
+        if proof:  # the suite's own proof first: the method's words are then secondary
+            clauses = proof
+        if clauses:
+            c = clauses[0].removeprefix("task not met: ")
+            return c if len(c) <= 90 else c[:89] + "…"
+        return "the answer misses the instance's tolerance"
+    return ""
+
+
+def primary_tolerance(record: FamilyRecord) -> tuple[float, float]:
+    """The family's tolerance of its primary metric (rel, abs) as run.json records it (the
+    one compare applies; (0, 0) when none is recorded)."""
+    m = record.metric(record.primary) if record.primary else None
+    return tuple(m.tolerance) if m is not None and m.tolerance else (0.0, 0.0)
+
+
 def algorithm_ranking(df: pd.DataFrame, record: FamilyRecord) -> pd.DataFrame:
-    """Per instance × method, its best backend × settings on that instance — most repeats
-    meeting the task, then most ``solved`` (a backend that did not solve the method's problem
-    does not stand for it), then most answers of its own (``improved``), then the primary
-    metric, then median solve time — and the methods ranked within the instance by
-    ``meets_task`` (share of repeats), then the share of answers that are the method's own (a
-    method that returned its start is not credited with the start's result), then the primary
-    metric (its direction, to three significant digits), then median solve time. Columns:
-    instance, method, backend, settings, meets, solved, own, primary, t, rank."""
+    """Per instance × method label, its best backend × settings on that instance — most
+    repeats meeting the task, then most ``solved`` (a backend that did not solve the method's
+    problem does not stand for it), then most answers of its own (``improved``), then the
+    primary metric, then median solve time — and the rows ranked within the instance.
+
+    One row per method *label*, so that two variants of one method (its default and a tuned
+    point) rank side by side. The ranking: by the share of repeats that meet the task, then
+    answers of the method's own first (a method that returned its start is not credited with
+    the start's result), then the primary metric in bands of the family's tolerance
+    (:func:`_tied` with the band's best): rows of one band are tied on quality and ranked by
+    median solve time when every case of the instance ran :data:`MIN_TIMING_REPEATS` repeats
+    or more; with fewer they share a rank. A row none of whose repeats meets the task gets no
+    rank (0). Columns: instance, method, backend, settings, meets, solved, own, primary, t,
+    n (repeats), why (the reason it misses the task), band, timed, rank, tied."""
     ran = df[df["status"] != "skipped"]
     prim = record.primary if record.primary in ran else ""
     direction = record.metric(prim).direction if prim else ""
+    tol = primary_tolerance(record) if prim else (0.0, 0.0)
     agg = {
         "meets": ("meets_task", "mean"),
         "solved": ("solved", "mean"),
@@ -441,20 +565,69 @@ def algorithm_ranking(df: pd.DataFrame, record: FamilyRecord) -> pd.DataFrame:
         d = d.assign(_p=pd.to_numeric(d[prim], errors="coerce"))
         agg["primary"] = ("_p", "median")
     c = d.groupby(KEY, sort=False).agg(**agg).reset_index()
+    msg = d["message"] if "message" in d else pd.Series("", index=d.index)
+    why = {
+        k: miss_reason(msg.loc[g.index], g["meets_task"] >= 0.5)
+        for k, g in d.groupby(KEY, sort=False)
+    }
+    c["why"] = [why.get(tuple(r)) or "" for r in c[KEY].itertuples(index=False)]
     if not prim:
         c["primary"] = np.nan
     c["_pick"] = [
         (-mt, -sv, -ow, _primary_key(p, direction), _nan_last(t))
         for mt, sv, ow, p, t in zip(c["meets"], c["solved"], c["own"], c["primary"], c["t"])
     ]
-    c["_key"] = [
-        (-mt, -(ow >= 0.5), _primary_key(p, direction), _nan_last(t))
-        for mt, ow, p, t in zip(c["meets"], c["own"], c["primary"], c["t"])
-    ]
     best = c.sort_values("_pick", kind="stable").groupby(["instance", "method"], sort=False).head(1)
-    best = best.sort_values(["instance", "_key"], kind="stable").drop(columns="_pick")
-    best["rank"] = best.groupby("instance").cumcount() + 1
-    return best.drop(columns="_key").reset_index(drop=True)
+    best = best.drop(columns="_pick")
+    out = [_rank_instance(g, direction, tol) for _, g in best.groupby("instance", sort=False)]
+    if not out:
+        return best.assign(band=[], timed=[], rank=[], tied=[])
+    return pd.concat(out, ignore_index=True)
+
+
+def _rank_instance(g: pd.DataFrame, direction: str, tol: tuple[float, float]) -> pd.DataFrame:
+    """One instance's rows of :func:`algorithm_ranking`, ordered and ranked (see there)."""
+    g = g.assign(
+        _tier=[(-mt, -(ow >= 0.5)) for mt, ow in zip(g["meets"], g["own"])],
+        _q=[_quality_key(p, direction) for p in g["primary"]],
+        _t=[_nan_last(t) for t in g["t"]],
+    )
+    g = g.sort_values(["_tier", "_q", "_t"], kind="stable")
+    bands, band, leader, tier = [], -1, None, None
+    for tr, p in zip(g["_tier"], g["primary"]):
+        if tr != tier or leader is None or not _tied(leader, p, tol):
+            band, leader, tier = band + 1, p, tr
+        bands.append(band)
+    timed = bool(len(g)) and int(g["n"].min()) >= MIN_TIMING_REPEATS
+    g = g.assign(band=bands, timed=timed)
+    # within a band by time (a ranking by it only when timed; else the rank is shared)
+    g = g.sort_values(["band", "_t", "_q"], kind="stable")
+    ranked = (g["meets"] > 0).to_numpy()
+    ranks, seen = [], 0
+    prev_band = None
+    for ok, b in zip(ranked, g["band"]):
+        if not ok:
+            ranks.append(0)
+            continue
+        seen += 1
+        ranks.append(ranks[-1] if (not timed and b == prev_band and ranks and ranks[-1]) else seen)
+        prev_band = b
+    g = g.assign(rank=ranks)
+    members = g[g["rank"] > 0].groupby("band")["rank"].transform("size")
+    g["tied"] = False
+    g.loc[members.index, "tied"] = members > 1
+    return g.drop(columns=["_tier", "_q", "_t"])
+
+
+def crownable(r, prim) -> bool:
+    """May this ranking row (algorithm_ranking) be named the best algorithm — in bold in the
+    Algorithms table, in the overview? Only at rank 1, meeting the task in most repeats, with
+    an answer of its own (not a start it failed to improve), and — where the family declares
+    a primary metric — that metric measured."""
+    rank = r["rank"] if isinstance(r, pd.Series) else r.rank  # Series.rank is a method
+    if rank != 1 or r.meets < 0.5 or r.own < 0.5:
+        return False
+    return not prim or bool(np.isfinite(r.primary))
 
 
 def algorithm_blocks(
@@ -481,20 +654,43 @@ def algorithm_blocks(
         body.append(
             [
                 r.instance,
-                str(r.rank),
-                f"**{name}**" if r.rank == 1 else name,
+                rank_text(r.rank, r.tied and not r.timed),
+                f"**{name}**" if crownable(r, prim) else name,
                 r.backend + (f" · {r.settings}" if multi_settings else ""),
                 f"{100 * r.meets:.0f} %",
                 f"{100 * r.solved:.0f} %",
                 fmt(r.primary) if prim else "–",
                 fmt_time(r.t),
+                str(int(r.n)),
+                r.why or "–",
             ]
         )
+    rel, ab = primary_tolerance(record)
     pdoc = (
         f"the family's primary quality metric `{prim.name}` ({prim.caption}, "
-        f"{'higher' if prim.direction == 'higher' else 'lower'} is better)"
+        f"{'higher' if prim.direction == 'higher' else 'lower'} is better) in tie bands of the "
+        f"family's tolerance (two values within {fmt_num(ab)}"
+        + (f" + {100 * rel:g} % of the band's best" if rel else "")
+        + " of the band's best are tied on quality: the tolerance compare applies to it)"
         if prim
         else "no primary metric (the family declares none)"
+    )
+    untimed = sorted({i for i, t in zip(rank["instance"], rank["timed"]) if not t})
+    timing = (
+        "methods tied on quality are ranked by median solve time (every case of the instance "
+        f"ran ≥ {MIN_TIMING_REPEATS} repeats)"
+        if not untimed
+        else (
+            f"methods tied on quality are ranked by median solve time where every case of the "
+            f"instance ran ≥ {MIN_TIMING_REPEATS} repeats; on "
+            + (
+                "every instance of this table"
+                if len(untimed) == rank["instance"].nunique()
+                else ", ".join(untimed)
+            )
+            + " fewer ran (column repeats), so they are ranked by quality only and tied "
+            "methods share a rank (shown n=) — their times are shown, not ranked"
+        )
     )
     out: list = [
         Table(
@@ -507,18 +703,22 @@ def algorithm_blocks(
                 "solved",
                 head,
                 "median solve time",
+                "repeats",
+                "why it misses the task",
             ],
             body,
-            f"Algorithms per instance: each method on its best backend × settings on that "
-            f"instance (most repeats meeting the task, then most `solved`, then the primary "
-            f"metric, then time), ranked by the share of repeats that meet the task, then "
-            f"{pdoc} (to three significant digits), then median solve time; the best in bold "
-            f"(its verdict `solved` beside, for information). A method that returned its "
-            f"start's answer unimproved in most repeats (column `{IMPROVED}` false: its start "
-            f"is another method's result, e.g. the least-squares design of synthesis' NLPs) is "
-            f"marked so and ranked after the methods whose answer is their own. "
-            f"{VERDICT_NOTE['meets_task']}",
-            align=["l", "r", "l", "l", "r", "r", "r", "r"],
+            f"Algorithms per instance: each method (each label, so a method's variants rank "
+            f"apart) on its best backend × settings on that instance (most repeats meeting the "
+            f"task, then most `solved`, then the primary metric, then time), ranked by the share "
+            f"of repeats that meet the task, then {pdoc}; {timing}. A method no repeat of which "
+            f"meets the task gets no rank (–); rank 1 is in bold only when it meets the task in "
+            f"most repeats with an answer of its own. Its verdict `solved` is beside, for "
+            f"information; the last column gives the reason from the run's message where a "
+            f"repeat misses the task. A method that returned its start's answer unimproved in "
+            f"most repeats (column `{IMPROVED}` false: its start is another method's result, "
+            f"e.g. the least-squares design of synthesis' NLPs) is marked so and ranked after "
+            f"the methods whose answer is their own. {VERDICT_NOTE['meets_task']}",
+            align=["l", "r", "l", "l", "r", "r", "r", "r", "r", "l"],
         )
     ]
     # the profile: methods on their best backend per instance, on meets_task and time
@@ -530,7 +730,7 @@ def algorithm_blocks(
         for i, m, b, s in zip(tab["instance"], tab["method"], tab["backend"], tab["settings"])
     ]
     tab = tab[mask].assign(backend="best", settings="best")
-    sub = Problems(tab, P.unit, P.how, P.verdict)
+    sub = Problems(tab, P.unit, P.how, P.verdict, P.item)
     figs, notes = profile_figures(
         sub,
         lambda k: k[0] + (" (peer)" if is_peer(k[0], record.peers) else ""),
@@ -554,12 +754,13 @@ class Pick:
     family: str
     what: str  # the method (solvers) or the instance (algorithms)
     best: str
-    verdict: str  # e.g. "solved 21/21"
+    verdict: str  # e.g. "21/21 instances solved"
     value: str  # the primary metric (algorithms) or the sgm over solved (solvers)
     time: str
     runner_up: str
     runner_verdict: str
-    ratio: str  # runner-up ÷ best
+    ratio: str  # the runner-up against the best: "×40 slower", "tied on quality; ..."
+    rank_one: bool = False  # the best is a row at rank 1 that meets its verdict
 
     def row(self) -> list[str]:
         """The overview's table row."""
@@ -577,21 +778,23 @@ class Pick:
 
 
 def solver_picks(family: str, P: Problems, limit: float) -> list[Pick]:
-    """The best backend per method × settings and its runner-up (qpbenchmark's ranking), in
-    the group that compares the most backends on shared problems."""
+    """The best backend per method × settings and its runner-up (qpbenchmark's ranking, or
+    the problems solved alone when the repeats are too few to rank by time), in the group
+    that compares the most backends on shared problems."""
     out = []
     for (m, s), groups in solver_ranking(P, limit).items():
         grp = max(groups, key=lambda g: (len(g.rows), len(g.problems)))
         a, b = grp.rows[0], grp.rows[1]
-        sub = Problems(grp.table, P.unit, P.how, P.verdict)
+        sub = Problems(grp.table, P.unit, P.how, P.verdict, P.item)
         ratio, n = ratio_on_shared(sub, a, b)
+        what = m + ("" if s == "default" else f" · {s}")
         if a.solved == 0:  # never crown a backend that did not solve its problem
             out.append(
                 Pick(
                     family,
-                    m + ("" if s == "default" else f" · {s}"),
-                    f"none: no backend solved any of its {a.problems} problems",
-                    "0 solved",
+                    what,
+                    f"none: no backend solved any of its {P.items(a.problems)}",
+                    f"0/{P.items(a.problems)} solved",
                     "–",
                     "–",
                     "–",
@@ -600,33 +803,31 @@ def solver_picks(family: str, P: Problems, limit: float) -> list[Pick]:
                 )
             )
             continue
+        tie = b.rank == a.rank
+        note = timing_caveat(grp.repeats)
+        rat = f"{fmt_ratio(ratio)} on the {P.items(n)} both solved" if np.isfinite(ratio) else "–"
+        if tie:
+            rat = f"tied on problems solved; {rat}"
         out.append(
             Pick(
                 family,
-                m + ("" if s == "default" else f" · {s}"),
-                a.backend,
-                f"{a.solved}/{a.problems} solved",
+                what,
+                a.backend + (f" (tied with {b.backend})" if tie else ""),
+                f"{a.solved}/{P.items(a.problems)} solved",
                 fmt_time(a.sgm),
                 fmt_time(a.median),
                 b.backend,
-                f"{b.solved}/{b.problems} solved",
-                f"×{ratio:.3g} on {n} solved by both" if np.isfinite(ratio) else "–",
+                f"{b.solved}/{P.items(b.problems)} solved",
+                rat + (f" ({note})" if note else ""),
+                rank_one=True,
             )
         )
     return out
 
 
-def crownable(r, prim) -> bool:
-    """May the overview name this ranking row (algorithm_ranking) the best algorithm? Only if
-    it meets the task in most repeats, its answer is its own (not a start it failed to
-    improve), and — where the family declares a primary metric — that metric was measured."""
-    if r.meets < 0.5 or r.own < 0.5:
-        return False
-    return not prim or bool(np.isfinite(r.primary))
-
-
 def algorithm_picks(family: str, df: pd.DataFrame, record: FamilyRecord) -> list[Pick]:
-    """The best method per instance and its runner-up (meets_task, primary metric, time)."""
+    """The best method per instance and its runner-up (meets_task, the primary metric in the
+    family's tolerance bands, then time where the repeats allow a timing verdict)."""
     rank = algorithm_ranking(df, record)
     prim = record.metric(record.primary) if record.primary else None
     fmt = (metric_column(prim)[2] or fmt_num) if prim else fmt_num
@@ -634,17 +835,36 @@ def algorithm_picks(family: str, df: pd.DataFrame, record: FamilyRecord) -> list
 
     def verdict(r) -> str:
         own = "" if r.own >= 0.5 else ", returned its start"
-        return f"meets task {100 * r.meets:.0f} %{own}"
+        why = f" ({r.why})" if r.why and r.meets < 1 else ""
+        return f"meets task {100 * r.meets:.0f} %{own}{why}"
 
     def val(r) -> str:
         return f"{prim.caption or prim.name} {fmt(r.primary)}" if prim else "–"
 
     for inst, g in rank.groupby("instance", sort=False):
-        ok = [i for i in range(len(g)) if crownable(g.iloc[i], prim)]
-        a = g.iloc[ok[0] if ok else 0]
-        rest = [i for i in range(len(g)) if i != (ok[0] if ok else 0)]
-        b = g.iloc[rest[0]] if rest else None
-        if not ok:  # never crown a method that fails its verdict
+        rows = [g.iloc[i] for i in range(len(g))]
+        a = next((r for r in rows if crownable(r, prim)), None)
+        proven = [r for r in rows if r.why.startswith(PROVEN_INFEASIBLE)]
+        if a is None and len(proven) == len(rows):  # "infeasible" is every method's answer
+            out.append(
+                Pick(
+                    family,
+                    inst,
+                    "none can be: "
+                    + proven[0].why.replace(
+                        PROVEN_INFEASIBLE, "the instance is infeasible, proven by the suite: ", 1
+                    ),
+                    f"all {len(rows)} methods answer infeasible: correct",
+                    "–",
+                    "–",
+                    "–",
+                    "–",
+                    "–",
+                )
+            )
+            continue
+        if a is None:  # never crown a method that fails its verdict
+            c = rows[0]
             out.append(
                 Pick(
                     family,
@@ -653,29 +873,38 @@ def algorithm_picks(family: str, df: pd.DataFrame, record: FamilyRecord) -> list
                     "–",
                     "–",
                     "–",
-                    f"closest: {method_label(a.method, record.peers)} · {a.backend}",
-                    verdict(a) + (f"; {val(a)}" if prim else ""),
+                    f"closest: {method_label(c.method, record.peers)} · {c.backend}",
+                    verdict(c) + (f"; {val(c)}" if prim else ""),
                     "–",
                 )
             )
             continue
-
-        ratio = (
-            f"time ×{b.t / a.t:.3g}; {val(b)}"
-            if b is not None and a.t > 0 and np.isfinite(b.t)
-            else "–"
-        )
+        rest = [r for r in rows if r is not a]
+        b = rest[0] if rest else None
+        label = f"{method_label(a.method, record.peers)} · {a.backend}"
+        if b is None:
+            out.append(
+                Pick(family, inst, label, verdict(a), val(a), fmt_time(a.t), "–", "–", "–", True)
+            )
+            continue
+        same_band = b.band == a.band
+        note = "" if a.timed else timing_caveat(int(min(a.n, b.n)), short=True)
+        ratio = fmt_ratio(b.t / a.t) if a.t > 0 and np.isfinite(b.t) else "–"
+        text = ("tied on quality; " if same_band else "") + ratio + f"; {val(b)}"
+        if same_band and not a.timed:
+            label += f" (tied with {b.method})"
         out.append(
             Pick(
                 family,
                 inst,
-                f"{method_label(a.method, record.peers)} · {a.backend}",
+                label,
                 verdict(a),
                 val(a),
                 fmt_time(a.t),
-                "–" if b is None else f"{method_label(b.method, record.peers)} · {b.backend}",
-                "–" if b is None else verdict(b),
-                ratio,
+                f"{method_label(b.method, record.peers)} · {b.backend}",
+                verdict(b),
+                text + (f" ({note})" if note else ""),
+                True,
             )
         )
     return out

@@ -23,7 +23,7 @@ import pandas as pd
 
 from bench.results import FamilyRecord, load_series
 
-from .aggregate import KEY, fmt_num, fmt_time, is_peer
+from .aggregate import KEY, fmt_num, fmt_ratio, fmt_time, is_peer
 from .comparisons import VERDICT_NOTE
 from .doc import Figure, Para, Table
 from .figures import boxplot, legend, plt, save, style, subplots, width
@@ -66,6 +66,7 @@ class SectionContext:
     fmt_num = staticmethod(fmt_num)
     fmt_pct = staticmethod(fmt_pct)
     fmt_share = staticmethod(fmt_share)
+    fmt_ratio = staticmethod(fmt_ratio)  # a time ratio as "×4.4 slower" / "×2 faster"
 
     def __init__(
         self,

@@ -85,14 +85,14 @@ def summary(
             "solved",
             "meets task",
             "success",
-            f"sgm {what}, successful cases",
+            f"sgm of {what} over successful cases",
             "cases not successful",
-            "median wall time",
+            "median wall time per run",
         ],
         body,
         f"Every method × backend × settings of this run: case × repeat runs and how many the "
         f"suite judged `solved`, `meets_task` and `success` (both, status ok); the shifted "
-        f"geometric mean of {what} (`{col}`, perf_counter_ns around the solve alone) over the "
+        f"geometric mean (sgm) of {what} (`{col}`, perf_counter_ns around the solve alone) over the "
         f"cases that succeeded in most repeats (each case's median across repeats, "
         f"sh = {fmt_time(sh)}), with the cases that did not succeed counted beside it — never "
         f"charged into the time; wall time includes the harness. Rows with *(peer)* are "

@@ -252,7 +252,7 @@ def test_no_figure_has_more_than_eight_lines(full):
 def test_fewer_than_three_problems_get_a_table_not_a_profile(full):
     run, md_path, _ = full
     sec = family_md(md_path.read_text(), "testqp")  # qp on 3 backends, 2 instances
-    solvers = [h for _, h, _ in md_tables(sec) if "qpbenchmark sgm ×best" in h]
+    solvers = [h for _, h, _ in md_tables(sec) if any(c.startswith("qpbenchmark sgm") for c in h)]
     assert solvers, "no solver table"
     assert "fewer than 3" in sec and "Dolan–Moré" not in sec
     assert not list((run / "report").glob("testqp_*profile*")) and not list(
@@ -270,10 +270,14 @@ def test_overview_ranks_per_method_and_per_instance(full):
     algos = next(rows for _, h, rows in tabs if "best method · backend" in h)
     # failure counts beside the times, never folded into them; nothing crowned that failed
     for r in solvers:
-        assert re.fullmatch(r"[1-9]\d*/\d+ solved", r[3]) or (
-            r[2].startswith("none") and r[3] == "0 solved"
+        # counts name their unit (issue 28 §4): "92/100 targets solved", "2/2 instances solved"
+        assert re.fullmatch(r"[1-9]\d*/\d+ (instance|target)s? solved", r[3]) or (
+            r[2].startswith("none") and re.fullmatch(r"0/\d+ \w+ solved", r[3])
         ), r
     for r in algos:
+        if r[2].startswith("none: the instance is infeasible"):
+            assert r[3].endswith("methods answer infeasible: correct"), r
+            continue
         if r[2].startswith("none"):
             assert r[6].startswith("closest: "), r
             continue
@@ -564,7 +568,7 @@ def test_the_overview_never_crowns_a_backend_that_solved_nothing():
     rows += [("n", "x", f"p{i}", True, 2.0) for i in range(3)]
     rows += [("n", "y", f"p{i}", i == 0, 1.0) for i in range(3)]
     picks = {p.what: p for p in solver_picks("f", _problems(rows), 60.0)}
-    assert picks["m"].best.startswith("none") and picks["m"].verdict == "0 solved"
+    assert picks["m"].best.startswith("none") and picks["m"].verdict == "0/3 problems solved"
     # most solved first (qpbenchmark's charge), although y is faster where it solved
     assert picks["n"].best == "x" and picks["n"].runner_up == "y"
 

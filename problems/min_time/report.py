@@ -44,7 +44,6 @@ def _formatter(spec: str, suffix: str):
 
 
 _pct4 = _formatter("+.4f", " %")
-_ratio = _formatter(".2f", "×")
 
 
 def section(ctx) -> list:
@@ -67,7 +66,7 @@ def section(ctx) -> list:
                 "jerk_peak",
                 "solver_time_s",
                 "solver_fn_time_s",
-                ("_solve_vs_toppra", "solve ÷ toppra's", _ratio),
+                ("_solve_vs_toppra", "solve time against toppra's", ctx.fmt_ratio),
             ],
             "Time-optimal motion along a path per case (medians over repeats): grid size, the "
             "duration found, its difference to toppra's on the same instance, its gap to the "
@@ -146,8 +145,9 @@ def _drake_summary(ctx, df) -> list:
             f"Drake's TOPP-RA (peer, `{drake}`, Interpolation discretisation) beside toppra on "
             f"the {len(g)} instances both ran: durations agree within {rel.max():.4f} % "
             f"(largest on `{worst}`; target 0.1 %); Drake's median solve time is "
-            f"{g['_solve_vs_toppra'].median():.2f}× toppra's (from "
-            f"{g['_solve_vs_toppra'].min():.2f}× to {g['_solve_vs_toppra'].max():.2f}×), its "
+            f"{ctx.fmt_ratio(g['_solve_vs_toppra'].median(), 'than toppra')} (from "
+            f"{ctx.fmt_ratio(g['_solve_vs_toppra'].min())} to "
+            f"{ctx.fmt_ratio(g['_solve_vs_toppra'].max())}), its "
             f"median setup {ctx.fmt_time(g['setup_time_s'].median())} against toppra's "
             f"{ctx.fmt_time(g['_t_setup'].median())}. Drake's timed region is "
             "SolvePathParameterization alone; its setup holds the Toppra object and its limit "

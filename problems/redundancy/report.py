@@ -117,7 +117,8 @@ def _best(cases: pd.DataFrame, gain: str, step: str) -> pd.DataFrame:
             continue
         top = ok[ok[gain] >= ok[gain].max() - TIE_PCT]
         b = top.sort_values([step, gain], ascending=[True, False], na_position="last").iloc[0]
-        rows.append({**b.to_dict(), "_points": f"{len(ok)} / {len(g)}"})
+        n = len(g)
+        rows.append({**b.to_dict(), "_points": f"{len(ok)} of {n} case{'s' * (n != 1)}"})
     return pd.DataFrame(rows)
 
 
@@ -152,7 +153,7 @@ def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
                     _signed(b[gain]),
                     _pct(share),
                     ctx.fmt_time(b[step]),
-                    _ratio(ratio),
+                    ctx.fmt_ratio(ratio, "than pink"),
                     " / ".join(ctx.fmt_time(x) for x in parts) if np.isfinite(parts).any() else "–",
                     _codegen(ctx, m[codegen], worst.get((inst, b["method"]), np.nan)),
                     b["_points"],
@@ -163,9 +164,15 @@ def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
         "and meeting the task: tracking within tolerance on the control grid, no limit "
         "violated, w no worse than pinv's), over every sweep point, backend and preset the "
         "run holds; a method's runs on qpsolvers:daqp are kept apart as the like-for-like "
-        "interface and solver of pink. Gap share = w gain / nlp_path's best admissible gain (0 % = pinv, 100 % = "
-        "the whole-path optimum under the same limits and tolerance). Step ÷ pink's = median "
-        "step time / pink's at its best admissible point on qpsolvers:daqp, same instance; split = "
+        "interface and solver of pink; admissible cases = the method's cases (sweep points × "
+        "backends × presets) of the interface group that are admissible, of those it ran. Gap "
+        "share = w gain / nlp_path's best admissible gain (0 % = pinv, 100 % = nlp_path's "
+        "whole-path plan under the same limits and tolerance, at the knots it ran with). "
+        "nlp_path is a yardstick, not a bound: its plan is optimal over its knots only (and "
+        "within its solver's tolerance), so a per-step method that keeps w higher between "
+        "the knots can exceed it — a share above 100 % is such a case, shown as measured. "
+        "Step time against pink's = median step time / pink's at its best admissible point on "
+        "qpsolvers:daqp, same instance (×N slower or faster than pink); split = "
         "kinematics / QP build / QP solve of qp_tube's step; codegen = its code generation "
         "and C compile in setup: this case's median (a lookup when the worker process has "
         "the library loaded, ~0.1–0.2 s from the disk cache, seconds on a cache miss) and "
@@ -182,10 +189,10 @@ def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
         "w gain vs pinv",
         "share of pinv→nlp_path gap",
         "step time",
-        "step ÷ pink's",
+        "step time against pink's",
         "split kin / build / QP",
         "codegen (setup)",
-        "admissible points",
+        "admissible cases",
     ]
     return [ctx.table(headers, rows, caption)]
 
@@ -205,10 +212,6 @@ def _signed(v) -> str:
 
 def _pct(v) -> str:
     return _fmt(v, "{:.1f} %")
-
-
-def _ratio(v) -> str:
-    return _fmt(v, "{:.3f}×")
 
 
 def _codegen(ctx, this: float, most: float) -> str:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 #: the peers whose median time per pose each method's is divided by: (method, column title)
-PEERS = (("tracik", "median ÷ tracik's"), ("rtb_ik_lm", "median ÷ rtb_ik_lm's"))
+PEERS = (("tracik", "median against tracik's"), ("rtb_ik_lm", "median against rtb_ik_lm's"))
 TIMED_REGIONS = (
     "What each side's timed region (the time per pose) contains, and what it does outside it. "
     "Every method: its own initial guess per target is the instance's, and the FK check that "
@@ -42,7 +42,7 @@ def section(ctx) -> list:
         if len(med) and df[t_med].notna().any():
             col = f"_vs_{peer}"
             df = df.assign(**{col: df[t_med] / df["instance"].map(med)})
-            ratios.append((col, title, ctx.fmt_num))
+            ratios.append((col, title, ctx.fmt_ratio))
     out = [
         ctx.metric_table(
             [
