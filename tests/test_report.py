@@ -662,3 +662,13 @@ def test_one_legend_is_true_of_every_panel(tmp_path):
     assert leg.get_bbox_to_anchor().x0 > axes[-1].get_window_extent().x1 - 1  # outside
     assert figure_stats(fig)["max_unlabelled"] == 0
     save(fig, tmp_path, "x.png")
+
+
+def test_the_report_reads_back_without_a_contradiction(full, single):
+    """issue 28 §3–4 on a real run's report: no bold or rank-1 row fails its verdict, shares,
+    counts, units, ratios, shifts and abbreviations agree with their captions
+    (report/consistency.py; tests/test_report_captions.py plants each fault it finds)."""
+    from report.consistency import check_markdown
+
+    for md in (full[1], single[1]):
+        assert check_markdown(md.read_text()) == []
