@@ -111,6 +111,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--report", action="store_true", help="build the report when the run ends (as report)"
     )
+    r.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the cases, runs and estimated duration of the selection, run nothing",
+    )
     rp = sub.add_parser("report", help="build report/ from a run folder")
     rp.add_argument("run_dir")
     rp.add_argument("--baseline", help="a run folder to compare with (adds a changes section)")
@@ -417,6 +422,11 @@ def cmd_run(a, argv: list[str]) -> int:
     from . import api
 
     filters = Filters.from_args(a)
+    if a.dry_run:
+        from .run import plan
+
+        print(plan(RunOptions.from_args(a, filters)))
+        return 0
     run = api.start(RunOptions.from_args(a, filters), argv)
     for line in summary_lines(run.path):
         print(line, file=sys.stderr)

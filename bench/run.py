@@ -151,6 +151,18 @@ def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
+def plan(opts: RunOptions) -> str:
+    """The line ``run`` prints first — cases, runs and the estimated duration — for the
+    selection ``opts`` makes, without running or writing anything (``run --dry-run``)."""
+    from .estimate import estimate
+    from .suites import expand, load_suite
+
+    jobs = expand(load_suite(opts.suite, opts.filters), opts.filters)
+    n_workers = 1 if opts.executor == "serial" else (opts.workers or cores())
+    est = estimate(jobs, Path(opts.out), n_workers)
+    return est.line(opts.run_id or "(dry run)", opts.executor, Path(opts.out)) + "; nothing run"
+
+
 def start_run(opts: RunOptions, argv: list[str]) -> Path:
     """Run ``opts`` to completion and return the run folder (InputError on bad input, before
     anything is measured; OutputError when the folder cannot be written)."""
@@ -236,9 +248,13 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
             )
         meta["families"] = family_records(jobs)
     write_json(run_dir / "run.json", meta)
+    from .estimate import estimate
+
+    todo = [j for j in jobs if (tuple(str(x) for x in j.key), j.repeat) not in writer.done]
+    est = estimate(todo, Path(opts.out), n_workers, exclude=run_dir)
     print(
-        f"run {run_id}: {len(jobs)} case × repeat jobs "
-        f"({len(writer.done)} already done) on {opts.executor}, output {run_dir}",
+        est.line(run_id, opts.executor, Path(opts.out), len(jobs) - len(todo))
+        + f"; output {run_dir}",
         file=sys.stderr,
     )
     restore = _on_signals()

@@ -55,3 +55,38 @@ def test_min_time_marks_its_proven_infeasible_instance_as_the_summary_reads_it()
     row = execute(spec).row
     assert row["status"] == "infeasible" and PROVEN_INFEASIBLE in row["message"], row
     assert count_rows([row]).proven_infeasible == 1
+
+
+def test_the_estimate_takes_each_case_s_median_from_earlier_runs_else_the_default(tmp_path):
+    """issue 28 §7: before a run starts, its cases, runs and duration: each run at its case's
+    median wall time over the earlier run folders of --out, a case never measured at the
+    default, summed over the workers."""
+    import csv
+    import json
+
+    from bench.estimate import DEFAULT_RUN_S, STARTUP_S, estimate
+
+    flt = Filters(family=["synthesis"], instance=["sin_m10"], method=["svd", "qr"], repeat=2)
+    jobs = expand(load_suite(None, flt), flt)
+    keys = sorted({j.key for j in jobs})
+    assert len(keys) == 2 and len(jobs) == 4
+    for run, walls in (("a", [1.0, 3.0]), ("b", [2.0, 10.0])):  # median 2.5, mean 4
+        d = tmp_path / run
+        d.mkdir()
+        (d / "run.json").write_text(json.dumps({"run_id": run}))
+        with (d / "synthesis.csv").open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["family", "instance", "method", "backend", "settings", "wall_time_s"])
+            for t in walls:
+                w.writerow([*keys[1], t])  # the second case only (svd sorts after qr)
+    est = estimate(jobs, tmp_path, workers=2)
+    assert (est.cases, est.runs, est.known, est.folders) == (2, 4, 2, 2)
+    assert est.seconds == (2 * 2.5 + 2 * DEFAULT_RUN_S) / 2 + STARTUP_S
+    line = est.line("x", "process", tmp_path)
+    assert (
+        line.startswith("run x: 2 cases in 1 family, 4 runs (case × repeat)")
+        and "2 of them" in line
+    )
+    bare = estimate(jobs, tmp_path / "nowhere", workers=1)
+    assert bare.known == 0 and bare.seconds == 4 * DEFAULT_RUN_S + STARTUP_S
+    assert "no earlier run" in bare.line("x", "serial", tmp_path / "nowhere")
