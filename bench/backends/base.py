@@ -155,6 +155,26 @@ def package_version(dist: str) -> str:
         return ""
 
 
+#: DAQP's exit flags (daqp's ``exitflag``; its documentation, "Exit flags"), for the
+#: backends that reach DAQP directly or through casadi
+DAQP_EXIT = {
+    1: "optimal",
+    2: "soft optimal",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "nonconvex",
+    -6: "overdetermined initial active set",
+}
+
+
+def no_status_text(interface: str, extra: str = "") -> str:
+    """The status a backend records when the interface it calls keeps no status text of its
+    solver: said in so many words, never a bare "None" (issue 28 §8)."""
+    return f"{interface} reports no status text" + (f": {extra}" if extra else "")
+
+
 def exc_text(exc: BaseException) -> str:
     """One line: the exception type and the last line of its message (≤ 300 characters)."""
     text = str(exc).strip().splitlines()

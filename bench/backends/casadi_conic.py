@@ -21,9 +21,11 @@ from typing import Any
 import numpy as np
 
 from bench.backends.base import (
+    DAQP_EXIT,
     BackendInfo,
     casadi_plugin_infos,
     mark_stateful,
+    no_status_text,
     on_after_case,
     quiet_output,
 )
@@ -163,13 +165,31 @@ class CasadiConic(QPBackend):
         return (
             x,
             bool(st.get("success")),
-            str(st.get("return_status")),
+            status_text(self.plugin, st),
             None if it is None or it < 0 else int(it),
             float(t),
             lam_a[m_in:] if m_eq else None,
             lam_a[:m_in] if m_in else None,
             np.asarray(out["lam_x"]).ravel() if box else None,
         )
+
+
+def status_text(plugin: str, stats: dict) -> str:
+    """The solver's own status from casadi's ``stats()``: its ``return_status`` (DAQP's
+    integer exit flag in words); where the plugin's interface sets none (casadi's SuperSCS
+    interface keeps the status SCS returns to itself), casadi's unified status and a sentence
+    saying so, never "None"."""
+    rs = stats.get("return_status")
+    if isinstance(rs, str) and rs:
+        return rs
+    if isinstance(rs, (int, float)) and not isinstance(rs, bool):
+        code = int(rs)
+        return DAQP_EXIT.get(code, f"exit flag {code}") if plugin == "daqp" else f"status {code}"
+    unified = stats.get("unified_return_status") or "no unified status"
+    return no_status_text(
+        f"casadi's {plugin} interface",
+        f"{'solved' if stats.get('success') else 'not solved'}, casadi's unified status {unified}",
+    )
 
 
 def register() -> list[BackendInfo]:

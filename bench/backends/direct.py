@@ -20,7 +20,7 @@ from time import perf_counter_ns
 
 import numpy as np
 
-from bench.backends.base import BackendInfo, package_version
+from bench.backends.base import DAQP_EXIT, BackendInfo, package_version
 from bench.backends.qp import QP, QPBackend, RawResult
 from bench.settings import apply_options
 
@@ -57,16 +57,7 @@ def _rows_of(mask_key, size: int) -> np.ndarray:
 
 # --------------------------------------------------------------------------- daqp
 
-_DAQP_STATUS = {
-    1: "optimal",
-    2: "soft optimal",
-    -1: "infeasible",
-    -2: "cycling",
-    -3: "unbounded",
-    -4: "iteration limit",
-    -5: "nonconvex",
-    -6: "overdetermined initial active set",
-}
+_DAQP_STATUS = DAQP_EXIT
 
 
 class DaqpDirect(QPBackend):

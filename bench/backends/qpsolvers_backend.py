@@ -7,7 +7,7 @@ from time import perf_counter
 
 import numpy as np
 
-from bench.backends.base import BackendInfo, package_version, quiet_output
+from bench.backends.base import BackendInfo, no_status_text, package_version, quiet_output
 from bench.backends.qp import QP, QPBackend, RawResult
 from bench.settings import SOLVER_SETTINGS, check_preset, deep_merge, time_limit_options
 
@@ -64,9 +64,9 @@ def _extras_info(solver: str, sol) -> tuple[str, int | None]:
             status = getattr(ex["status"], "name", str(ex["status"]))
         elif solver == "quadprog" and "iterations" in ex:
             iters = int(ex["iterations"][0])
-        elif solver == "scs" and isinstance(info, dict):
-            status = str(info.get("status", status))
-            iters = info.get("iter")
+        elif solver == "scs" and "status" in ex:  # qpsolvers keeps SCS's info at the top
+            status = str(ex["status"])
+            iters = ex.get("iter")
         elif solver == "qpalm" and info is not None:
             status = str(getattr(info, "status", status))
             iters = getattr(info, "iter", None)
@@ -75,6 +75,8 @@ def _extras_info(solver: str, sol) -> tuple[str, int | None]:
             iters = info.get("iter")
     except Exception:  # noqa: BLE001, S110 - extras are best effort
         pass
+    if status in ("found", "not found"):  # qpsolvers kept nothing of the solver's own status
+        status = no_status_text(f"qpsolvers' {solver} interface", status)
     return status, iters
 
 
