@@ -41,6 +41,10 @@ BUILTIN = ("quick", "nightly", "all")
 #: The quick suite's QP backends for every family's ``qp`` method: one solver through its own
 #: API, one through qpsolvers, one casadi conic plugin (the three paths a QP can take).
 QUICK_QP = ["direct:daqp", "qpsolvers:proxqp", "casadi:qpoases"]
+#: The repeats of a quick-suite selection whose times the report compares (one method on
+#: several backends): a timing verdict needs this many (report/comparisons.py
+#: MIN_TIMING_REPEATS); the rest of the quick suite runs once and is ranked by quality only.
+QUICK_TIMING_REPEAT = 3
 
 
 @dataclass

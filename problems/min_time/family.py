@@ -19,6 +19,7 @@ defined in problems/min_time/evaluate.py.
 
 from bench.backends import toppra_backend
 from bench.registry import ExtraBackend, Family, Method
+from bench.suites import QUICK_TIMING_REPEAT
 from problems.min_time import (
     collocation,
     drake_method,
@@ -120,6 +121,7 @@ SUITES = {
             "instances": _SMALL + ["panda_spline"],
             "methods": ["convex"],
             "backends": ["casadi:ipopt", "direct:clarabel-socp"],
+            "repeat": QUICK_TIMING_REPEAT,
         },
         {"instances": ["planar2r_spline", "planar2r_infeasible"], "methods": ["collocation"]},
         {"instances": ["single_joint_trapezoid", "panda_spline"], "methods": ["drake_toppra"]},

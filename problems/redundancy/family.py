@@ -14,7 +14,7 @@ re-measures tracking error, manipulability and both limits from the returned q t
 """
 
 from bench.registry import Family, Method
-from bench.suites import QUICK_QP
+from bench.suites import QUICK_QP, QUICK_TIMING_REPEAT
 from problems.redundancy.evaluate import MEETS_TASK_DOC, METRICS, SOLVED_DOC, evaluate
 from problems.redundancy.instance import INSTANCES, PARAMS, build, validate
 from problems.redundancy.nlp import NLP_PARAMS, prepare_nlp_path
@@ -111,15 +111,18 @@ SUITES = {
             "instances": ["planar3r_line", "panda_line_coarse"],
             "methods": ["pinv", "gradient_projection"],
         },
-        {  # qpsolvers:daqp: like for like with pink's interface
-            "instances": ["planar3r_line", "panda_line_coarse"],
+        {"instances": ["planar3r_line"], "methods": ["qp"], "backends": ["direct:daqp"]},
+        {  # qpsolvers:daqp: like for like with pink's interface; the timed backend comparison
+            "instances": ["panda_line_coarse"],
             "methods": ["qp"],
             "backends": [*QUICK_QP, "qpsolvers:daqp"],
+            "repeat": QUICK_TIMING_REPEAT,
         },
         {
             "instances": ["planar3r_line", "panda_line_coarse"],
             "methods": ["qp_tube"],
             "backends": ["direct:daqp", "qpsolvers:daqp"],
+            "repeat": QUICK_TIMING_REPEAT,
         },
         {
             "instances": ["planar3r_line"],

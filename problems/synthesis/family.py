@@ -9,7 +9,7 @@ over the whole input range.  Every design is judged by the same re-measurement (
 """
 
 from bench.registry import Family, Method
-from bench.suites import QUICK_QP
+from bench.suites import QUICK_QP, QUICK_TIMING_REPEAT
 from problems.synthesis.evaluate import METRICS, evaluate
 from problems.synthesis.exact import prepare_exact
 from problems.synthesis.instance import INSTANCES, PARAMS, build, validate
@@ -91,8 +91,13 @@ SUITES = {
             "instances": ["crank_rocker_pairs", "sin_m10"],
             "methods": ["qp_ls"],
             "backends": QUICK_QP,
+            "repeat": QUICK_TIMING_REPEAT,
         },
-        {"instances": ["sin_m10", "log10_m50"], "methods": ["nlp_structural", "nlp_minimax"]},
+        {
+            "instances": ["sin_m10", "log10_m50"],
+            "methods": ["nlp_structural", "nlp_minimax"],
+            "repeat": QUICK_TIMING_REPEAT,
+        },
     ],
     "nightly": [
         {"instances": _EXACT, "methods": ["exact"], "repeat": 5},

@@ -14,7 +14,7 @@ Planar arms are solved on the task (x, y, φ) (error and Jacobian rows x, y, ω_
 """
 
 from bench.registry import ExtraBackend, Family, Method
-from bench.suites import QUICK_QP
+from bench.suites import QUICK_QP, QUICK_TIMING_REPEAT
 from problems.ik import codegen
 from problems.ik.targets import rtb_peer, tracik_peer
 from problems.ik.targets.evaluate import DETAIL, METRICS, evaluate
@@ -103,13 +103,28 @@ _BIG = [f"{r}_1000" for r in ("puma560", "panda", "ur5", "iiwa14")]
 SUITES = {
     "quick": [
         {
-            "instances": ["planar3r_100", "panda_100"],
+            "instances": ["planar3r_100"],
             "methods": ["newton_pinv", "dls", "lm", "lm(schedule=sugihara)", "rtb_ik_lm"],
             "backends": ["numpy", rtb_peer.BACKEND],
         },
-        {"instances": ["panda_100"], "methods": ["lm"], "backends": [codegen.BACKEND]},
+        {
+            "instances": ["panda_100"],
+            "methods": ["lm(schedule=sugihara)", "rtb_ik_lm"],
+            "backends": ["numpy", rtb_peer.BACKEND],
+        },
+        {  # the timed backend comparisons
+            "instances": ["panda_100"],
+            "methods": ["lm"],
+            "backends": ["numpy", codegen.BACKEND],
+            "repeat": QUICK_TIMING_REPEAT,
+        },
         {"instances": ["panda_100"], "methods": ["tracik"], "backends": [tracik_peer.BACKEND]},
-        {"instances": ["panda_100"], "methods": ["qp"], "backends": QUICK_QP},
+        {
+            "instances": ["panda_100"],
+            "methods": ["qp"],
+            "backends": QUICK_QP,
+            "repeat": QUICK_TIMING_REPEAT,
+        },
         {
             "instances": ["ur5_100"],
             "methods": ["nlp", "lm"],

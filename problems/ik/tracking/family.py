@@ -9,7 +9,7 @@ described in :mod:`problems.ik.tracking.instance`.
 """
 
 from bench.registry import Family, Method
-from bench.suites import QUICK_QP
+from bench.suites import QUICK_QP, QUICK_TIMING_REPEAT
 from problems.ik.tracking.evaluate import METRICS, evaluate
 from problems.ik.tracking.instance import INSTANCES, PARAMS, build, validate
 from problems.ik.tracking.inverses import (
@@ -51,9 +51,9 @@ METHODS = (
 
 _PLANAR = ["planar3r_shoulder_e0.1", "planar3r_shoulder_e0.01", "planar3r_shoulder_e0.001"]
 SUITES = {
-    "quick": [
+    "quick": [  # the 5 ms step: a fifth of the steps, so that the QP backends run 3 repeats
         {
-            "instances": ["planar3r_shoulder_e0.01"],
+            "instances": ["planar3r_shoulder_e0.01_dt5ms"],
             "methods": [
                 "jacobian_inverse",
                 "dls",
@@ -62,7 +62,12 @@ SUITES = {
                 "dls_adaptive(schedule=nakamura)",
             ],
         },
-        {"instances": ["planar3r_shoulder_e0.01"], "methods": ["qp"], "backends": QUICK_QP},
+        {
+            "instances": ["planar3r_shoulder_e0.01_dt5ms"],
+            "methods": ["qp"],
+            "backends": QUICK_QP,
+            "repeat": QUICK_TIMING_REPEAT,
+        },
     ],
     "nightly": [
         {
