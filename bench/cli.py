@@ -133,7 +133,10 @@ def build_parser() -> argparse.ArgumentParser:
         "the history store and write the report. One summary line on stdout, the details on "
         "stderr; exit 0 no regression, 1 regression, 2 bad input. The selection filters "
         "(--family, --repeat, ...) make a smoke run: it is compared only with smoke runs of "
-        "the same selection and is never the full suite's baseline.",
+        "the same selection and is never the full suite's baseline. Its size before it "
+        "starts: trajbench run --suite nightly --dry-run (cases, runs, estimated duration); "
+        "the measured time and disk of a quick run, a smoke and a full nightly: README, "
+        "'How long and how big'.",
     )
     from .nightly import add_arguments as nightly_arguments  # the nightly's options live there
 
