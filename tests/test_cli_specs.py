@@ -113,3 +113,34 @@ def test_a_suite_file_spec_is_checked_in_its_family_naming_the_table():
 def test_the_api_splits_a_string_of_specs_as_the_cli_does():
     assert api.names("qp_tube(k_w=10,tube=0.9),dls") == ["qp_tube(k_w=10,tube=0.9)", "dls"]
     assert api.names(["a(x=1,y=2)", "b,c"]) == ["a(x=1,y=2)", "b", "c"]
+
+
+def test_compare_matches_a_label_of_before_with_the_label_that_states_the_default(tmp_path):
+    """A run of before issue 28 wrote ``qp_ls`` for ``qp_ls(orientation=task)`` (the default):
+    compared with a run that states it, the case matches — no case "gone" (a regression when
+    it was successful) and none "added"."""
+    import json
+    import shutil
+
+    import pandas as pd
+
+    from bench.compare import compare_runs
+    from tests.helpers import bench_run
+
+    p = bench_run(
+        *("run", "--family", "synthesis", "--instance", "sin_m10", "--method"),
+        *("qp_ls(orientation=task)", "--backend", "direct:daqp", "--executor", "serial"),
+        *("--no-rerun", "--out", str(tmp_path), "--run-id", "new"),
+    )
+    assert p.returncode == 0, p.stderr[-2000:]
+    new, old = tmp_path / "new", tmp_path / "old"
+    shutil.copytree(new, old)
+    df = pd.read_csv(old / "synthesis.csv", dtype=str, keep_default_na=False)
+    assert set(df["method"]) == {"qp_ls(orientation=task)"}
+    df["method"] = "qp_ls"  # as an older run labelled it
+    df.to_csv(old / "synthesis.csv", index=False)
+    meta = json.loads((old / "run.json").read_text())
+    del meta["families"]["synthesis"]["method_params"]  # an older run.json
+    (old / "run.json").write_text(json.dumps(meta))
+    kinds = {c.kind for c in compare_runs(old, new).changes}
+    assert not kinds & {"gone", "added"}, kinds
