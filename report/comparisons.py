@@ -514,8 +514,8 @@ def miss_reason(messages: pd.Series, meets: pd.Series) -> str:
         clauses = [c.strip() for c in str(msg if isinstance(msg, str) else "").split(";")]
         clauses = [c for c in clauses if c and not c.startswith("not solved")]
         proof = [c for c in clauses if c.startswith(PROVEN_INFEASIBLE)]
-        if proof:  # the suite's own proof first: the method's words are then secondary
-            clauses = proof
+        if proof:  # the suite's own proof first, whole: the method's words are secondary
+            return proof[0]
         if clauses:
             c = clauses[0].removeprefix("task not met: ")
             return c if len(c) <= 90 else c[:89] + "…"
@@ -755,11 +755,11 @@ class Pick:
     what: str  # the method (solvers) or the instance (algorithms)
     best: str
     verdict: str  # e.g. "21/21 instances solved"
-    value: str  # the primary metric (algorithms) or the sgm over solved (solvers)
-    time: str
-    runner_up: str
-    runner_verdict: str
-    ratio: str  # the runner-up against the best: "×40 slower", "tied on quality; ..."
+    value: str = "–"  # the primary metric (algorithms) or the sgm over solved (solvers)
+    time: str = "–"
+    runner_up: str = "–"
+    runner_verdict: str = "–"
+    ratio: str = "–"  # the runner-up against the best: "×40 slower", "tied on quality; ..."
     rank_one: bool = False  # the best is a row at rank 1 that meets its verdict
 
     def row(self) -> list[str]:
@@ -795,16 +795,11 @@ def solver_picks(family: str, P: Problems, limit: float) -> list[Pick]:
                     what,
                     f"none: no backend solved any of its {P.items(a.problems)}",
                     f"0/{P.items(a.problems)} solved",
-                    "–",
-                    "–",
-                    "–",
-                    "–",
-                    "–",
                 )
             )
             continue
         tie = b.rank == a.rank
-        note = timing_caveat(grp.repeats)
+        note = timing_caveat(grp.repeats, short=True)
         rat = f"{fmt_ratio(ratio)} on the {P.items(n)} both solved" if np.isfinite(ratio) else "–"
         if tie:
             rat = f"tied on problems solved; {rat}"
@@ -850,16 +845,10 @@ def algorithm_picks(family: str, df: pd.DataFrame, record: FamilyRecord) -> list
                 Pick(
                     family,
                     inst,
-                    "none can be: "
-                    + proven[0].why.replace(
-                        PROVEN_INFEASIBLE, "the instance is infeasible, proven by the suite: ", 1
-                    ),
+                    "none: the instance is infeasible (proven by the suite: "
+                    + proven[0].why.removeprefix(PROVEN_INFEASIBLE)
+                    + ")",
                     f"all {len(rows)} methods answer infeasible: correct",
-                    "–",
-                    "–",
-                    "–",
-                    "–",
-                    "–",
                 )
             )
             continue

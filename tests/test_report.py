@@ -147,24 +147,11 @@ def single(tmp_path_factory):
 
 
 def md_tables(md: str) -> list[tuple[str, list[str], list[list[str]]]]:
-    """(the nearest heading above, header, rows) of every pipe table."""
-    out, heading = [], ""
-    lines = md.splitlines()
-    i = 0
-    while i < len(lines):
-        if lines[i].startswith("#"):
-            heading = lines[i]
-        if lines[i].startswith("|") and i + 1 < len(lines) and lines[i + 1].startswith("|-"):
-            split = lambda s: [c.strip() for c in re.split(r"(?<!\\)\|", s.strip()[1:-1])]
-            hdr, rows, j = split(lines[i]), [], i + 2
-            while j < len(lines) and lines[j].startswith("|"):
-                rows.append(split(lines[j]))
-                j += 1
-            out.append((heading, hdr, rows))
-            i = j
-            continue
-        i += 1
-    return out
+    """(the nearest heading above, header, rows) of every pipe table (report/consistency.py
+    reads them so for its checks)."""
+    from report.consistency import tables
+
+    return [(t.heading, t.header, t.rows) for t in tables(md)]
 
 
 def family_md(md: str, fam: str) -> str:
