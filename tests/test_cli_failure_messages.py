@@ -1,6 +1,7 @@
 """Solver failure messages carry the solver's own status text (issue 28 §8): an infeasible QP
-on each path a QP can take reports what the solver said, and where the interface keeps no
-status (casadi's SuperSCS, qpsolvers' DAQP) the message says so in words, never "None"."""
+on each path a QP can take reports what the solver said; SuperSCS, of which casadi keeps no
+status, is asked to print it after a failure; where an interface keeps none at all (qpsolvers'
+DAQP) the message says so in words — never "None"."""
 
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ EXPECT = {
     "direct:daqp": "infeasible",
     "casadi:daqp": "infeasible",
     "casadi:highs": "Infeasible",
-    "casadi:superscs": "casadi's superscs interface reports no status text",
+    "casadi:superscs": "Infeasible (SuperSCS's printed status)",
     "qpsolvers:scs": "infeasible",
     "qpsolvers:daqp": "qpsolvers' daqp interface reports no status text",
 }

@@ -182,6 +182,44 @@ def exc_text(exc: BaseException) -> str:
 
 
 @contextlib.contextmanager
+def captured_output():
+    """Send the process's stdout/stderr (file descriptors 1, 2) to a temporary file for a while
+    and yield a list that holds, once the block ends, what was written there (one string):
+    for a solver that says a thing only by printing it (SuperSCS's status through casadi)."""
+    import ctypes
+    import io
+    import sys
+    import tempfile
+
+    libc = ctypes.CDLL(None)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001, S110 - a closed stream has nothing to flush
+            pass
+    libc.fflush(None)
+    saved = [os.dup(1), os.dup(2)]
+    streams = (sys.stdout, sys.stderr)
+    py = io.StringIO()  # casadi prints through Python's sys.stdout where it is redirected
+    out: list[str] = []
+    with tempfile.TemporaryFile() as tmp:
+        try:
+            os.dup2(tmp.fileno(), 1)
+            os.dup2(tmp.fileno(), 2)
+            sys.stdout = sys.stderr = py
+            yield out
+        finally:
+            sys.stdout, sys.stderr = streams
+            libc.fflush(None)
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            tmp.seek(0)
+            out.append(tmp.read().decode("utf-8", "replace") + py.getvalue())
+
+
+@contextlib.contextmanager
 def quiet_output():
     """Send the process's stdout/stderr (file descriptors 1, 2) to /dev/null for a while.
 

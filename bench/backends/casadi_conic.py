@@ -23,6 +23,7 @@ import numpy as np
 from bench.backends.base import (
     DAQP_EXIT,
     BackendInfo,
+    captured_output,
     casadi_plugin_infos,
     mark_stateful,
     no_status_text,
@@ -45,6 +46,10 @@ STRUCTURED = {
 #: D"); solved with stdout/stderr silenced, the redirect outside the timed region
 NOISY = frozenset({"ipqp"})
 _COMMON = {"error_on_fail": False, "print_time": False, "record_time": True}
+#: plugins whose casadi interface keeps no status text (casadi's SuperSCS interface leaves its
+#: ``return_status`` out of ``stats()``) but whose solver prints it when verbose: the options
+#: that make it print (read after a failure only, ``CasadiConic._printed_status``)
+PRINTED_STATUS = {"superscs": {"superscs": {"verbose": 1}}}
 _CACHE: dict[tuple, Any] = {}
 #: plugins whose Function memory keeps a hot/warm start between calls (measured: a repeated
 #: solve of the same QP takes 0 iterations (qpOASES) or ends on other last digits (OSQP))
@@ -103,6 +108,24 @@ class CasadiConic(QPBackend):
         """A new ``solve()`` call: stateful plugins take never-called Functions again."""
         self._fns = {}
 
+    def _printed_status(self, n: int, m: int, args: dict) -> str:
+        """The status a plugin only prints (:data:`PRINTED_STATUS`), after a failed solve: the
+        same QP solved again by a verbose copy of its Function with the output captured, its
+        status line read. Only after a failure, and outside the solver's own time (the
+        failed call's ``t_wall_solver``); "" when it prints none."""
+        import re
+
+        key = (self.plugin, n, m, self._opt_key, "verbose")
+        fn = _CACHE.get(key)
+        if fn is None:
+            fn = _CACHE[key] = _build(
+                self.plugin, n, m, deep_merge(self.options, PRINTED_STATUS[self.plugin])
+            )
+        with captured_output() as out:
+            fn(**args)
+        found = re.findall(r"^\s*Status:\s*(.+?)\s*$", out[0], re.MULTILINE)
+        return f"{found[-1]} (SuperSCS's printed status)" if found else ""
+
     def _function(self, n: int, m: int):
         key = (self.plugin, n, m, self._opt_key)
         if self.plugin in STATEFUL:  # a never-called Function for every solve() call
@@ -158,6 +181,8 @@ class CasadiConic(QPBackend):
             t1 = perf_counter_ns()
         st = fn.stats()
         t = st.get("t_wall_solver") or st.get("t_wall_total") or (t1 - t0) * 1e-9
+        if self.plugin in PRINTED_STATUS and not st.get("success") and not st.get("return_status"):
+            st = {**st, "return_status": self._printed_status(n, m, args)}
         x = np.asarray(out["x"]).ravel()
         lam_a = np.asarray(out["lam_a"]).ravel()
         box = qp.lb is not None or qp.ub is not None
