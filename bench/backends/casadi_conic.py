@@ -103,16 +103,19 @@ class CasadiConic(QPBackend):
         self._ca = casadi
         self._opt_key = repr(sorted(self.options.items()))
         self._fns: dict[tuple[int, int], Any] = {}  # (n, m) -> Function, this solve() call
+        self._asked = False  # a printed status read in this solve() call (PRINTED_STATUS)
 
     def reset(self) -> None:
         """A new ``solve()`` call: stateful plugins take never-called Functions again."""
         self._fns = {}
+        self._asked = False
 
     def _printed_status(self, n: int, m: int, args: dict) -> str:
         """The status a plugin only prints (:data:`PRINTED_STATUS`), after a failed solve: the
         same QP solved again by a verbose copy of its Function with the output captured, its
-        status line read. Only after a failure, and outside the solver's own time (the
-        failed call's ``t_wall_solver``); "" when it prints none."""
+        status line read. Only after the first failure of a ``solve()`` call (its cost, a
+        few ms, is in that call's time but outside the solver's own, the failed call's
+        ``t_wall_solver``); "" when it prints none."""
         import re
 
         key = (self.plugin, n, m, self._opt_key, "verbose")
@@ -181,7 +184,13 @@ class CasadiConic(QPBackend):
             t1 = perf_counter_ns()
         st = fn.stats()
         t = st.get("t_wall_solver") or st.get("t_wall_total") or (t1 - t0) * 1e-9
-        if self.plugin in PRINTED_STATUS and not st.get("success") and not st.get("return_status"):
+        if (
+            self.plugin in PRINTED_STATUS
+            and not st.get("success")
+            and not st.get("return_status")
+            and not self._asked
+        ):  # once per solve() call: a later failure of the call keeps casadi's words
+            self._asked = True
             st = {**st, "return_status": self._printed_status(n, m, args)}
         x = np.asarray(out["x"]).ravel()
         lam_a = np.asarray(out["lam_a"]).ravel()
