@@ -269,9 +269,9 @@ def test_best_admissible_per_method_ignores_inadmissible_points():
         for _, r in best.iterrows()
     }
     assert got == {
-        ("a", "qp_tube(k_w=1000)", "direct:daqp"): (50.0, "2 / 3"),
-        ("a", "qp_tube(k_w=10)", "qpsolvers:daqp"): (50.0, "1 / 1"),
-        ("a", "pink", "qpsolvers:daqp"): (49.0, "1 / 2"),
+        ("a", "qp_tube(k_w=1000)", "direct:daqp"): (50.0, "2 of 3 cases"),
+        ("a", "qp_tube(k_w=10)", "qpsolvers:daqp"): (50.0, "1 of 1 case"),
+        ("a", "pink", "qpsolvers:daqp"): (49.0, "1 of 2 cases"),
     }
     assert not math.isnan(best["s"].iloc[0])
 
