@@ -433,8 +433,11 @@ def cmd_run(a, argv: list[str]) -> int:
         print(plan(RunOptions.from_args(a, filters)))
         return 0
     run = api.start(RunOptions.from_args(a, filters), argv)
-    for line in summary_lines(run.path):
-        print(line, file=sys.stderr)
+    try:
+        for line in summary_lines(run.path):
+            print(line, file=sys.stderr)
+    except (BrokenPipeError, OSError):  # the reader has gone; the run is complete
+        pass
     return cmd_report(run.path, None) if a.report else 0
 
 

@@ -124,16 +124,25 @@ class Progress:
         if self.tty:
             w = 30
             k = int(w * self.done / max(1, self.total))
-            self.stream.write(f"\r[{'#' * k}{'.' * (w - k)}] {msg}\033[K")
+            self._write(f"\r[{'#' * k}{'.' * (w - k)}] {msg}\033[K")
         else:
-            self.stream.write(msg + "\n")
-        self.stream.flush()
+            self._write(msg + "\n")
+
+    def _write(self, text: str) -> None:
+        """Write and flush; a reader that has gone (``run … 2>&1 | head``) silences the
+        progress, never the run."""
+        if self.stream is None:
+            return
+        try:
+            self.stream.write(text)
+            self.stream.flush()
+        except (BrokenPipeError, OSError, ValueError):
+            self.stream = None
 
     def finish(self) -> None:
         if self.tty:
             self._show(time.monotonic())
-            self.stream.write("\n")
-            self.stream.flush()
+            self._write("\n")
 
 
 def _hms(s: float) -> str:

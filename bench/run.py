@@ -252,11 +252,15 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
 
     todo = [j for j in jobs if (tuple(str(x) for x in j.key), j.repeat) not in writer.done]
     est = estimate(todo, Path(opts.out), n_workers, exclude=run_dir)
-    print(
-        est.line(run_id, opts.executor, Path(opts.out), len(jobs) - len(todo))
-        + f"; output {run_dir}",
-        file=sys.stderr,
-    )
+    try:  # a reader that has gone (``run … 2>&1 | head -1``) must not stop the run
+        print(
+            est.line(run_id, opts.executor, Path(opts.out), len(jobs) - len(todo))
+            + f"; output {run_dir}",
+            file=sys.stderr,
+            flush=True,
+        )
+    except (BrokenPipeError, OSError, ValueError):
+        pass
     restore = _on_signals()
     try:
         info = execute_jobs(jobs, run_id, writer, opts.executor, opts.workers, opts.scheduler)

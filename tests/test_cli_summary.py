@@ -90,3 +90,17 @@ def test_the_estimate_takes_each_case_s_median_from_earlier_runs_else_the_defaul
     bare = estimate(jobs, tmp_path / "nowhere", workers=1)
     assert bare.known == 0 and bare.seconds == 4 * DEFAULT_RUN_S + STARTUP_S
     assert "no earlier run" in bare.line("x", "serial", tmp_path / "nowhere")
+
+
+def test_a_reader_that_has_gone_silences_the_progress_not_the_run():
+    """``trajbench run 2>&1 | head -1``: the progress stops writing; the run goes on."""
+
+    class Gone(io.StringIO):
+        def write(self, s):
+            raise BrokenPipeError
+
+    p = Progress(len(ROWS), stream=Gone(), every_s=0.0)
+    for r in ROWS:
+        p.update(r)  # raises nothing
+    p.finish()
+    assert p.stream is None and p.done == len(ROWS)
