@@ -12,7 +12,7 @@ import re
 import sys
 
 from .names import did_you_mean
-from .registry import InputError, TrajbenchError
+from .registry import InputError, TrajbenchError, split_specs
 from .run import RunOptions, summary_lines
 from .suites import Filters
 
@@ -35,14 +35,15 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(f"{message} (see {self.prog} --help)")
 
 
-def _csv(text: str) -> list[str]:
-    return [t.strip() for t in text.split(",") if t.strip()]
-
-
 def _add_filters(p: argparse.ArgumentParser) -> None:
     p.add_argument("--family", action="append", help="family name(s), comma-separated")
     p.add_argument("--instance", action="append", help="instance name(s)")
-    p.add_argument("--method", action="append", help="method name(s) or spec(s) like dls(k=0.01)")
+    p.add_argument(
+        "--method",
+        action="append",
+        help="method name(s) or spec(s) like 'dls(k=0.01)' (its family's parameters: "
+        "trajbench list methods); a sweep: 'qp_tube(k_w=10|100|1000)'",
+    )
     p.add_argument("--backend", action="append", help="backend name(s), e.g. direct:daqp")
     p.add_argument("--settings", action="append", help="default, low_accuracy, high_accuracy")
     p.add_argument("--repeat", type=int, help="repeats per case (overrides the suite)")
@@ -54,12 +55,11 @@ def _add_filters(p: argparse.ArgumentParser) -> None:
 
 
 def _flat(v):
+    """A repeatable option's values, comma-separated values split (not inside parentheses:
+    ``--method "qp_tube(k_w=10,tube=0.9),dls"`` is two specs)."""
     if not v:
         return None
-    out = []
-    for s in v:
-        out += _csv(s) if "(" not in s else [s]
-    return out
+    return [t for s in v for t in split_specs(s)] or None
 
 
 LISTS = ["families", "instances", "methods", "backends", "suites", "robots", "plugins"]
@@ -111,6 +111,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--report", action="store_true", help="build the report when the run ends (as report)"
     )
+    r.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the cases, runs and estimated duration of the selection, run nothing",
+    )
     rp = sub.add_parser("report", help="build report/ from a run folder")
     rp.add_argument("run_dir")
     rp.add_argument("--baseline", help="a run folder to compare with (adds a changes section)")
@@ -128,7 +133,10 @@ def build_parser() -> argparse.ArgumentParser:
         "the history store and write the report. One summary line on stdout, the details on "
         "stderr; exit 0 no regression, 1 regression, 2 bad input. The selection filters "
         "(--family, --repeat, ...) make a smoke run: it is compared only with smoke runs of "
-        "the same selection and is never the full suite's baseline.",
+        "the same selection and is never the full suite's baseline. Its size before it "
+        "starts: trajbench run --suite nightly --dry-run (cases, runs, estimated duration); "
+        "the measured time and disk of a quick run, a smoke and a full nightly: README, "
+        "'How long and how big'.",
     )
     from .gate.nightly import add_arguments as nightly_arguments  # the nightly's options live there
 
@@ -418,14 +426,18 @@ def cmd_run(a, argv: list[str]) -> int:
     arguments, then its summary lines."""
     from . import api
 
-    filters = Filters(
-        *(_flat(getattr(a, k)) for k in ("family", "instance", "method", "backend", "settings")),
-        repeat=a.repeat,
-        timeout=a.timeout,
-    )
+    filters = Filters.from_args(a)
+    if a.dry_run:
+        from .run import plan
+
+        print(plan(RunOptions.from_args(a, filters)))
+        return 0
     run = api.start(RunOptions.from_args(a, filters), argv)
-    for line in summary_lines(run.path):
-        print(line, file=sys.stderr)
+    try:
+        for line in summary_lines(run.path):
+            print(line, file=sys.stderr)
+    except (BrokenPipeError, OSError):  # the reader has gone; the run is complete
+        pass
     return cmd_report(run.path, None) if a.report else 0
 
 

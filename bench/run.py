@@ -151,6 +151,18 @@ def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
+def plan(opts: RunOptions) -> str:
+    """The line ``run`` prints first — cases, runs and the estimated duration — for the
+    selection ``opts`` makes, without running or writing anything (``run --dry-run``)."""
+    from .estimate import estimate
+    from .suites import expand, load_suite
+
+    jobs = expand(load_suite(opts.suite, opts.filters), opts.filters)
+    n_workers = 1 if opts.executor == "serial" else (opts.workers or cores())
+    est = estimate(jobs, Path(opts.out), n_workers)
+    return est.line(opts.run_id or "(dry run)", opts.executor, Path(opts.out)) + "; nothing run"
+
+
 def start_run(opts: RunOptions, argv: list[str]) -> Path:
     """Run ``opts`` to completion and return the run folder (InputError on bad input, before
     anything is measured; OutputError when the folder cannot be written)."""
@@ -236,11 +248,19 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
             )
         meta["families"] = family_records(jobs)
     write_json(run_dir / "run.json", meta)
-    print(
-        f"run {run_id}: {len(jobs)} case × repeat jobs "
-        f"({len(writer.done)} already done) on {opts.executor}, output {run_dir}",
-        file=sys.stderr,
-    )
+    from .estimate import estimate
+
+    todo = [j for j in jobs if (tuple(str(x) for x in j.key), j.repeat) not in writer.done]
+    est = estimate(todo, Path(opts.out), n_workers, exclude=run_dir)
+    try:  # a reader that has gone (``run … 2>&1 | head -1``) must not stop the run
+        print(
+            est.line(run_id, opts.executor, Path(opts.out), len(jobs) - len(todo))
+            + f"; output {run_dir}",
+            file=sys.stderr,
+            flush=True,
+        )
+    except (BrokenPipeError, OSError, ValueError):
+        pass
     restore = _on_signals()
     try:
         info = execute_jobs(jobs, run_id, writer, opts.executor, opts.workers, opts.scheduler)
@@ -314,19 +334,19 @@ def _read_meta(run_dir: Path) -> dict:
 
 
 def summary_lines(run_dir: Path) -> list[str]:
-    """One line per family CSV of the run folder: rows, successes and the status counts."""
-    import pandas as pd
+    """One line per family CSV of the run folder: its case × repeat runs, how many the suite
+    judged ``solved`` and ``meets_task``, and the statuses (bench/progress.py ``Counts``: an
+    "infeasible" answer on an instance the suite proves infeasible is counted as correct)."""
+    import csv
+
+    from .progress import count_rows
 
     lines = []
     for fam in sorted(families()):
         p = Path(run_dir) / f"{fam}.csv"
         if not p.exists():
             continue
-        df = pd.read_csv(p)
-        counts = df["status"].value_counts().to_dict()
-        ok = int(df["success"].astype(str).eq("True").sum())
-        lines.append(
-            f"{fam:12s} {len(df):5d} rows, {ok} successful; status "
-            + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
-        )
+        with p.open(newline="") as f:
+            c = count_rows(csv.DictReader(f))
+        lines.append(f"{fam:12s} {c.line()}")
     return lines + [f"results in {run_dir}"]
