@@ -761,7 +761,7 @@ def cmd_history(a) -> int:
     """Print the history of the cases matching the filters, one block per case."""
     from ..registry import InputError
 
-    from .registry import split_specs
+    from ..registry import split_specs
 
     def flat(v):  # commas inside a method spec's parentheses kept
         return [t for s in v for t in split_specs(s)] if v else None
