@@ -26,10 +26,12 @@ from .export import ExportResult, export_qp_testset  # noqa: E402 - re-exported
 from .registry import COMMON_COLUMNS, InputError, TrajbenchError
 from .results import (
     KEY_COLUMNS,
+    SeriesFileError,
     case_id,
     complete_common_columns,
     family_records,
     open_run_folder,
+    read_series,
     table_name,
 )
 
@@ -272,8 +274,10 @@ class Run:
         p = self.path / "series" / key[0] / f"{case_id(key)}.npz"
         if not p.is_file():
             raise InputError(f"run '{self.path}' holds no series of case {'/'.join(key)}")
-        with np.load(p, allow_pickle=False) as z:
-            return {k.replace("__", "/"): z[k] for k in z.files if k != "_meta"}
+        try:
+            return read_series(p)[1]
+        except SeriesFileError as e:
+            raise InputError(str(e)) from None
 
     def report(self, baseline: str | Path | Run | None = None) -> Path:
         """Build ``report/`` (Markdown, HTML, figures, CSV tables, summary.json); returns

@@ -583,6 +583,26 @@ def families() -> dict[str, Family]:
     return _FAMILIES
 
 
+def report_entry(family: str) -> str | None:
+    """The report entry (``"module[:function]"``, "" for none) of the family this installation
+    registers under the name ``family``, or None when it registers no such family.
+
+    A built-in family's entry comes from ``problems.REPORTS`` (no family module is imported);
+    an installed plugin family's from its registration (its entry point is loaded); the
+    harness's test family from its file when the test fixtures are on. Never from a run
+    folder: a run.json record names a family, and the installation says what draws it."""
+    import problems
+
+    if family in problems.REPORTS:
+        return problems.REPORTS[family]
+    if family == "testqp" and test_fixtures_enabled():
+        return _load_test_family().report
+    for p in plugin_families():
+        if p.available and p.obj.name == family:
+            return p.obj.report
+    return None
+
+
 def plugin_families() -> list:
     """The ``trajbench.families`` entry points (problems/robots/plugins.py ``Plugin``s); one
     whose object is not a :class:`Family` is unavailable, with the reason."""

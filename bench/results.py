@@ -27,6 +27,8 @@ import numpy as np
 from .registry import COMMON_COLUMNS, ExtraTable, Family, Metric, TrajbenchError, families
 
 KEY_COLUMNS = ("family", "instance", "method", "backend", "settings")
+#: a family or table name as it may appear in a run folder's paths (no separator, no "..")
+SAFE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 TABLE_KEY = ("run_id", "family", "instance", "method", "backend", "settings", "repeat")
 
 
@@ -296,15 +298,69 @@ class RunWriter:
         self._files.clear()
 
 
+class SeriesFileError(ValueError):
+    """A file under series/ that is not a series trajbench wrote (one sentence why)."""
+
+
+#: the array kinds a series holds: booleans, integers, floats (never objects, strings, bytes)
+_SERIES_KINDS = frozenset("biuf")
+
+
+def read_series(p: Path) -> tuple[dict, dict[str, np.ndarray]]:
+    """One series file, checked as data: a numpy ``.npz`` read with ``allow_pickle=False``
+    (an object array, which only a pickle can hold, is refused: loading it could run code),
+    its ``_meta`` a JSON object of the case key (strings), every other entry a numeric or
+    boolean array. SeriesFileError says what is wrong."""
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            if not hasattr(z, "files"):
+                raise SeriesFileError(f"'{p}' is a bare array, not a series archive")
+            if "_meta" not in z.files:
+                raise SeriesFileError(f"'{p}' has no _meta entry")
+            meta = json.loads(str(z["_meta"]))
+            data = {}
+            for k in z.files:
+                if k == "_meta":
+                    continue
+                a = z[k]
+                if a.dtype.kind not in _SERIES_KINDS:
+                    raise SeriesFileError(f"'{p}': entry {k} holds {a.dtype} data, not numbers")
+                data[k.replace("__", "/")] = a
+    except SeriesFileError:
+        raise
+    except (OSError, ValueError, EOFError, KeyError, RuntimeError) as e:  # zipfile.BadZipFile
+        raise SeriesFileError(f"'{p}' is not a readable series ({' '.join(str(e).split())})")
+    except Exception as e:  # noqa: BLE001 - any other failure of a foreign file: not a series
+        raise SeriesFileError(f"'{p}' is not a readable series ({type(e).__name__})") from None
+    if not isinstance(meta, dict) or not all(isinstance(meta.get(c), str) for c in KEY_COLUMNS):
+        raise SeriesFileError(f"'{p}': _meta is not the case key ({', '.join(KEY_COLUMNS)})")
+    return meta, data
+
+
 def load_series(run_dir: Path, family: str) -> list[tuple[dict, dict]]:
-    """Every saved series of a family: [(key dict, {series key: array})]."""
+    """Every saved series of a family: [(key dict, {series key: array})], each file read by
+    :func:`read_series`; a file that is not a series is left out with a warning on stderr (a
+    run folder may come from elsewhere: it is data, checked, never executed)."""
+    import sys
+
     out = []
+    if not SAFE_NAME.fullmatch(str(family)):
+        return out
     for p in sorted((Path(run_dir) / "series" / family).glob("*.npz")):
         if p.name.endswith(".tmp.npz"):
             continue
-        with np.load(p, allow_pickle=False) as z:
-            meta = json.loads(str(z["_meta"]))
-            data = {k.replace("__", "/"): z[k] for k in z.files if k != "_meta"}
+        try:
+            meta, data = read_series(p)
+        except SeriesFileError as e:
+            print(f"trajbench: warning: series left out: {e}", file=sys.stderr)
+            continue
+        if meta["family"] != family:
+            print(
+                f"trajbench: warning: series left out: '{p}' is of family "
+                f"{meta['family']!r}, not {family!r}",
+                file=sys.stderr,
+            )
+            continue
         out.append((meta, data))
     return out
 

@@ -15,3 +15,15 @@ FAMILIES = (
     "problems.synthesis.family:FAMILY",
     "problems.min_time.family:FAMILY",
 )
+
+#: The built-in families' report sections, by family name (each family's ``Family.report``;
+#: tests/test_run_folder.py checks that they agree). The report finds a family's section
+#: here, by the family's name, without importing the family: never from a module a run
+#: folder names (bench/registry.py ``report_entry``).
+REPORTS = {
+    "redundancy": "problems.redundancy.report",
+    "ik_tracking": "problems.ik.tracking.report",
+    "ik_targets": "problems.ik.targets.report",
+    "synthesis": "problems.synthesis.report",
+    "min_time": "problems.min_time.report",
+}

@@ -3,10 +3,11 @@
 The report only reads what the harness wrote (run.json, <family>.csv, extra tables such as
 ik_targets_detail.csv, series/<family>/*.npz). What it knows of a family comes from run.json's
 record (metric units, directions and captions, peers, extra tables, instance parameters); a
-family's own section is the ``section(ctx)`` of the module its record names as ``report``
-(problems/<family>/report.py, which imports no solver), imported lazily here — the report
-imports nothing else of problems/. A family without one, or whose module fails to import,
-gets the generic quality table.
+family's own section is the ``section(ctx)`` of the report entry the *installation* registers
+for the family's name (bench/registry.py ``report_entry``: problems/<family>/report.py, which
+imports no solver), imported lazily here — never a module the run folder names, and nothing
+else of problems/. A family the installation does not know, one without a section, or one
+whose module fails to import, gets the generic quality table.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.results import FamilyRecord
+from bench.registry import report_entry
 
 from . import figures
 from .aggregate import Run, fmt_time, load_run
@@ -224,15 +225,22 @@ def overview(run: Run, picks: dict[str, tuple[list[Pick], list[Pick]]]) -> Secti
     return sec
 
 
-def section_entry(record: FamilyRecord) -> tuple[Callable | None, str]:
-    """(the family's ``section`` function or None, why none): its report entry resolved."""
-    if not record.report:
+def section_entry(family: str) -> tuple[Callable | None, str]:
+    """(the family's ``section`` function or None, why none): the report entry that *this
+    installation* registers for the family named ``family`` (bench/registry.py
+    ``report_entry``), never a module a run folder names — a run folder is data, and its
+    record's ``report`` field is not read. A family the installation does not know gets the
+    generic table."""
+    entry = report_entry(family)
+    if entry is None:
+        return None, "this installation has no family of that name"
+    if not entry:
         return None, ""
-    mod, _, attr = record.report.partition(":")
+    mod, _, attr = entry.partition(":")
     try:
         fn = getattr(importlib.import_module(mod), attr or "section")
     except Exception as e:  # noqa: BLE001 - a broken entry falls back to the generic table
-        return None, f"its report entry `{record.report}` does not import ({type(e).__name__}: {e})"
+        return None, f"its report entry `{entry}` does not import ({type(e).__name__}: {e})"
     return fn, ""
 
 
@@ -292,7 +300,7 @@ def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
     runs.add(summary(df, peers=rec.peers), status_counts(df, rec.peers), failures(df, rec.peers))
     sec.add(runs)
     qual = Section("Quality", level=3)
-    fn, why = section_entry(rec)
+    fn, why = section_entry(fam)
     if why:
         print(f"trajbench report: warning: {fam}: {why}", file=sys.stderr)
         qual.add(Para(f"The family's own section is missing: {why}; its metric columns follow."))

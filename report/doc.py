@@ -162,9 +162,18 @@ _INLINE = [
     (re.compile(r"(?<![\w*])\*([^*\s][^*]*)\*(?![\w*])"), lambda m: f"<em>{m.group(1)}</em>"),
     (
         re.compile(r"\[([^\]]+)\]\(([^)\s]+)\)"),
-        lambda m: f'<a href="{m.group(2)}">{m.group(1)}</a>',
+        lambda m: f'<a href="{_href(m.group(2))}">{m.group(1)}</a>',
     ),
 ]
+
+
+def _href(url: str) -> str:
+    """A link target as an attribute value: quotes escaped, and a scheme other than http(s)
+    (``javascript:`` ...) dropped — a message in a shared run folder's CSV is data."""
+    scheme = re.match(r"^([A-Za-z][A-Za-z0-9+.-]*):", html.unescape(url))
+    if scheme and scheme.group(1).lower() not in ("http", "https"):
+        return "#"
+    return url.replace('"', "&quot;")
 
 
 def inline(text: str) -> str:

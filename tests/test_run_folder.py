@@ -12,6 +12,7 @@ import pickle
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -318,3 +319,128 @@ def test_keep_gzips_an_older_folders_large_tables_and_every_reader_still_opens_t
     assert len(report_load(out / "old").extra["ik_targets_detail"]) == len(before)
     c = bench_run("compare", str(out / "old"), str(out / "new"), "--json")
     assert c.returncode == 0, c.stdout + c.stderr
+
+
+# ---------------------------------------------------------------- a run folder chooses no code
+# (issue 25 §7): the report draws a family's section from the installation's registration,
+# looked up by the family's name; run.json's "report" field, series and tables are data.
+
+EVIL = "trajbench_planted_module"
+
+
+@pytest.fixture(scope="module")
+def synthesis_run(tmp_path_factory):
+    """One quick synthesis case (its report section is the installation's
+    problems/synthesis/report.py) and a copy of its CSV under a family name nobody installs."""
+    out = tmp_path_factory.mktemp("code")
+    p = bench_run(
+        "run", "--family", "synthesis", "--instance", "log10_m3", "--method", "exact",
+        "--repeat", "1", "--executor", "serial", "--no-rerun", "--out", str(out), "--run-id", "r",
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    return out / "r"
+
+
+def _plant(d: Path, tmp_path: Path, entry: str) -> tuple[Path, dict]:
+    """Every family record of ``d`` names ``entry`` as its report; a family "ghost" that no
+    installation knows joins with the same record; a module ``EVIL`` that writes a sentinel
+    when imported is put on the report's path. Returns (sentinel, environment)."""
+    meta = json.loads((d / "run.json").read_text())
+    rec = dict(meta["families"]["synthesis"], report=entry)
+    meta["families"] = {"synthesis": rec, "ghost": rec}
+    (d / "run.json").write_text(json.dumps(meta))
+    df = pd.read_csv(d / "synthesis.csv")
+    df["family"] = "ghost"
+    df.to_csv(d / "ghost.csv", index=False)
+    sentinel = tmp_path / "imported"
+    mods = tmp_path / "mods"
+    mods.mkdir(exist_ok=True)
+    (mods / f"{EVIL}.py").write_text(
+        f"open({str(sentinel)!r}, 'w').write('ran')\ndef section(ctx):\n    return []\n"
+    )
+    env = {**ENV, "PYTHONPATH": os.pathsep.join(filter(None, [str(mods), ENV.get("PYTHONPATH")]))}
+    return sentinel, env
+
+
+@pytest.mark.parametrize("entry", ["this", EVIL, f"{EVIL}:section"])
+def test_a_run_folder_chooses_no_code_for_the_report(synthesis_run, tmp_path, entry):
+    """A record naming ``this`` (which prints the Zen of Python on import) or a module with an
+    effect on import: nothing is imported; the installed synthesis section is drawn, and the
+    unknown family "ghost" gets the generic table."""
+    d = tmp_path / "run"
+    shutil.copytree(synthesis_run, d)
+    sentinel, env = _plant(d, tmp_path, entry)
+    p = bench_run("report", str(d), env=env)
+    assert p.returncode == 0, p.stderr
+    assert "Beautiful is better than ugly" not in p.stdout + p.stderr
+    assert not sentinel.exists(), "the report imported a module the run folder named"
+    md = (d / "report" / "index.md").read_text()
+    syn = md[md.index("## Family `synthesis`") : md.index("## Family `ghost`")]
+    ghost = md[md.index("## Family `ghost`") :]
+    assert "Structural error φ(ψ) − φ̄(ψ) against the input angle ψ" in syn  # its own section
+    assert "brings no report section of its own" in ghost
+    assert "Structural error φ(ψ)" not in ghost
+    # the planted module is importable on that path: the test would see an import
+    q = subprocess.run(
+        [sys.executable, "-c", f"import {EVIL}"],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        check=False,
+    )
+    assert q.returncode == 0 and sentinel.exists()
+
+
+def test_every_built_in_report_entry_is_the_familys_registration():
+    """problems.REPORTS (what the report looks a family's section up in) says what each
+    family's registration says, and names no family that is not registered."""
+    import problems
+    from bench.registry import _load_entry, report_entry
+
+    built_in = {f.name: f.report for f in map(_load_entry, problems.FAMILIES)}
+    assert problems.REPORTS == built_in
+    assert all(report_entry(n) == e for n, e in built_in.items())
+    assert report_entry("ghost") is None and report_entry("this") is None
+
+
+def test_series_files_are_data_only(tmp_path):
+    """A series file holding an object array (a pickle: loading it would run code), one whose
+    _meta is not the case key, one of another family and a non-archive are left out, each with
+    a warning; a valid one next to them is read."""
+    import numpy as np
+
+    from bench.results import load_series
+
+    d = tmp_path / "series" / "testqp"
+    d.mkdir(parents=True)
+    sentinel = tmp_path / "pwned"
+
+    class Evil:
+        def __reduce__(self):
+            return (os.system, (f"touch {sentinel}",))
+
+    key = {"family": "testqp", "instance": "box", "method": "m", "backend": "b", "settings": "s"}
+    meta = np.array(json.dumps(key))
+    np.savez(d / "evil.npz", _meta=meta, x=np.array([Evil()], dtype=object), allow_pickle=True)
+    np.savez(d / "badmeta.npz", _meta=np.array(json.dumps([1, 2])), x=np.zeros(3))
+    np.savez(d / "other.npz", _meta=np.array(json.dumps({**key, "family": "x"})), x=np.zeros(3))
+    (d / "garbage.npz").write_bytes(b"not a zip")
+    np.savez(d / "good.npz", _meta=meta, ts__x=np.arange(3.0))
+    got = load_series(tmp_path, "testqp")
+    assert not sentinel.exists()
+    assert [m for m, _ in got] == [key]
+    assert list(got[0][1]) == ["ts/x"] and got[0][1]["ts/x"].tolist() == [0.0, 1.0, 2.0]
+    assert load_series(tmp_path, "../testqp") == []
+
+
+def test_a_link_in_run_folder_text_runs_no_script():
+    """Text of a run folder (a message, an instance name) rendered to HTML: a Markdown link
+    with a javascript: target or a quote that would open an attribute stays inert."""
+    from report.doc import inline
+
+    out = inline('[a](javascript:alert%281%29) [b](JavaScript:x) [c](x"/onmouseover="y)')
+    assert "javascript" not in out.lower().replace(">a<", "").replace(">b<", "")
+    assert '"/onmouseover' not in out and "&quot;/onmouseover=&quot;y" in out
+    assert inline("[d](https://x.org/a) [e](fig.png)") == (
+        '<a href="https://x.org/a">d</a> <a href="fig.png">e</a>'
+    )
