@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,55 +93,113 @@ def qp_solved(
 @dataclass(frozen=True)
 class KKT:
     """Constraint violation (absolute, in the constraints' units) and stationarity
-    ‖∇f + Σ λᵢ∇cᵢ‖∞ / max(1, ‖∇f‖∞) with λ ≥ 0 fitted on the near-active constraints."""
+    ‖∇f + Σ λᵢ∇cᵢ‖∞ / max(1, ‖∇f‖∞) with 0 ≤ λᵢ ≤ κ/sᵢ fitted on the near-active constraints
+    (:func:`nlp_kkt`); ``active`` counts them."""
 
     violation: float
     stationarity: float
     active: int
 
 
+#: the solvers of the multiplier fit, in order: PIQP (a proximal interior-point method, which
+#: takes the semidefinite least-squares QP and reaches ~1e-13 on it), Clarabel if PIQP fails
+_FIT_SOLVERS = (
+    (
+        "piqp",
+        {
+            "eps_abs": 1e-14,
+            "eps_rel": 1e-14,
+            "eps_duality_gap_abs": 1e-14,
+            "eps_duality_gap_rel": 1e-14,
+        },
+    ),
+    ("clarabel", {"tol_gap_abs": 1e-14, "tol_gap_rel": 1e-14, "tol_feas": 1e-14, "max_iter": 500}),
+)
+
+
+def _bounded_lsq(A, b: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """argmin ‖Aλ + b‖₂ over 0 ≤ λ ≤ ub (ub may be inf), A sparse (n × m): the sparse QP
+    min ½‖r‖² s.t. Aλ − r = −b, 0 ≤ λ ≤ ub (b scaled to ‖b‖∞ = 1), by the first of
+    ``_FIT_SOLVERS`` that answers. The λ returned is clipped into the bounds, so an inexact fit
+    can only make a KKT point look less stationary, never let a point that is none pass."""
+    import qpsolvers
+    from scipy import sparse
+
+    A = sparse.csc_matrix(A)
+    n, m = A.shape
+    beta = float(np.abs(b).max())
+    if m == 0 or beta == 0.0:
+        return np.zeros(m)
+    P = sparse.block_diag([sparse.csc_matrix((m, m)), sparse.eye(n)], format="csc")
+    Aeq = sparse.hstack([A, -sparse.eye(n)], format="csc")
+    lb = np.r_[np.zeros(m), np.full(n, -np.inf)]
+    up = np.r_[ub / beta, np.full(n, np.inf)]
+    prob = qpsolvers.Problem(P, np.zeros(m + n), None, None, Aeq, -b / beta, lb, up)
+    for solver, opts in _FIT_SOLVERS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                sol = qpsolvers.solve_problem(prob, solver=solver, **opts)
+            except Exception:  # noqa: BLE001, S112 - the next solver is tried
+                continue
+        if sol.x is not None and np.isfinite(sol.x).all():
+            return np.clip(sol.x[:m] * beta, 0.0, ub)
+    return np.zeros(m)
+
+
 def nlp_kkt(
     x: np.ndarray,
     grad_f: np.ndarray,
     g: np.ndarray,
-    jac_g: np.ndarray,
+    jac_g,
     lbx: np.ndarray,
     ubx: np.ndarray,
     lbg: np.ndarray,
     ubg: np.ndarray,
     active_tol: float,
+    complementarity: float | None = None,
 ) -> KKT:
-    """KKT re-measurement of min f(x) s.t. lbg ≤ g(x) ≤ ubg, lbx ≤ x ≤ ubx at ``x``.
+    """KKT re-measurement of min f(x) s.t. lbg ≤ g(x) ≤ ubg, lbx ≤ x ≤ ubx at ``x``
+    (docs/verdicts.md): the ε-KKT conditions with multipliers fitted by the suite.
 
-    A constraint within ``active_tol`` of a bound is active; its outward normal (∇c for an
-    upper bound, −∇c for a lower one) enters the fit ∇f + Nᵀλ ≈ 0, λ ≥ 0 (scipy ``nnls``).
+    A bound within ``active_tol`` (√ε) of the value is active (both sides of a range narrower
+    than that count, each with its own multiplier); its outward normal (∇c for an upper bound,
+    −∇c for a lower one) enters the fit min ‖∇f + Nᵀλ‖ over 0 ≤ λᵢ ≤ κ/sᵢ, sᵢ the bound's slack
+    and κ = ``complementarity`` (default active_tol² = ε): approximate complementarity
+    λᵢsᵢ ≤ κ, as an interior-point solver's own test (Ipopt's ``compl_inf_tol``). Without that
+    cap a constraint a little inside its bound would take any multiplier, and on an NLP whose
+    constraint ranges are narrower than √ε (a tracking tube of 1e-3 m) every point would pass.
+    An equality, or a bound met or passed (sᵢ ≤ 0), is uncapped. ``jac_g`` is dense (m × n) or
+    a scipy sparse matrix. The solver's multipliers are not used.
     """
-    from scipy.optimize import nnls
+    from scipy import sparse
 
-    x, g = np.asarray(x, float), np.asarray(g, float)
-    J = np.atleast_2d(np.asarray(jac_g, float)).reshape(len(g), len(x))
-    n = len(x)
-    eye = np.eye(n)
-    viol = max(
-        0.0,
-        float(np.max(lbx - x, initial=0.0)),
-        float(np.max(x - ubx, initial=0.0)),
-        float(np.max(lbg - g, initial=0.0)),
-        float(np.max(g - ubg, initial=0.0)),
+    kappa = active_tol**2 if complementarity is None else complementarity
+    x, g = np.asarray(x, float).ravel(), np.asarray(g, float).ravel()
+    n, m = len(x), len(g)
+    J = (
+        sparse.csr_matrix(jac_g)
+        if sparse.issparse(jac_g)
+        else sparse.csr_matrix(np.atleast_2d(np.asarray(jac_g, float)).reshape(m, n))
     )
-    normals = []
-    for val, lo, hi, grad in ((x, lbx, ubx, eye), (g, lbg, ubg, J)):
-        for i in range(len(val)):
-            if np.isfinite(hi[i]) and val[i] >= hi[i] - active_tol:
-                normals.append(grad[i])
-            if np.isfinite(lo[i]) and val[i] <= lo[i] + active_tol:
-                normals.append(-grad[i])
+    lo = np.r_[np.asarray(lbx, float), np.asarray(lbg, float)]
+    hi = np.r_[np.asarray(ubx, float), np.asarray(ubg, float)]
+    val = np.r_[x, g]
+    viol = max(0.0, float(np.max(lo - val, initial=0.0)), float(np.max(val - hi, initial=0.0)))
+    Jall = sparse.vstack([sparse.identity(n, format="csr"), J], format="csr")
+    with np.errstate(invalid="ignore"):
+        s_up, s_dn = hi - val, val - lo
+        up = np.flatnonzero(np.isfinite(hi) & (s_up <= active_tol))
+        dn = np.flatnonzero(np.isfinite(lo) & (s_dn <= active_tol))
+    N = sparse.vstack([Jall[up], -Jall[dn]], format="csr")
+    slack = np.r_[s_up[up], s_dn[dn]]
+    equal = np.r_[(lo == hi)[up], (lo == hi)[dn]]
+    with np.errstate(divide="ignore"):
+        cap = np.where(equal | (slack <= 0.0), np.inf, kappa / np.maximum(slack, 1e-300))
     gf = np.asarray(grad_f, float).ravel()
     scale = max(1.0, float(np.abs(gf).max()))
-    if normals:
-        N = np.array(normals)
-        lam, _ = nnls(N.T, -gf)
+    r = gf
+    if N.shape[0]:
+        lam = np.clip(_bounded_lsq(N.T, gf, cap), 0.0, cap)
         r = gf + N.T @ lam
-    else:
-        r = gf
-    return KKT(viol, float(np.abs(r).max()) / scale, len(normals))
+    return KKT(viol, float(np.abs(r).max()) / scale, int(N.shape[0]))

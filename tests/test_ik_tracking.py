@@ -138,10 +138,10 @@ def test_geometry_passes_at_eps_from_the_base():
 
 
 def test_success_needs_speed_within_limits_and_series_present():
-    res = _row("planar3r_shoulder_e0.01", "jacobian_inverse")
+    res = _row("puma560_wrist", "jacobian_inverse")
     assert not res.row["success"] and res.row["qd_limit_ratio"] > 1
-    res2 = _row("planar3r_shoulder_e0.01", "dls")
-    assert res2.row["success"]
+    res2 = _row("puma560_wrist", "dls")
+    assert res2.row["success"] and res2.row["qd_limit_ratio"] <= 1
     for key in (
         "t",
         "ts/qd",
@@ -175,3 +175,25 @@ def test_validate_rejects_wrong_robot():
 
     with pytest.raises(InputError):
         FAMILY.resolve_params({"path": "wrist", "robot": "planar3r"}, "t")
+
+
+@pytest.mark.parametrize("method", ["jacobian_inverse", "dls", "dls_adaptive", "qp"])
+def test_meets_task_needs_every_sample_inside_the_joint_range(method, monkeypatch):
+    """issue 25 §2, for every method: a run that meets the task (puma560 at 5 ms) stops
+    meeting it when its q passes a joint's upper limit by 0.01 rad (the limit lowered to
+    0.01 below the run's highest wrist angle; path and speeds unchanged), and meets it again
+    when the instance's tol_limit allows 0.02 — re-measured from the returned q."""
+    from tests.test_verdicts import outcome
+
+    o, ctx, out = outcome("ik_tracking", "puma560_wrist_dt5ms", method)
+    assert o.meets_task and o.metrics["pos_limit_violation"] == 0.0
+    r = ctx.instance.robot
+    q_max = r.q_max.copy()
+    q_max[4] = out.q[:, 4].max() - 0.01
+    monkeypatch.setattr(r, "q_max", q_max)
+    bad = FAMILY.evaluate(ctx, out)
+    assert bad.metrics["pos_limit_violation"] == pytest.approx(0.01, rel=1e-6)
+    assert bad.metrics["track_err_max"] == o.metrics["track_err_max"]
+    assert not bad.meets_task and not bad.success and "position limit exceeded" in bad.message
+    ctx.params = {**ctx.params, "tol_limit": 0.02}
+    assert FAMILY.evaluate(ctx, out).meets_task

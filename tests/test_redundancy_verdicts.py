@@ -294,3 +294,85 @@ def test_suites_hold_our_qp_methods_beside_pink_on_its_interface_and_solver(suit
         for name in ("qp", "qp_tube"):
             assert (inst, name, "qpsolvers:daqp") in rows, (inst, name)
             assert (inst, name, "direct:daqp") in rows, (inst, name)
+
+
+# ----------------------------------------------------------------- nlp_path: issue 25 §3
+
+
+def _planted_nlp(monkeypatch, spec: str, change) -> tuple:
+    """nlp_path on planar3r_line with the NLP backend's result changed by ``change(res)``
+    (the result Ipopt returned, replaced by what the test plants); (ctx, output, outcome)."""
+    from dataclasses import replace
+
+    from bench.backends.nlp import NLPBackend
+
+    real = NLPBackend.solve
+
+    def solve(self, *a, **k):
+        return change(real(self, *a, **k), replace)
+
+    monkeypatch.setattr(NLPBackend, "solve", solve)
+    ctx, _, out = _run("planar3r_line", spec, "casadi:ipopt")
+    return ctx, out, evaluate(ctx, out)
+
+
+def test_nlp_path_answer_is_judged_as_returned_not_clipped(monkeypatch):
+    """A knot the solver returns 0.01 rad past a joint's upper limit stays there: the output
+    holds it, the limit check measures it, neither verdict holds (with the knots clipped into
+    the limits, the check measured 0)."""
+    n, k = 3, 10
+
+    def past_the_limit(res, replace):
+        x = res.x.copy()
+        x[k * n] = 2.8 + 0.01  # planar3r: ±2.8 rad
+        return replace(res, x=x)
+
+    ctx, out, o = _planted_nlp(monkeypatch, "nlp_path(knots=30)", past_the_limit)
+    j = int(out.nlp.knots[k])
+    assert out.q[j, 0] == pytest.approx(2.81, abs=1e-12)
+    assert o.metrics["pos_limit_violation"] == pytest.approx(0.01, rel=1e-9)
+    assert not o.solved and not o.meets_task
+    assert "position limit exceeded" in o.message
+
+
+def test_nlp_path_solved_is_the_suites_kkt_test_not_the_solvers_flag(monkeypatch):
+    """The converged answer with the solver's flag turned to failure is a KKT point: status
+    ok, solved (the flag only shows in the message); the optimum of the same NLP with a
+    narrower tube (0.5 of the tolerance, not 0.9), claimed converged, is feasible but not
+    stationary for the wider one: not solved."""
+    _, out, o = _planted_nlp(
+        monkeypatch,
+        "nlp_path(knots=30)",
+        lambda res, replace: replace(res, found=False, status="Maximum_Iterations_Exceeded"),
+    )
+    assert o.status == "ok" and o.solved and o.meets_task
+    assert "reports Maximum_Iterations_Exceeded" in o.message
+    monkeypatch.undo()
+    _, _, other = _run("planar3r_line", "nlp_path(knots=30,tube=0.5)", "casadi:ipopt")
+    x_in = other.nlp.x
+    _, out, o = _planted_nlp(
+        monkeypatch, "nlp_path(knots=30)", lambda res, replace: replace(res, x=x_in.copy())
+    )
+    assert o.metrics["pos_limit_violation"] == 0.0 and o.meets_task  # a feasible plan
+    assert not o.solved and "not stationary: KKT residual" in o.message
+    kkt = out.nlp.problem.kkt(x_in, 1e-3)
+    assert kkt.violation <= 1e-6 < kkt.stationarity
+
+
+def test_nlp_kkt_caps_multipliers_by_complementarity():
+    """min x s.t. 0 ≤ x ≤ 1 near x = 0: x = 1e-4 is inside √ε = 1e-3 of the bound, but the
+    multiplier it would need (1) times its slack (1e-4) exceeds ε = 1e-6: not stationary;
+    x = 1e-9 (λs = 1e-9): stationary; an equality takes any multiplier."""
+    from bench.verdicts import nlp_kkt
+
+    one, zero = np.ones(1), np.zeros(1)
+    grad = np.ones(1)
+    far = nlp_kkt(np.array([1e-4]), grad, zero[:0], np.zeros((0, 1)), zero, one, zero[:0],
+                  zero[:0], 1e-3)  # fmt: skip
+    near = nlp_kkt(np.array([1e-9]), grad, zero[:0], np.zeros((0, 1)), zero, one, zero[:0],
+                   zero[:0], 1e-3)  # fmt: skip
+    assert far.active == 1 and far.stationarity == pytest.approx(1.0 - 1e-6 / 1e-4)
+    assert near.stationarity <= 1e-9
+    eq = nlp_kkt(np.array([0.5]), grad, np.array([0.5]), np.ones((1, 1)), -one, one,
+                 np.array([0.5]), np.array([0.5]), 1e-3)  # fmt: skip
+    assert eq.stationarity <= 1e-9 and eq.violation == 0.0

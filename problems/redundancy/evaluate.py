@@ -9,13 +9,16 @@ rerun and the report.
   primal-dual answer (bench/backends/qp.py) — all within the accuracy preset's tolerance;
   for the closed forms the defining equation's residual at every step, re-measured from q
   (``pinv``: J_r q̇ = v, 2.71; ``gradient_projection`` also (1 − J⁺J)(q̇ − k_w∇w) = 0, 2.75)
-  within CLOSED_FORM_TOL; for ``nlp_path`` its own constraints re-measured from its knots
-  (tracking box at every knot and interior point, speed per interval, position limits) within
-  the preset's tolerance, and the solver's report of stationarity (its KKT test passed).
-* ``meets_task`` (the instance's engineering tolerance, on the control grid): position (and
-  orientation) tracking error within tol_pos (tol_rot) at every control sample, no position
-  or velocity limit exceeded by more than the preset's tolerance, and a mean manipulability
-  no worse than pinv's: w gain ≥ −W_GAIN_TOL_PCT.
+  within CLOSED_FORM_TOL; for ``nlp_path`` its own constraints re-measured from its knots as
+  the solver returned them, unclipped (tracking box at every knot and interior point by the
+  robot engine's FK, speed per interval, position limits) within the preset's tolerance ε, and
+  the suite's KKT test on the NLP's own functions (bench/verdicts.py ``nlp_kkt``: violation ≤ ε,
+  ‖∇f + Σλ∇c‖∞ ≤ ε·max(1, ‖∇f‖∞) with λ ≥ 0 fitted by NNLS on the constraints within √ε of a
+  bound) — never the solver's own convergence flag.
+* ``meets_task`` (the instance's engineering tolerances only, on the control grid, whatever
+  the solver preset): position (and orientation) tracking error within tol_pos (tol_rot) at
+  every control sample, no position or velocity limit exceeded by more than tol_limit, and a
+  mean manipulability no worse than pinv's: w gain ≥ −W_GAIN_TOL_PCT.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import numpy as np
 
 from bench.backends.qp import primal_dual_residuals
 from bench.registry import QP_TIMES, Ctx, Metric, Outcome
-from bench.settings import SETTINGS_TOL
+from bench.verdicts import preset_tolerance
 from problems.kinematics import ManipulabilityGradient, manipulability, orientation_error
 from problems.redundancy.instance import RedundancyInstance, RedundancyOutput
 from problems.redundancy.steps import run_steps
@@ -42,13 +45,14 @@ SOLVED_DOC = (
     "qp_tube, pink) — primal residual, dual residual and duality gap of the solver's answer "
     "to each step's QP within the preset's tolerance; closed forms (pinv, "
     "gradient_projection) — the defining equation's residual at every step ≤ "
-    f"{CLOSED_FORM_TOL:g}·(1 + ‖v‖∞); nlp_path — its constraints re-measured at its knots and "
-    "interior points within the preset's tolerance and the solver's stationarity test passed"
+    f"{CLOSED_FORM_TOL:g}·(1 + ‖v‖∞); nlp_path — its constraints re-measured at its unclipped "
+    "knots and interior points within the preset's tolerance and the suite's KKT test "
+    "(NNLS-fitted stationarity on the NLP's own functions) passed, not the solver's flag"
 )
 MEETS_TASK_DOC = (
     "tracking error within tol_pos (and tol_rot) at every control sample, no position or "
-    "velocity limit exceeded by more than the preset's tolerance, and mean manipulability no "
-    f"worse than pinv's (w gain ≥ −{W_GAIN_TOL_PCT:g} %)"
+    "velocity limit exceeded by more than the instance's tol_limit (the solver preset plays no "
+    f"part), and mean manipulability no worse than pinv's (w gain ≥ −{W_GAIN_TOL_PCT:g} %)"
 )
 
 METRICS = (
@@ -224,10 +228,22 @@ def verdict_solved(ctx: Ctx, out: RedundancyOutput, m: dict, tol: float) -> tupl
         return ok, worst, "" if ok else f"step {at}: QP residual {worst:.2g} > {tol:g}"
     if out.nlp is not None:
         worst, where = nlp_violation(ctx.instance, out)
-        if not out.nlp.stationary:
-            return False, worst, "the NLP solver did not converge"
-        ok = worst <= tol
-        return ok, worst, "" if ok else f"NLP constraint violated by {worst:.2g} ({where})"
+        kkt = out.nlp.problem.kkt(out.nlp.x, math.sqrt(tol))
+        resid = max(worst, kkt.violation, kkt.stationarity)
+        if max(worst, kkt.violation) > tol:
+            what = where if worst >= kkt.violation else "its own constraint functions"
+            v = max(worst, kkt.violation)
+            return False, resid, f"NLP constraint violated by {v:.2g} ({what})"
+        if kkt.stationarity > tol:
+            return (
+                False,
+                resid,
+                (
+                    f"not stationary: KKT residual {kkt.stationarity:.2g} > {tol:g} "
+                    f"({kkt.active} constraints active)"
+                ),
+            )
+        return True, resid, ""
     if ctx.method.name in ("pinv", "gradient_projection"):
         if out.failed_at is not None:
             return False, math.nan, f"failed at step {out.failed_at}"
@@ -263,11 +279,12 @@ def evaluate(ctx: Ctx, out: RedundancyOutput) -> Outcome:
     inst: RedundancyInstance = ctx.instance
     p = inst.params
     m = measure(inst, out)
-    tol_lim = SETTINGS_TOL.get(ctx.settings, 1e-6)
+    eps = preset_tolerance(ctx.settings)  # solved: the accuracy the solver was asked for
+    tol_lim = float(p["tol_limit"])  # meets_task: the instance's own tolerance
     ns = out.step_ns
     st = (np.asarray(ns, float) * 1e-9) if ns is not None and len(ns) else None
     qd_ratio = np.abs(m["qd"]) / inst.qd_max
-    solved, resid, why = _solved_cached(ctx, out, m, tol_lim)
+    solved, resid, why = _solved_cached(ctx, out, m, eps)
     metrics = {
         "steps": len(out.q) - 1,
         "track_err_max": float(m["e_pos"].max()),

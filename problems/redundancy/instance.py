@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -57,6 +58,14 @@ PARAMS = (
     ),
     Param("tol_pos", "float", 1e-3, "success: max position tracking error (m)", min=0.0),
     Param("tol_rot", "float", 1e-3, "success: max orientation tracking error (rad)", min=0.0),
+    Param(
+        "tol_limit",
+        "float",
+        1e-6,
+        "success: the largest excess over a joint's position limit (rad, m) or velocity limit "
+        "(rad/s, m/s) that still meets the task, whatever the solver preset",
+        min=0.0,
+    ),
 )
 
 
@@ -187,13 +196,16 @@ class StepQP:
 class NLPCheck:
     """What the suite re-measures of ``nlp_path``'s answer: the control samples of its knots
     and of its interior check points, the half-widths ε of the tracking box per row, the
-    per-interval joint speed bound (rad/s) and the solver's own verdict on stationarity."""
+    per-interval joint speed bound (rad/s), the solver's answer as returned (never clipped)
+    and the NLP itself, whose ``kkt(x, active_tol)`` re-measures feasibility and stationarity
+    on the NLP's own functions (problems/redundancy/nlp.py ``PathNLP``)."""
 
     knots: np.ndarray  # path sample indices of the knots
     points: np.ndarray  # path sample indices where the tracking box is imposed
     eps: np.ndarray  # (r,) half-widths of the box (m or rad)
     qd_bound: np.ndarray  # (n,) speed bound of every interval
-    stationary: bool  # the solver reports convergence (its KKT tolerance met)
+    x: np.ndarray  # the solver's answer, the knots stacked (N·n,)
+    problem: Any  # the NLP posed (``PathNLP``): what ``solved`` is re-measured on
 
 
 def _sample_path(p: dict, robot: Robot, q0: np.ndarray, dt: float) -> paths.SampledPath:

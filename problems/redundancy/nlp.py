@@ -18,16 +18,24 @@ the orientation rows are the skew part of R_dᵀR(q) (zero iff R = R_d near the 
 Constraints and objective are casadi ``map``s over the points, the interpolation one sparse
 product.  Started from the ``gradient_projection`` trajectory at the knots, clipped into the
 position limits; that run is part of ``setup_time_s`` (the message says so).
+
+The answer is returned as the solver gives it, never clipped into the limits (the suite's limit
+checks judge it), with the NLP it answers (:class:`PathNLP`): the verdict ``solved`` is the
+suite's KKT re-measurement on the NLP's own functions (bench/verdicts.py ``nlp_kkt``), not the
+solver's flag, which only decides the message.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from bench.backends.nlp import nlp_backend
 from bench.registry import Ctx, Param
+from bench.verdicts import KKT, nlp_kkt
 from problems.kinematics import sx_manipulability
 from problems.redundancy.instance import NLPCheck, RedundancyOutput, tube_bounds
 from problems.redundancy.steps import run_steps
@@ -105,6 +113,42 @@ def check_points(idx: np.ndarray, checks: int, t: np.ndarray):
     return np.asarray(pts), (Wi, Wj, Wv)
 
 
+@dataclass
+class PathNLP:
+    """The NLP ``nlp_path`` poses: min f(x) s.t. lbg ≤ g(x, p) ≤ ubg, lbx ≤ x ≤ ubx, with the
+    casadi expressions ``sym`` = (x, f, g, p) and the parameter value ``p``. Its KKT
+    functions (∇f, g, ∂g/∂x, sparse) are built on first use, in evaluate, outside the
+    method's timed setup, and kept for the next repeat."""
+
+    sym: tuple
+    p: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    _fn: Any = None
+
+    def kkt(self, x: np.ndarray, active_tol: float) -> KKT:
+        """Constraint violation and NNLS-fitted stationarity at x (bench/verdicts.py)."""
+        import casadi as ca
+
+        if self._fn is None:
+            xs, f, g, ps = self.sym
+            self._fn = ca.Function("kkt", [xs, ps], [ca.gradient(f, xs), g, ca.jacobian(g, xs)])
+        gf, g, J = self._fn(x, self.p)
+        return nlp_kkt(
+            x,
+            np.asarray(gf, float).ravel(),
+            np.asarray(g, float).ravel(),
+            J.sparse(),
+            self.lbx,
+            self.ubx,
+            self.lbg,
+            self.ubg,
+            active_tol,
+        )
+
+
 def prepare_nlp_path(ctx: Ctx) -> Callable[[], RedundancyOutput]:
     """Build the NLP once (setup, with the gradient_projection start); ``solve`` solves it."""
     import casadi as ca
@@ -164,6 +208,7 @@ def prepare_nlp_path(ctx: Ctx) -> Callable[[], RedundancyOutput]:
     nb = nlp_backend(ctx.backend, ctx.settings, ctx.time_limit)
     h = nb.build({"x": ca.vec(X), "f": f, "g": g, "p": ca.vec(Pv)})
     pv = pval.ravel(order="F")
+    problem = PathNLP((ca.vec(X), f, g, ca.vec(Pv)), pv, lbx, ubx, lbg, ubg)
     t_grid = sp.t
     note = (
         f"NLP on {N} knots + {P - (N - 1)} interior points of the {sp.steps}-sample path, "
@@ -173,7 +218,7 @@ def prepare_nlp_path(ctx: Ctx) -> Callable[[], RedundancyOutput]:
 
     def solve() -> RedundancyOutput:
         res = nb.solve(h, x0, lbx, ubx, lbg, ubg, p=pv)
-        if res.x is None:
+        if res.x is None or not np.isfinite(res.x).all():
             return RedundancyOutput(
                 tk[:1],
                 inst.q0[None, :].copy(),
@@ -182,18 +227,17 @@ def prepare_nlp_path(ctx: Ctx) -> Callable[[], RedundancyOutput]:
                 solver_status=res.status,
                 note=note,
             )
-        Qk = np.clip(res.x.reshape(N, n), inst.q_min, inst.q_max)
+        Qk = res.x.reshape(N, n)  # as returned: the limit checks judge it, unclipped
         return RedundancyOutput(
             t_grid,
             interpolate(tk, Qk, t_grid),
             None,
             iterations=res.iterations,
             objective=-res.f,
-            failed_at=None if res.found else 0,
-            fail_msg="" if res.found else f"NLP not solved: {res.status}",
+            fail_msg="" if res.found else f"the NLP solver reports {res.status}",
             solver_status=res.status,
             note=note,
-            nlp=NLPCheck(idx, pts, eps_row, qd_bound, res.found),
+            nlp=NLPCheck(idx, pts, eps_row, qd_bound, res.x.copy(), problem),
         )
 
     return solve

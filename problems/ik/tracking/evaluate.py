@@ -22,6 +22,7 @@ METRICS = (
     Metric("track_err_rms", "m", "lower", "track err rms"),
     Metric("qd_peak", "rad/s", "lower", "peak max|q̇ᵢ|"),
     Metric("qd_limit_ratio", "", "lower", "peak q̇/limit"),
+    Metric("pos_limit_violation", "rad", "lower", "pos. limit viol."),
     Metric("sigma_min_min", "", "", "min σ_min"),
     Metric("step_time_median_s", "s", "", "step time median"),
     # what the verdict ``solved`` rests on: the worst step against the method's step problem
@@ -157,6 +158,20 @@ def _qp_steps(J, u, P, Jtu, k, lim, x, eps) -> np.ndarray:
     return np.where(trusted, ratio, np.inf)
 
 
+MEETS_TASK_DOC = (
+    "the tool stays within tol_pos / tol_rot of the path at every sample (FK of the integrated "
+    "q), no joint leaves its position range and no joint speed exceeds its limit, each by more "
+    "than the instance's tol_limit, for every method alike"
+)
+
+
+def limit_excess(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """The largest excess of any sample of q (T, n) over [lo, hi] (0 inside; ≥ 0)."""
+    if not q.size:
+        return 0.0
+    return float(np.maximum(np.maximum(q - hi, lo - q), 0.0).max())
+
+
 def evaluate(ctx: Ctx, out: IkTrackingOutput) -> Outcome:
     """The suite's two verdicts on a closed-loop run (docs/verdicts.md).
 
@@ -164,7 +179,9 @@ def evaluate(ctx: Ctx, out: IkTrackingOutput) -> Outcome:
     problem the method poses (:func:`step_verdict`, at the preset's tolerance ε): J⁻¹ may
     solve J q̇ = u exactly and still ask for joint speeds no arm has.
     ``meets_task`` — the tool followed the path within ``tol_pos`` / ``tol_rot`` at every
-    sample (FK of the integrated q) and no joint speed exceeded its limit (|q̇ᵢ| ≤ q̇_max,i).
+    sample (FK of the integrated q), every sample of q is inside the joint range and no joint
+    speed exceeded its limit (|q̇ᵢ| ≤ q̇_max,i), each within the instance's ``tol_limit`` —
+    re-measured from the returned q and q̇ for every method, whatever the solver preset.
     """
     inst: IkTrackingInstance = ctx.instance
     r = inst.robot
@@ -179,12 +196,16 @@ def evaluate(ctx: Ctx, out: IkTrackingOutput) -> Outcome:
     qd_peak = float(absqd.max()) if qd.size else math.nan
     ratio = float((absqd / r.qd_max).max()) if qd.size else math.nan
     sv = step_verdict(ctx, a, qd, preset_tolerance(ctx.settings), out.qp_failures)
+    tol_lim = float(ctx.params["tol_limit"])
+    pos_v = limit_excess(Q, r.q_min, r.q_max)
+    qd_v = limit_excess(qd, -r.qd_max, r.qd_max)
     metrics = {
         "steps": len(out.q),
         "track_err_max": float(ep.max()),
         "track_err_rms": float(np.sqrt(np.mean(ep**2))),
         "qd_peak": qd_peak,
         "qd_limit_ratio": ratio,
+        "pos_limit_violation": pos_v,
         "sigma_min_min": float(sig.min()),
         "step_time_median_s": float(np.median(out.step_ns) * 1e-9),
         "step_residual_max": sv.worst,
@@ -215,14 +236,16 @@ def evaluate(ctx: Ctx, out: IkTrackingOutput) -> Outcome:
             meets_task=False,
         )
     ok_err = ep.max() <= inst.tol_pos and er.max() <= inst.tol_rot
-    ok_qd = ratio <= 1.0
+    ok_qd = qd_v <= tol_lim
+    ok_pos = pos_v <= tol_lim
     msg = (
         ("" if sv.solved else f"not solved: {sv.why}; ")
         + f"max error {ep.max():.3g} m / {er.max():.3g} rad (tolerance {inst.tol_pos:g} / "
         f"{inst.tol_rot:g}); peak |q̇| {qd_peak:.3g} rad/s = {ratio:.3g}× the limit"
+        + ("" if ok_pos else f"; position limit exceeded by {pos_v:.3g} rad")
     )
     st = "ok" if not out.qp_failures else f"{out.qp_failures} QP failures"
-    meets = bool(ok_err and ok_qd)
+    meets = bool(ok_err and ok_qd and ok_pos)
     return Outcome(
         status="ok",
         success=sv.solved and meets,

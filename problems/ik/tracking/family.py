@@ -10,7 +10,7 @@ described in :mod:`problems.ik.tracking.instance`.
 
 from bench.registry import Family, Method
 from bench.suites import QUICK_QP
-from problems.ik.tracking.evaluate import METRICS, evaluate
+from problems.ik.tracking.evaluate import MEETS_TASK_DOC, METRICS, evaluate
 from problems.ik.tracking.instance import INSTANCES, PARAMS, build, validate
 from problems.ik.tracking.inverses import (
     ADAPTIVE_PARAMS,
@@ -109,6 +109,5 @@ FAMILY = Family(
     "J q̇ = u or (JᵀJ + λ1) q̇ = Jᵀu ≤ ε (λ recomputed by the method's schedule); qp — no "
     "failed step and ‖q̇ − q̇*‖∞ ≤ √n ε / λ_min(JᵀJ + k²1) from each step QP's exact optimum "
     "(bounded-variable least squares, KKT checked)",
-    meets_task_doc="the tool stays within tol_pos / tol_rot of the path at every sample (FK of "
-    "the integrated q) and no joint speed exceeds its limit",
+    meets_task_doc=MEETS_TASK_DOC,
 )

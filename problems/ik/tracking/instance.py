@@ -57,6 +57,14 @@ PARAMS = (
     Param("gain", "float", 20.0, "closed-loop gain G (1/s, eq. 5.15)", min=0.0),
     Param("tol_pos", "float", 0.01, "success: max position error (m)", min=0.0),
     Param("tol_rot", "float", 0.01, "success: max orientation error (rad)", min=0.0),
+    Param(
+        "tol_limit",
+        "float",
+        1e-6,
+        "success: the largest excess over a joint's position limit (rad, m) or speed limit "
+        "(rad/s, m/s) that still meets the task, whatever the solver preset",
+        min=0.0,
+    ),
     Param("start_q", "list[float]", None, "line: start configuration (default the q_nominal)"),
     Param("direction", "list[float]", [1.0, 0.0, 0.0], "line: direction in the base frame"),
 )
