@@ -91,6 +91,113 @@ def qp_solved(
 
 
 @dataclass(frozen=True)
+class QPReference:
+    """A certified optimum of a QP: x*, f*, every multiplier (equalities, inequalities,
+    bounds: what the cost bound's ‖z*‖₁ takes), λ_min(P), and the solver that found it."""
+
+    x: np.ndarray
+    f: float
+    z: np.ndarray
+    mu: float
+    solver: str
+
+
+#: the reference certificate: the suite's residuals of the reference's own primal-dual answer
+#: within this, relative to 1 + the data's scale (an optimum up to rounding)
+REFERENCE_TOL = 1e-9
+
+
+def _quadprog_reference(qp: QP) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
+    """quadprog's own API (Goldfarb–Idnani dual active-set, exact up to rounding on a strictly
+    convex QP), no wrapper of this suite: (x, y, z, z_box) in qpsolvers' sign conventions."""
+    import quadprog
+
+    n = qp.n
+    cols, rhs, parts = [], [], []
+    if qp.A is not None and qp.A.shape[0]:
+        cols.append(qp.A)
+        rhs.append(qp.b)
+        parts.append(("y", qp.A.shape[0], -1.0, None))
+    meq = qp.A.shape[0] if qp.A is not None else 0
+    if qp.G is not None and qp.G.shape[0]:
+        cols.append(-qp.G)
+        rhs.append(-qp.h)
+        parts.append(("z", qp.G.shape[0], 1.0, None))
+    eye = np.eye(n)
+    for bound, sign in ((qp.lb, 1.0), (qp.ub, -1.0)):
+        if bound is not None:
+            fin = np.flatnonzero(np.isfinite(bound))
+            cols.append(sign * eye[fin])
+            rhs.append(sign * bound[fin])
+            parts.append(("box", len(fin), -sign, fin))
+    P, a = np.asarray(qp.P, float), -np.asarray(qp.q, float)
+    if cols:
+        C = np.vstack(cols).T
+        x, _, _, _, lag, _ = quadprog.solve_qp(P, a, C, np.concatenate(rhs), meq)
+    else:
+        x, lag = quadprog.solve_qp(P, a)[0], np.zeros(0)
+    y, z, zb = None, np.zeros(0), np.zeros(n)
+    i = 0
+    for kind, k, sign, fin in parts:
+        seg = lag[i : i + k]
+        i += k
+        if kind == "y":
+            y = sign * seg
+        elif kind == "z":
+            z = sign * seg
+        else:
+            zb[fin] += sign * seg
+    return x, y, z, zb
+
+
+def qp_reference(qp: QP, avoid: str = "") -> QPReference | None:
+    """The optimum of ``qp`` from a solver independent of the method's (``avoid``: the
+    backend name the method used): quadprog's own API, else Clarabel at high accuracy
+    (through qpsolvers) — whichever comes first that is not the method's own solver and whose
+    answer the suite certifies (its residuals, primal, dual and gap, ≤ REFERENCE_TOL × (1 +
+    the data's scale)). None when no solver gives a certified optimum."""
+    import qpsolvers
+
+    scale = 1.0 + max(
+        float(np.abs(a).max()) if a is not None and np.size(a) else 0.0
+        for a in (qp.q, qp.h, qp.b, np.where(np.isfinite(qp.lb), qp.lb, 0) if qp.lb is not None
+                  else None, np.where(np.isfinite(qp.ub), qp.ub, 0) if qp.ub is not None
+                  else None)
+    )  # fmt: skip
+    tried = []
+    if "quadprog" not in avoid:
+        tried.append("quadprog")
+    if "clarabel" not in avoid:
+        tried.append("clarabel")
+    for name in tried:
+        try:
+            if name == "quadprog":
+                x, y, z, zb = _quadprog_reference(qp)
+            else:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    sol = qpsolvers.solve_problem(
+                        qpsolvers.Problem(qp.P, qp.q, qp.G, qp.h, qp.A, qp.b, qp.lb, qp.ub),
+                        solver="clarabel",
+                        tol_gap_abs=1e-12,
+                        tol_gap_rel=1e-12,
+                        tol_feas=1e-12,
+                    )
+                if sol.x is None:
+                    continue
+                x, y, z, zb = sol.x, sol.y, sol.z, sol.z_box
+        except Exception:  # noqa: BLE001, S112 - the next solver is tried
+            continue
+        rp, rd, gap = primal_dual_residuals(qp, x, y, z, zb)
+        if max(rp, rd, gap) <= REFERENCE_TOL * scale:
+            mults = [np.ravel(v) for v in (y, z, zb) if v is not None]
+            mu = float(np.linalg.eigvalsh(np.asarray(qp.P, float))[0])
+            f = float(0.5 * x @ (qp.P @ x) + qp.q @ x)
+            return QPReference(np.asarray(x, float), f, np.concatenate(mults), mu, name)
+    return None
+
+
+@dataclass(frozen=True)
 class KKT:
     """Constraint violation (absolute, in the constraints' units) and stationarity
     ‖∇f + Σ λᵢ∇cᵢ‖∞ / max(1, ‖∇f‖∞) with 0 ≤ λᵢ ≤ κ/sᵢ fitted on the near-active constraints

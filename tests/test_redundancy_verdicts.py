@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 
 from bench.backends import make_qp
+from bench.backends.qp import QP, primal_dual_residuals
 from bench.case import get_instance, run_inline
 from bench.registry import Ctx, InputError, get_family, resolve_method
 from problems.redundancy.evaluate import (
@@ -376,3 +377,32 @@ def test_nlp_kkt_caps_multipliers_by_complementarity():
     eq = nlp_kkt(np.array([0.5]), grad, np.array([0.5]), np.ones((1, 1)), -one, one,
                  np.array([0.5]), np.array([0.5]), 1e-3)  # fmt: skip
     assert eq.stationarity <= 1e-9 and eq.violation == 0.0
+
+
+# ----------------------------------------------------------------- step QPs: issue 25 §6
+
+
+def test_a_step_qp_answer_with_zero_residuals_that_is_not_optimal_is_not_solved():
+    """The suite's residuals do not see the sign of an inequality's multiplier: x on the row
+    x₀ ≤ 1 of min ½‖x − c‖² (c₀ = 0.5, the row inactive at the optimum) with z = −0.5 has
+    primal residual, dual residual and gap all 0, yet its cost is 0.125 above the optimum.
+    Planted as step 0 of a real qp_tube run (a step the reference check samples), the run is
+    not solved; the same step answered at its optimum is."""
+    from problems.redundancy.instance import StepQP
+
+    ctx, _, out = _run("planar3r_line", "qp_tube", "direct:daqp")
+    assert evaluate(ctx, out).solved
+    n = 3
+    c = np.array([0.5, 0.2, -0.1])
+    qp = QP(np.eye(n), -c, G=np.array([[1.0, 0.0, 0.0]]), h=np.array([1.0]))
+    x_bad = np.array([1.0, 0.2, -0.1])
+    assert max(primal_dual_residuals(qp, x_bad, None, np.array([-0.5]), None)) == 0.0
+    steps = list(out.step_qps)
+    steps[0] = StepQP(qp, x_bad, None, np.array([-0.5]), None)
+    out.step_qps = steps
+    ctx.instance.solved_cache.clear()
+    o = evaluate(ctx, out)
+    assert not o.solved and "step 0: cost +0.12 from the reference optimum" in o.message
+    steps[0] = StepQP(qp, c.copy(), None, np.zeros(1), None)
+    ctx.instance.solved_cache.clear()
+    assert evaluate(ctx, out).solved

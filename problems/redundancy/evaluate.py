@@ -6,7 +6,10 @@ rerun and the report.
 * ``solved`` (the method solved the problem it poses, every step): for a per-step QP method
   (``qp``, ``qp_tube``, the peer ``pink``) the suite's residuals of every step's QP as the
   method posed it — primal residual, dual residual and duality gap of the solver's
-  primal-dual answer (bench/backends/qp.py) — all within the accuracy preset's tolerance;
+  primal-dual answer (bench/backends/qp.py) — all within the accuracy preset's tolerance, and
+  on a sample of steps (REFERENCE_STEPS evenly spaced and the worst) its cost within the
+  stated bound of the exact optimum of the same QP from an independent solver
+  (:func:`reference_check`), so that solved means optimal;
   for the closed forms the defining equation's residual at every step, re-measured from q
   (``pinv``: J_r q̇ = v, 2.71; ``gradient_projection`` also (1 − J⁺J)(q̇ − k_w∇w) = 0, 2.75)
   within CLOSED_FORM_TOL; for ``nlp_path`` its own constraints re-measured from its knots as
@@ -28,9 +31,9 @@ import math
 
 import numpy as np
 
-from bench.backends.qp import primal_dual_residuals
+from bench.backends.qp import QPResult, primal_dual_residuals
 from bench.registry import QP_TIMES, Ctx, Metric, Outcome
-from bench.verdicts import preset_tolerance
+from bench.verdicts import preset_tolerance, qp_reference, qp_solved
 from problems.kinematics import ManipulabilityGradient, manipulability, orientation_error
 from problems.redundancy.instance import RedundancyInstance, RedundancyOutput
 from problems.redundancy.steps import run_steps
@@ -39,11 +42,16 @@ from problems.redundancy.steps import run_steps
 W_GAIN_TOL_PCT = 0.01
 #: solved, closed forms: defining-equation residual ≤ this × (1 + ‖v‖∞) (rad/s, m/s)
 CLOSED_FORM_TOL = 1e-9
+#: steps per run whose QP is also solved by an independent solver (evenly spaced, plus the
+#: step of the largest residual): ``solved`` then means optimal, not only small residuals
+REFERENCE_STEPS = 24
 
 SOLVED_DOC = (
     "every step's subproblem solved, re-measured by the suite: per-step QP methods (qp, "
     "qp_tube, pink) — primal residual, dual residual and duality gap of the solver's answer "
-    "to each step's QP within the preset's tolerance; closed forms (pinv, "
+    "to each step's QP within the preset's tolerance, and on "
+    f"{REFERENCE_STEPS} evenly spaced steps and the worst, the cost within the stated bound of the exact optimum from an "
+    "independent solver (quadprog, certified); closed forms (pinv, "
     "gradient_projection) — the defining equation's residual at every step ≤ "
     f"{CLOSED_FORM_TOL:g}·(1 + ‖v‖∞); nlp_path — its constraints re-measured at its unclipped "
     "knots and interior points within the preset's tolerance and the suite's KKT test "
@@ -215,6 +223,33 @@ def nlp_violation(inst: RedundancyInstance, out: RedundancyOutput) -> tuple[floa
     return worst, where
 
 
+def reference_steps(count: int, worst: int) -> list[int]:
+    """The sampled steps of a run of ``count`` step QPs: REFERENCE_STEPS evenly spaced
+    (first and last included) and the step of the largest residual."""
+    idx = set(np.linspace(0, count - 1, min(count, REFERENCE_STEPS)).round().astype(int))
+    return sorted(idx | ({worst} if 0 <= worst < count else set()))
+
+
+def reference_check(ctx: Ctx, out: RedundancyOutput, tol: float, worst: int) -> tuple[bool, str]:
+    """For the sampled steps (:func:`reference_steps`), the method's answer against the exact
+    optimum of the same step QP from an independent solver (bench/verdicts.py
+    ``qp_reference``: quadprog's own API, or Clarabel at high accuracy when the method ran on
+    quadprog; certified by the suite's residuals): the suite's QP check ``qp_solved`` — the
+    residuals within the preset's tolerance and the cost within the bound a KKT point at that
+    tolerance can have of the optimum's (docs/verdicts.md). (solved, why not)."""
+    steps = out.step_qps
+    for k in reference_steps(len(steps), worst):
+        sq = steps[k]
+        ref = qp_reference(sq.qp, avoid=ctx.backend)
+        if ref is None:
+            return False, f"step {k}: no independent solver certified an optimum of its QP"
+        res = QPResult(sq.x, True, "", None, math.nan, math.nan, y=sq.y, z=sq.z, z_box=sq.z_box)
+        v = qp_solved(sq.qp, res, tol, ref.f, ref.x, ref.z, ref.mu)
+        if not v.solved:
+            return False, f"step {k}: {v.reason} ({ref.solver}'s certified optimum)"
+    return True, ""
+
+
 def verdict_solved(ctx: Ctx, out: RedundancyOutput, m: dict, tol: float) -> tuple[bool, float, str]:
     """``solved`` (module doc), the residual it is judged on and, when not solved, why
     (``m``: :func:`measure` of the same output)."""
@@ -224,8 +259,10 @@ def verdict_solved(ctx: Ctx, out: RedundancyOutput, m: dict, tol: float) -> tupl
             return False, worst, f"no solution at step {out.failed_at}"
         if at < 0:
             return False, math.nan, "no step recorded"
-        ok = worst <= tol
-        return ok, worst, "" if ok else f"step {at}: QP residual {worst:.2g} > {tol:g}"
+        if not worst <= tol:
+            return False, worst, f"step {at}: QP residual {worst:.2g} > {tol:g}"
+        ok, why = reference_check(ctx, out, tol, at)
+        return ok, worst, why
     if out.nlp is not None:
         worst, where = nlp_violation(ctx.instance, out)
         kkt = out.nlp.problem.kkt(out.nlp.x, math.sqrt(tol))
