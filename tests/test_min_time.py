@@ -447,3 +447,116 @@ def test_cartesian_circle_returns_to_its_start_point():
     assert np.allclose(P[0], P[-1], atol=1e-9)
     assert np.allclose(np.linalg.norm(P[:-1] - c, axis=1), 0.08, atol=1e-6)
     assert np.allclose(P[:, 2], P[0, 2], atol=1e-9)  # in the plane ⟂ normal
+
+
+# ---------------------------------------------------------------- issue 25 §4, §5
+
+
+def _case(instance: str, method: str, settings: str = "default"):
+    """(Ctx, output) of one min_time case, as bench/case.py runs it."""
+    from bench.case import get_instance
+    from bench.registry import Ctx, resolve_method
+
+    fam = get_family(FAM)
+    m, mp, _ = resolve_method(fam, method)
+    params = fam.resolve_params(dict(mt.INSTANCES[instance]), instance)
+    inst = get_instance(fam, instance, params)
+    ctx = Ctx(fam, instance, inst, params, m, mp, m.default_backend, settings)
+    return ctx, m.prepare(ctx)()
+
+
+def test_suite_differences_are_means_of_the_derivative_within_their_bound():
+    """The suite's central differences against closed forms: on q = sin(ωt) within the stated
+    h²/6·ω³, h²/12·ω⁴, h²/8·ω⁵ (+ rounding); on a triangle velocity profile (q̈ = ±a, piecewise)
+    never above a (the mean-value property: a feasible motion is never flagged), a at the
+    samples away from the switch and the ends; a motion that leaves its start at speed v (not
+    at rest) shows ≈ v/h."""
+    from problems.min_time.checks import differentiate
+
+    h, w = 1e-3, 7.0
+    t = np.arange(0.0, 2.0 + h / 2, h)
+    d = differentiate(np.sin(w * t)[:, None], h)
+    inner = slice(3, -3)
+    assert (
+        np.abs(d.qd[inner, 0] - w * np.cos(w * t[inner])).max() <= h**2 * w**3 / 6 + d.rounding[0]
+    )
+    assert np.abs(d.qdd[inner, 0] + w**2 * np.sin(w * t[inner])).max() <= (
+        h**2 * w**4 / 12 + d.rounding[1]
+    )
+    mid = t[inner] + h / 2  # jerk[j] is at the midpoint t_j − h/2
+    jer = d.jerk[4:-3, 0]
+    assert np.abs(jer + w**3 * np.cos(w * mid)).max() <= h**2 * w**5 / 8 + d.rounding[2] + 1e-9
+    a, T = 3.0, 1.0  # rest-to-rest triangle: q̈ = a on [0, T/2), −a after
+    tt = np.arange(0.0, T + h / 2, h)
+    q = np.where(tt < T / 2, 0.5 * a * tt**2, a * T**2 / 4 - 0.5 * a * (T - tt) ** 2)
+    d = differentiate(q[:, None], h)
+    assert np.abs(d.qdd).max() <= a * (1 + 1e-9)
+    away = (np.abs(tt - T / 2) > 1.5 * h) & (tt > h / 2) & (tt < T - h / 2)
+    assert np.allclose(np.abs(d.qdd[away, 0]), a, rtol=1e-6)
+    # at 0 and T the stencil reaches into the rest outside: half its weight sees q̈ = 0
+    assert d.qdd[0, 0] == pytest.approx(a / 2) and d.qdd[-1, 0] == pytest.approx(-a / 2)
+    moving = differentiate((0.5 * tt)[:, None], h)  # leaves q = 0 at 0.5 rad/s
+    assert moving.qdd[0, 0] == pytest.approx(0.5 / h)
+
+
+@pytest.mark.parametrize(
+    "instance,method", [("single_joint_trapezoid", "toppra"), ("panda_line_accel", "ruckig")]
+)
+def test_every_method_is_judged_on_its_q_not_on_the_derivatives_it_reports(instance, method):
+    """The same motion whose sample() reports q̇ = q̈ = 0 (hiding a too-fast motion) or twice
+    its derivatives (claiming excesses it has not): the suite's checks are unchanged, and a
+    motion run 2 % faster is flagged whatever its sample() says of its speed."""
+    from dataclasses import replace
+
+    if method == "ruckig":
+        pytest.importorskip("ruckig")
+    ctx, out = _case(instance, method)
+    fam = get_family(FAM)
+    honest = fam.evaluate(ctx, out)
+    assert honest.solved and honest.meets_task
+
+    def lying(k):
+        return replace(
+            out, sample=lambda t: (out.sample(t)[0], *(k * x for x in out.sample(t)[1:]))
+        )
+
+    keys = ("vel_violation", "acc_violation", "torque_violation", "jerk_violation")
+    for k in (0.0, 2.0):
+        o = fam.evaluate(ctx, lying(k))
+        assert {m: o.metrics[m] for m in keys} == {m: honest.metrics[m] for m in keys}
+        assert o.solved and o.meets_task
+    f = 1.02
+    fast = replace(
+        out, duration=out.duration / f, sample=lambda t: (out.sample(f * np.asarray(t))[0], 0, 0)
+    )
+    o = fam.evaluate(ctx, fast)
+    assert o.metrics["vel_violation"] > 0.01 or o.metrics["acc_violation"] > 0.03
+    assert not o.solved and not o.meets_task
+
+
+def test_meets_task_does_not_depend_on_the_solver_preset():
+    """One trajectory (toppra's, run 2e-4 faster: an excess of ~4e-4 of a limit) judged at
+    every preset: meets_task is the instance's (limit_tolerance 1e-3) at all three; solved
+    follows the preset (1e-2 and 1e-3 pass, 1e-4 does not)."""
+    from dataclasses import replace
+
+    fam = get_family(FAM)
+    f = 1.0002
+    verdicts = {}
+    for settings in ("low_accuracy", "default", "high_accuracy"):
+        ctx, out = _case("single_joint_trapezoid", "toppra", settings)
+
+        def sample(t, o=out):  # q(f t) and its derivatives f q̇(f t), f² q̈(f t)
+            q, qd, qdd = o.sample(f * np.asarray(t))
+            return q, f * qd, f * f * qdd
+
+        fast = replace(out, duration=out.duration / f, sample=sample)
+        o = fam.evaluate(ctx, fast)
+        verdicts[settings] = (o.solved, o.meets_task)
+        excess = max(o.metrics["vel_violation"], o.metrics["acc_violation"])
+        assert 1e-4 < excess < 1e-3, excess
+    assert verdicts == {
+        "low_accuracy": (True, True),
+        "default": (True, True),
+        "high_accuracy": (False, True),
+    }

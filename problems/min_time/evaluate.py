@@ -1,8 +1,8 @@
 """Evaluation of the ``min_time`` family: every method returns a rest-to-rest motion q(t) on
-the path; the suite re-samples it (problems/min_time/checks.py: 1 ms, or T/1000 below 1 s),
-recomputes τ with the numeric RNEA (pinocchio), differentiates q̈ for the jerk and judges it —
-limit excesses against the settings' tolerance, distance from the path and the end points —
-then gives its two verdicts:
+the path; the suite re-samples q(t) (problems/min_time/checks.py: 1 ms, or T/1000 below 1 s),
+differentiates it itself (central differences, the motion at rest outside [0, T]) for q̇, q̈
+and the jerk, recomputes τ with the numeric RNEA (pinocchio) and judges it — limit excesses,
+distance from the path and the end points — then gives its two verdicts:
 
 * **solved** — feasible after re-sampling and within a stated gap of the reference optimum of
   the same discretisation: path-domain methods (toppra, convex, drake_toppra) within
@@ -15,9 +15,15 @@ then gives its two verdicts:
   optimum, a lower bound); ``ruckig`` within ``GRID_GAP_PCT`` of the closed-form optimum;
   the baselines (poly345, cycloidal): their T is the minimal T of their shape, re-checked —
   the suite's check passes at T and fails at (1 − ``SHAPE_EPS``) T.
-* **meets_task** — feasible, and the duration gap to the best verified duration (the closed-form
-  optimum where one exists, else the high-resolution toppra solve if it passes the checks,
-  else the best baseline that passes them) ≤ the instance's ``duration_tolerance`` (%).
+* **meets_task** — feasible at the instance's ``limit_tolerance`` (relative excess, whatever
+  the preset: the preset's own tolerance ``VIOLATION_TOL`` is part of ``solved``), and the
+  duration gap to the best verified duration (the closed-form optimum where one exists, else
+  the high-resolution toppra solve if it passes the checks, else the best baseline that passes
+  them) ≤ the instance's ``duration_tolerance`` (%).
+
+Every method is judged on its q(t) alone: q̇, q̈ and the jerk are the suite's central
+differences of the re-sampled q (problems/min_time/checks.py, with their error bound), never
+the derivatives a method (ruckig included) reports of itself.
 
 An ``infeasible`` answer on an instance for which the suite holds a verified feasible
 trajectory (a scaled baseline passing the checks) is a failed claim: status ``failed``.
@@ -73,8 +79,10 @@ SOLVED_DOC = (
     f"shape (the check fails at {1 - SHAPE_EPS:g} T)"
 )
 MEETS_TASK_DOC = (
-    "feasible after re-sampling, and the duration gap to the best verified duration (the "
-    "closed-form optimum where one exists, else a verified high-resolution toppra solve) "
+    "feasible after re-sampling (q̇, q̈, jerk differentiated by the suite from q(t), for every "
+    "method alike) at the instance's limit_tolerance whatever the preset, and the duration "
+    "gap to the best verified duration (the closed-form optimum where one exists, else a "
+    "verified high-resolution toppra solve) "
     "within the instance's duration_tolerance (%); never met where the only verified duration "
     "is a scaled baseline's (an upper bound: the jerk-limited curve)"
 )
@@ -246,19 +254,24 @@ def evaluate(ctx: Ctx, out: MinTimeOutput) -> Outcome:
             solved=False,
             meets_task=False,
         )
+    # solved: feasible at the preset's tolerance (the accuracy the solver was asked for);
+    # meets_task: at the instance's own limit_tolerance, whatever the preset
     chk = check_trajectory(inst, out.duration, out.sample, VIOLATION_TOL.get(ctx.settings, 1e-3))
+    task_tol = float(ctx.params["limit_tolerance"])
+    task_fails = chk.fails_at(task_tol)
     metrics.update(chk.metrics)
     T = out.duration
     best, best_src = best_verified(inst)
     metrics["gap_vs_best_pct"] = _pct(T, best)
     feasible = not chk.fails
     notes = list(chk.fails)
+    notes += [f"task: {f}" for f in task_fails if f not in chk.fails]
     meets = False
     near, metrics["gap_vs_ref_pct"], why = _solved(ctx, inst, T)
     solved = feasible and near
-    if feasible:
-        if why:
-            notes.append("not solved: " + why)
+    if feasible and why:
+        notes.append("not solved: " + why)
+    if not task_fails:
         gap = metrics["gap_vs_best_pct"]
         meets = math.isfinite(gap) and gap <= inst.duration_tolerance
         if meets and best_src.endswith(BASELINE_SOURCE):

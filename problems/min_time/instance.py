@@ -199,6 +199,15 @@ PARAMS = (
         "optimum where one exists) that still meets the task",
         min=0.0,
     ),
+    Param(
+        "limit_tolerance",
+        "float",
+        1e-3,
+        "meets_task: the largest relative excess of a velocity, acceleration, jerk or torque "
+        "limit in the suite's re-sampled checks that still meets the task, whatever the "
+        "solver preset (solved judges the preset's own tolerance)",
+        min=0.0,
+    ),
 )
 
 
