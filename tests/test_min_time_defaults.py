@@ -56,11 +56,14 @@ def test_robot_without_dynamics_gets_no_torque_limit_and_an_explicit_one_is_refu
 
 
 def test_published_acceleration_limits_apply_by_default(monkeypatch):
-    """Read defensively from ``Robot.qdd_max`` (the users branch adds the catalog's published
-    values): a robot that has them gets them, acceleration_scale = 0 turns them off, and the
-    built-in instances do not change (they state their limits)."""
+    """``Robot.qdd_max``: a robot that has published values gets them (the Panda: Franka's
+    datasheet, 15, 7.5, 10, 12.5, 15, 20, 20 rad/s²), one without (planar2r: infinite) gets
+    none, acceleration_scale = 0 turns them off, and the built-in instances do not change
+    (they state their limits)."""
     panda = load_robot("panda")
-    assert mt.robot_acceleration_limit(panda) is None or panda.qdd_max is not None
+    published = [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]
+    assert mt.robot_acceleration_limit(panda).tolist() == published
+    assert mt.robot_acceleration_limit(load_robot("planar2r")) is None
     acc = np.array(mt.PANDA_ACC)
     monkeypatch.setattr(panda, "qdd_max", acc, raising=False)
     W = mt.INSTANCES["panda_spline"]["waypoints"]

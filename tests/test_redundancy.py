@@ -200,28 +200,38 @@ def test_no_success_while_a_limit_is_violated():
 
 
 @pytest.mark.parametrize(
-    "name,method,backend",
+    "name,method,backend,succeeds",
     [
-        ("planar3r_circle", "gradient_projection", None),
-        ("planar3r_circle", "qp", "direct:daqp"),
-        ("panda_limits", "gradient_projection", None),
-        ("panda_limits", "pink", "qpsolvers:daqp"),
+        ("planar3r_circle", "qp", "direct:daqp", True),
+        ("panda_limits", "qp", "direct:daqp", True),  # the dampers keep the limits
+        ("planar3r_circle", "pinv", None, False),  # runs into joint 3's limit
+        ("panda_limits", "gradient_projection", None, False),  # passes a joint limit
+        # daqp's default 1e-6 is on pink's Δq = q̇Δt: up to 1e-3 rad/s past a speed limit
+        ("panda_limits", "pink", "qpsolvers:daqp", False),
     ],
 )
-def test_success_implies_no_violation(name, method, backend):
+def test_success_is_exactly_the_instances_tolerances_met(name, method, backend, succeeds):
+    """meets_task holds exactly when every re-measured quantity is within the *instance's*
+    tolerances (tol_pos, tol_limit, the w gain), read from its resolved parameters, not
+    hard-coded; success is meets_task and solved. The cases cover both outcomes, each for a
+    known reason, so neither direction holds vacuously."""
     if method == "pink":
         pytest.importorskip("pink")
+    from problems.redundancy.evaluate import W_GAIN_TOL_PCT
+
+    _, p = _inst(name)
+    assert p["task"] == "position"  # no orientation error to judge
     row = run_inline(FAM, name, method, backend=backend).row
-    if row["success"]:
-        assert row["pos_limit_violation"] <= 1e-6 and row["vel_limit_violation"] <= 1e-6
-        assert row["track_err_max"] <= 1e-3
-    else:
-        assert (
-            row["pos_limit_violation"] > 1e-6
-            or row["vel_limit_violation"] > 1e-6
-            or row["track_err_max"] > 1e-3
-            or row["status"] != "ok"
-        )
+    within = (
+        row["status"] == "ok"
+        and row["pos_limit_violation"] <= p["tol_limit"]
+        and row["vel_limit_violation"] <= p["tol_limit"]
+        and row["track_err_max"] <= p["tol_pos"]
+        and row["w_gain_vs_pinv_pct"] >= -W_GAIN_TOL_PCT
+    )
+    assert row["meets_task"] == within, row["message"]
+    assert row["success"] == (row["meets_task"] and row["solved"])
+    assert row["success"] is succeeds, row["message"]
 
 
 def test_bad_instances_are_rejected_with_one_sentence():
