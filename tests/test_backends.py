@@ -221,9 +221,9 @@ def test_qp_least_squares(backends, name, request):
 
 
 @pytest.mark.parametrize("name", QP_NAMES)
-def test_qp_infeasible(backends, name):
-    if name in NO_INFEASIBILITY_DETECTION:
-        pytest.skip(NO_INFEASIBILITY_DETECTION[name])
+def test_qp_infeasible(backends, name, request):
+    if name in NO_INFEASIBILITY_DETECTION:  # a strict xfail: a solver that learns it fails
+        request.applymarker(_xfail(NO_INFEASIBILITY_DETECTION[name]))
     res = backends(name, "default").solve(_infeasible())
     assert not res.found, f"{name} reported {res.status!r} on an infeasible QP"
 

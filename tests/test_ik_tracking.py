@@ -86,17 +86,20 @@ def _row(inst, method, **kw):
 def test_dls_tends_to_jacobian_inverse_away_from_singularities():
     r = load_robot("puma560")
     rng = np.random.default_rng(3)
+    used = 0
     for _ in range(5):
         q = r.random_q(rng, margin=0.2)
         J = r.jacobian(q)
         if np.linalg.svd(J, compute_uv=False)[-1] < 0.05:
             continue
+        used += 1
         u = rng.normal(size=6)
         ref = np.linalg.solve(J, u)
         errs = [np.linalg.norm(dls_inverse(J, u, k) - ref) for k in (1e-1, 1e-2, 1e-3, 1e-4)]
         assert errs[-1] < 1e-4 * np.linalg.norm(ref)
         assert errs[-1] < 1e-3 * errs[1]  # O(k²) convergence
         assert all(a > b for a, b in itertools.pairwise(errs))  # monotone as k -> 0
+    assert used >= 3  # the draws near a singularity left out, not all of them
 
 
 def test_dls_k_small_whole_run_matches_jacobian_inverse():

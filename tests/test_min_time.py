@@ -530,7 +530,11 @@ def test_every_method_is_judged_on_its_q_not_on_the_derivatives_it_reports(insta
         out, duration=out.duration / f, sample=lambda t: (out.sample(f * np.asarray(t))[0], 0, 0)
     )
     o = fam.evaluate(ctx, fast)
-    assert o.metrics["vel_violation"] > 0.01 or o.metrics["acc_violation"] > 0.03
+    # time scaled by f: q̇ by f, q̈ by f², at the limits they reach (no velocity limit on
+    # panda_line_accel)
+    vel = f - 1 if ctx.instance.qd_max is not None else 0.0
+    assert o.metrics["vel_violation"] == pytest.approx(vel, abs=1e-5)
+    assert o.metrics["acc_violation"] == pytest.approx(f * f - 1, abs=1e-5)
     assert not o.solved and not o.meets_task
 
 

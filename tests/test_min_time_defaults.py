@@ -137,3 +137,20 @@ def test_an_unlicensed_mosek_is_listed_unavailable():
     assert info.available is (why == "")
     if why:
         assert "licence" in info.reason and info.factory is None
+
+
+def test_a_compiler_on_the_path_is_found():
+    """The compiled-code tests skip only where there is no C compiler: where one is on the
+    PATH (gcc or cc, as problems/codegen.py looks for), the probe must succeed, so a probe
+    that breaks fails here instead of turning those tests into skips."""
+    import os
+    import shutil
+
+    if os.environ.get("TRAJBENCH_NO_CODEGEN", "") not in ("", "0"):
+        pytest.skip("code generation switched off by TRAJBENCH_NO_CODEGEN")
+    if not any(shutil.which(c) for c in ("gcc", "cc")) and not os.environ.get("CC"):
+        pytest.skip("no C compiler on this machine")
+    from problems import codegen
+
+    ok, version, why = codegen.probe()
+    assert ok and version, why

@@ -19,7 +19,7 @@ import pytest
 from scipy.optimize import lsq_linear
 
 from bench.case import get_instance, run_inline
-from bench.registry import Ctx, families, get_family, resolve_method
+from bench.registry import Ctx, get_family, resolve_method
 from problems.synthesis.reference import exact_least_squares, qp_bounds
 
 #: families whose evaluate sets both verdicts (the lead extends this list)
@@ -85,10 +85,17 @@ def outcome(family: str, instance: str, method: str, backend: str | None = None,
     return fam.evaluate(ctx, out), ctx, out
 
 
-@pytest.mark.parametrize("family", sorted(families()))
+def test_every_built_in_family_is_converted():
+    """Each family problems.FAMILIES registers is on CONVERTED (so the test below checks it):
+    a new built-in family without both verdicts fails here instead of being skipped."""
+    import problems
+    from bench.registry import _load_entry
+
+    assert {_load_entry(e).name for e in problems.FAMILIES} <= set(CONVERTED)
+
+
+@pytest.mark.parametrize("family", CONVERTED)
 def test_a_converted_family_sets_both_verdicts(family):
-    if family not in CONVERTED:
-        pytest.skip(f"{family}: verdicts not converted yet (bench/case.py falls back)")
     cases = CASES[family]
     checked = {m.split("(")[0] for _, m in cases}
     assert checked == set(get_family(family).methods), "a method is not checked"
