@@ -149,8 +149,8 @@ KNOWN_MISSES: dict[tuple[str, str, str], str] = {
         "casadi:superscs",
         PRESETS,
         _ALL,
-        "casadi superscs: wrong x (err 0.12) with success on equality-constrained QPs; "
-        "residuals just above preset elsewhere",
+        "casadi superscs: wrong x (err 0.12-0.17) with success on equality- and "
+        "inequality-constrained QPs; residuals just above the preset on the others",
     ),
 }
 
