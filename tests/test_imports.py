@@ -201,7 +201,8 @@ def test_rendering_a_run_folder_loads_no_solver():
 @pytest.mark.parametrize("folder", ["bench", "report"])
 def test_harness_and_report_name_no_family_module(folder):
     """bench/ reaches the families through problems.FAMILIES only; report/ through the
-    report entries run.json records (both by string, at run time)."""
+    report entries the installation registers by family name (problems.REPORTS, by string,
+    at run time — never a module a run folder names)."""
     g = import_graph()
     bad = [
         f"{m} imports {d}"
