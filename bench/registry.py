@@ -595,18 +595,27 @@ def report_entry(family: str) -> str | None:
     registers under the name ``family``, or None when it registers no such family.
 
     A built-in family's entry comes from ``problems.REPORTS`` (no family module is imported);
-    an installed plugin family's from its registration (its entry point is loaded); the
-    harness's test family from its file when the test fixtures are on. Never from a run
-    folder: a run.json record names a family, and the installation says what draws it."""
+    an installed plugin family's from its registration, the ``trajbench.families`` entry
+    point of that name (that one entry point is loaded, no other, and its Family must carry
+    the name); the harness's test family from its file when the test fixtures are on. Never
+    from a run folder: a run.json record names a family, and the installation says what draws
+    it."""
+    from importlib.metadata import entry_points
+
     import problems
 
     if family in problems.REPORTS:
         return problems.REPORTS[family]
-    if family == "testqp" and test_fixtures_enabled():
-        return _load_test_family().report
-    for p in plugin_families():
-        if p.available and p.obj.name == family:
-            return p.obj.report
+    if family == "testqp":
+        return _load_test_family().report if test_fixtures_enabled() else None
+    for ep in entry_points(group="trajbench.families"):
+        if ep.name != family:
+            continue
+        try:
+            obj = ep.load()
+        except Exception:  # noqa: BLE001 - a broken plugin draws no section
+            return None
+        return obj.report if isinstance(obj, Family) and obj.name == family else None
     return None
 
 

@@ -300,7 +300,9 @@ def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
     runs.add(summary(df, peers=rec.peers), status_counts(df, rec.peers), failures(df, rec.peers))
     sec.add(runs)
     qual = Section("Quality", level=3)
-    fn, why = section_entry(fam)
+    # a family's own section reads its run.json record: a folder without one (made before
+    # run.json described its families) gets the generic table
+    fn, why = section_entry(fam) if fam in run.families else (None, "")
     if why:
         print(f"trajbench report: warning: {fam}: {why}", file=sys.stderr)
         qual.add(Para(f"The family's own section is missing: {why}; its metric columns follow."))

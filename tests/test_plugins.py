@@ -90,7 +90,7 @@ def test_plugin_family_is_in_the_quick_suite_and_its_backend_runs_in_a_family(pl
     # the plugin's backend in a built-in family (the workers load the plugin too)
     run = api.run(
         family="ik_tracking",
-        instance="planar3r_shoulder_e0.01",
+        instance="puma560_wrist_dt5ms",  # planar3r_shoulder_* leave the joint range
         method="qp",
         backend="demo:quadprog,direct:daqp",
         executor="serial",

@@ -458,13 +458,9 @@ def test_a_family_without_its_section_gets_the_generic_table(single, tmp_path):
     meta["families"]["synthesis"]["report"] = "problems.no_such_module"
     (run / "run.json").write_text(json.dumps(meta))
     sec = family_md(build_report(run).read_text(), "synthesis")
-    assert "does not import" in sec and "no_such_module" in sec
-    q = next(
-        h
-        for _, h, _ in md_tables(sec)
-        if h[:5] == ["instance", "method", "backend", "settings", "status"]
-    )
-    assert "struct. err max [deg]" in q and "Per case of `synthesis`" in sec
+    # issue 25 §7: the record's entry is never imported; the installed section is drawn
+    assert "does not import" not in sec and "no_such_module" not in sec
+    assert "Structural error φ(ψ) − φ̄(ψ)" in sec and "Per case of `synthesis`" not in sec
     meta.pop("families")  # a run folder from before run.json described its families
     (run / "run.json").write_text(json.dumps(meta))
     sec = family_md(build_report(run).read_text(), "synthesis")
