@@ -224,11 +224,18 @@ _FIT_SOLVERS = (
 )
 
 
+#: fits with at most this many multipliers go to scipy's exact bounded-variable least squares
+#: (its active-set iterations grow fast: ~1 s at 300, minutes at 1000); larger ones to the QP
+EXACT_FIT_MAX = 400
+
+
 def _bounded_lsq(A, b: np.ndarray, ub: np.ndarray) -> np.ndarray:
     """argmin ‖Aλ + b‖₂ over 0 ≤ λ ≤ ub (ub may be inf), A sparse (n × m): the sparse QP
-    min ½‖r‖² s.t. Aλ − r = −b, 0 ≤ λ ≤ ub (b scaled to ‖b‖∞ = 1), by the first of
-    ``_FIT_SOLVERS`` that answers. The λ returned is clipped into the bounds, so an inexact fit
-    can only make a KKT point look less stationary, never let a point that is none pass."""
+    min ½‖r‖² s.t. Aλ − r = −b, 0 ≤ λ ≤ ub (b scaled to ‖b‖∞ = 1), by each of
+    ``_FIT_SOLVERS``, keeping the best fit of their answers and λ = 0 (a solver that stops
+    short never makes the fit worse than no multiplier at all). The λ returned is within the
+    bounds, so an inexact fit can only make a KKT point look less stationary, never let a
+    point that is none pass."""
     import qpsolvers
     from scipy import sparse
 
@@ -237,11 +244,17 @@ def _bounded_lsq(A, b: np.ndarray, ub: np.ndarray) -> np.ndarray:
     beta = float(np.abs(b).max())
     if m == 0 or beta == 0.0:
         return np.zeros(m)
+    if m <= EXACT_FIT_MAX:  # small: scipy's bounded-variable least squares, an exact active set
+        from scipy.optimize import lsq_linear
+
+        res = lsq_linear(A.toarray(), -b, bounds=(np.zeros(m), ub), method="bvls", tol=1e-15)
+        return np.clip(res.x, 0.0, ub)
     P = sparse.block_diag([sparse.csc_matrix((m, m)), sparse.eye(n)], format="csc")
     Aeq = sparse.hstack([A, -sparse.eye(n)], format="csc")
     lb = np.r_[np.zeros(m), np.full(n, -np.inf)]
     up = np.r_[ub / beta, np.full(n, np.inf)]
     prob = qpsolvers.Problem(P, np.zeros(m + n), None, None, Aeq, -b / beta, lb, up)
+    best, fit = np.zeros(m), float(np.linalg.norm(b))
     for solver, opts in _FIT_SOLVERS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -249,9 +262,15 @@ def _bounded_lsq(A, b: np.ndarray, ub: np.ndarray) -> np.ndarray:
                 sol = qpsolvers.solve_problem(prob, solver=solver, **opts)
             except Exception:  # noqa: BLE001, S112 - the next solver is tried
                 continue
-        if sol.x is not None and np.isfinite(sol.x).all():
-            return np.clip(sol.x[:m] * beta, 0.0, ub)
-    return np.zeros(m)
+        if sol.x is None or not np.isfinite(sol.x).all():
+            continue
+        lam = np.clip(sol.x[:m] * beta, 0.0, ub)
+        f = float(np.linalg.norm(A @ lam + b))
+        if f < fit:
+            best, fit = lam, f
+        if sol.found and fit <= 1e-12 * beta:
+            break
+    return best
 
 
 def nlp_kkt(
@@ -276,7 +295,8 @@ def nlp_kkt(
     λᵢsᵢ ≤ κ, as an interior-point solver's own test (Ipopt's ``compl_inf_tol``). Without that
     cap a constraint a little inside its bound would take any multiplier, and on an NLP whose
     constraint ranges are narrower than √ε (a tracking tube of 1e-3 m) every point would pass.
-    An equality, or a bound met or passed (sᵢ ≤ 0), is uncapped. ``jac_g`` is dense (m × n) or
+    An equality, or a bound met to within 1e-6 κ or passed, is uncapped. The fit:
+    :func:`_bounded_lsq`. ``jac_g`` is dense (m × n) or
     a scipy sparse matrix. The solver's multipliers are not used.
     """
     from scipy import sparse
@@ -302,7 +322,8 @@ def nlp_kkt(
     slack = np.r_[s_up[up], s_dn[dn]]
     equal = np.r_[(lo == hi)[up], (lo == hi)[dn]]
     with np.errstate(divide="ignore"):
-        cap = np.where(equal | (slack <= 0.0), np.inf, kappa / np.maximum(slack, 1e-300))
+        # a bound met to within 1e-6 κ (rounding: slacks of 1e-18) is active outright, uncapped
+        cap = np.where(equal | (slack <= 1e-6 * kappa), np.inf, kappa / np.maximum(slack, 1e-300))
     gf = np.asarray(grad_f, float).ravel()
     scale = max(1.0, float(np.abs(gf).max()))
     r = gf
