@@ -725,6 +725,35 @@ def families() -> dict[str, Family]:
     return _FAMILIES
 
 
+def report_entry(family: str) -> str | None:
+    """The report entry (``"module[:function]"``, "" for none) of the family this installation
+    registers under the name ``family``, or None when it registers no such family.
+
+    A built-in family's entry comes from ``problems.REPORTS`` (no family module is imported);
+    an installed plugin family's from its registration, the ``trajbench.families`` entry
+    point of that name (that one entry point is loaded, no other, and its Family must carry
+    the name); the harness's test family from its file when the test fixtures are on. Never
+    from a run folder: a run.json record names a family, and the installation says what draws
+    it."""
+    from importlib.metadata import entry_points
+
+    import problems
+
+    if family in problems.REPORTS:
+        return problems.REPORTS[family]
+    if family == "testqp":
+        return _load_test_family().report if test_fixtures_enabled() else None
+    for ep in entry_points(group="trajbench.families"):
+        if ep.name != family:
+            continue
+        try:
+            obj = ep.load()
+        except Exception:  # noqa: BLE001 - a broken plugin draws no section
+            return None
+        return obj.report if isinstance(obj, Family) and obj.name == family else None
+    return None
+
+
 def plugin_families() -> list:
     """The ``trajbench.families`` entry points (problems/robots/plugins.py ``Plugin``s); one
     whose object is not a :class:`Family` is unavailable, with the reason."""
