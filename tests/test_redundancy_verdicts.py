@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 
 from bench.backends import make_qp
+from bench.backends.qp import QP, primal_dual_residuals
 from bench.case import get_instance, run_inline
 from bench.registry import Ctx, InputError, get_family, resolve_method
 from problems.redundancy.evaluate import (
@@ -269,9 +270,9 @@ def test_best_admissible_per_method_ignores_inadmissible_points():
         for _, r in best.iterrows()
     }
     assert got == {
-        ("a", "qp_tube(k_w=1000)", "direct:daqp"): (50.0, "2 / 3"),
-        ("a", "qp_tube(k_w=10)", "qpsolvers:daqp"): (50.0, "1 / 1"),
-        ("a", "pink", "qpsolvers:daqp"): (49.0, "1 / 2"),
+        ("a", "qp_tube(k_w=1000)", "direct:daqp"): (50.0, "2 of 3 cases"),
+        ("a", "qp_tube(k_w=10)", "qpsolvers:daqp"): (50.0, "1 of 1 case"),
+        ("a", "pink", "qpsolvers:daqp"): (49.0, "1 of 2 cases"),
     }
     assert not math.isnan(best["s"].iloc[0])
 
@@ -294,3 +295,114 @@ def test_suites_hold_our_qp_methods_beside_pink_on_its_interface_and_solver(suit
         for name in ("qp", "qp_tube"):
             assert (inst, name, "qpsolvers:daqp") in rows, (inst, name)
             assert (inst, name, "direct:daqp") in rows, (inst, name)
+
+
+# ----------------------------------------------------------------- nlp_path: issue 25 §3
+
+
+def _planted_nlp(monkeypatch, spec: str, change) -> tuple:
+    """nlp_path on planar3r_line with the NLP backend's result changed by ``change(res)``
+    (the result Ipopt returned, replaced by what the test plants); (ctx, output, outcome)."""
+    from dataclasses import replace
+
+    from bench.backends.nlp import NLPBackend
+
+    real = NLPBackend.solve
+
+    def solve(self, *a, **k):
+        return change(real(self, *a, **k), replace)
+
+    monkeypatch.setattr(NLPBackend, "solve", solve)
+    ctx, _, out = _run("planar3r_line", spec, "casadi:ipopt")
+    return ctx, out, evaluate(ctx, out)
+
+
+def test_nlp_path_answer_is_judged_as_returned_not_clipped(monkeypatch):
+    """A knot the solver returns 0.01 rad past a joint's upper limit stays there: the output
+    holds it, the limit check measures it, neither verdict holds (with the knots clipped into
+    the limits, the check measured 0)."""
+    n, k = 3, 10
+
+    def past_the_limit(res, replace):
+        x = res.x.copy()
+        x[k * n] = 2.8 + 0.01  # planar3r: ±2.8 rad
+        return replace(res, x=x)
+
+    ctx, out, o = _planted_nlp(monkeypatch, "nlp_path(knots=30)", past_the_limit)
+    j = int(out.nlp.knots[k])
+    assert out.q[j, 0] == pytest.approx(2.81, abs=1e-12)
+    assert o.metrics["pos_limit_violation"] == pytest.approx(0.01, rel=1e-9)
+    assert not o.solved and not o.meets_task
+    assert "position limit exceeded" in o.message
+
+
+def test_nlp_path_solved_is_the_suites_kkt_test_not_the_solvers_flag(monkeypatch):
+    """The converged answer with the solver's flag turned to failure is a KKT point: status
+    ok, solved (the flag only shows in the message); the optimum of the same NLP with a
+    narrower tube (0.5 of the tolerance, not 0.9), claimed converged, is feasible but not
+    stationary for the wider one: not solved."""
+    _, out, o = _planted_nlp(
+        monkeypatch,
+        "nlp_path(knots=30)",
+        lambda res, replace: replace(res, found=False, status="Maximum_Iterations_Exceeded"),
+    )
+    assert o.status == "ok" and o.solved and o.meets_task
+    assert "reports Maximum_Iterations_Exceeded" in o.message
+    monkeypatch.undo()
+    _, _, other = _run("planar3r_line", "nlp_path(knots=30,tube=0.5)", "casadi:ipopt")
+    x_in = other.nlp.x
+    _, out, o = _planted_nlp(
+        monkeypatch, "nlp_path(knots=30)", lambda res, replace: replace(res, x=x_in.copy())
+    )
+    assert o.metrics["pos_limit_violation"] == 0.0 and o.meets_task  # a feasible plan
+    assert not o.solved and "not stationary: KKT residual" in o.message
+    kkt = out.nlp.problem.kkt(x_in, 1e-3)
+    assert kkt.violation <= 1e-6 < kkt.stationarity
+
+
+def test_nlp_kkt_caps_multipliers_by_complementarity():
+    """min x s.t. 0 ≤ x ≤ 1 near x = 0: x = 1e-4 is inside √ε = 1e-3 of the bound, but the
+    multiplier it would need (1) times its slack (1e-4) exceeds ε = 1e-6: not stationary;
+    x = 1e-9 (λs = 1e-9): stationary; an equality takes any multiplier."""
+    from bench.verdicts import nlp_kkt
+
+    one, zero = np.ones(1), np.zeros(1)
+    grad = np.ones(1)
+    far = nlp_kkt(np.array([1e-4]), grad, zero[:0], np.zeros((0, 1)), zero, one, zero[:0],
+                  zero[:0], 1e-3)  # fmt: skip
+    near = nlp_kkt(np.array([1e-9]), grad, zero[:0], np.zeros((0, 1)), zero, one, zero[:0],
+                   zero[:0], 1e-3)  # fmt: skip
+    assert far.active == 1 and far.stationarity == pytest.approx(1.0 - 1e-6 / 1e-4)
+    assert near.stationarity <= 1e-9
+    eq = nlp_kkt(np.array([0.5]), grad, np.array([0.5]), np.ones((1, 1)), -one, one,
+                 np.array([0.5]), np.array([0.5]), 1e-3)  # fmt: skip
+    assert eq.stationarity <= 1e-9 and eq.violation == 0.0
+
+
+# ----------------------------------------------------------------- step QPs: issue 25 §6
+
+
+def test_a_step_qp_answer_with_zero_residuals_that_is_not_optimal_is_not_solved():
+    """The suite's residuals do not see the sign of an inequality's multiplier: x on the row
+    x₀ ≤ 1 of min ½‖x − c‖² (c₀ = 0.5, the row inactive at the optimum) with z = −0.5 has
+    primal residual, dual residual and gap all 0, yet its cost is 0.125 above the optimum.
+    Planted as step 0 of a real qp_tube run (a step the reference check samples), the run is
+    not solved; the same step answered at its optimum is."""
+    from problems.redundancy.instance import StepQP
+
+    ctx, _, out = _run("planar3r_line", "qp_tube", "direct:daqp")
+    assert evaluate(ctx, out).solved
+    n = 3
+    c = np.array([0.5, 0.2, -0.1])
+    qp = QP(np.eye(n), -c, G=np.array([[1.0, 0.0, 0.0]]), h=np.array([1.0]))
+    x_bad = np.array([1.0, 0.2, -0.1])
+    assert max(primal_dual_residuals(qp, x_bad, None, np.array([-0.5]), None)) == 0.0
+    steps = list(out.step_qps)
+    steps[0] = StepQP(qp, x_bad, None, np.array([-0.5]), None)
+    out.step_qps = steps
+    ctx.instance.solved_cache.clear()
+    o = evaluate(ctx, out)
+    assert not o.solved and "step 0: cost +0.12 from the reference optimum" in o.message
+    steps[0] = StepQP(qp, c.copy(), None, np.zeros(1), None)
+    ctx.instance.solved_cache.clear()
+    assert evaluate(ctx, out).solved

@@ -21,9 +21,12 @@ from typing import Any
 import numpy as np
 
 from bench.backends.base import (
+    DAQP_EXIT,
     BackendInfo,
+    captured_output,
     casadi_plugin_infos,
     mark_stateful,
+    no_status_text,
     on_after_case,
     quiet_output,
 )
@@ -43,6 +46,10 @@ STRUCTURED = {
 #: D"); solved with stdout/stderr silenced, the redirect outside the timed region
 NOISY = frozenset({"ipqp"})
 _COMMON = {"error_on_fail": False, "print_time": False, "record_time": True}
+#: plugins whose casadi interface keeps no status text (casadi's SuperSCS interface leaves its
+#: ``return_status`` out of ``stats()``) but whose solver prints it when verbose: the options
+#: that make it print (read after a failure only, ``CasadiConic._printed_status``)
+PRINTED_STATUS = {"superscs": {"superscs": {"verbose": 1}}}
 _CACHE: dict[tuple, Any] = {}
 #: plugins whose Function memory keeps a hot/warm start between calls (measured: a repeated
 #: solve of the same QP takes 0 iterations (qpOASES) or ends on other last digits (OSQP))
@@ -96,10 +103,31 @@ class CasadiConic(QPBackend):
         self._ca = casadi
         self._opt_key = repr(sorted(self.options.items()))
         self._fns: dict[tuple[int, int], Any] = {}  # (n, m) -> Function, this solve() call
+        self._asked = False  # a printed status read in this solve() call (PRINTED_STATUS)
 
     def reset(self) -> None:
         """A new ``solve()`` call: stateful plugins take never-called Functions again."""
         self._fns = {}
+        self._asked = False
+
+    def _printed_status(self, n: int, m: int, args: dict) -> str:
+        """The status a plugin only prints (:data:`PRINTED_STATUS`), after a failed solve: the
+        same QP solved again by a verbose copy of its Function with the output captured, its
+        status line read. Only after the first failure of a ``solve()`` call (its cost, a
+        few ms, is in that call's time but outside the solver's own, the failed call's
+        ``t_wall_solver``); "" when it prints none."""
+        import re
+
+        key = (self.plugin, n, m, self._opt_key, "verbose")
+        fn = _CACHE.get(key)
+        if fn is None:
+            fn = _CACHE[key] = _build(
+                self.plugin, n, m, deep_merge(self.options, PRINTED_STATUS[self.plugin])
+            )
+        with captured_output() as out:
+            fn(**args)
+        found = re.findall(r"^\s*Status:\s*(.+?)\s*$", out[0], re.MULTILINE)
+        return f"{found[-1]} (SuperSCS's printed status)" if found else ""
 
     def _function(self, n: int, m: int):
         key = (self.plugin, n, m, self._opt_key)
@@ -156,6 +184,14 @@ class CasadiConic(QPBackend):
             t1 = perf_counter_ns()
         st = fn.stats()
         t = st.get("t_wall_solver") or st.get("t_wall_total") or (t1 - t0) * 1e-9
+        if (
+            self.plugin in PRINTED_STATUS
+            and not st.get("success")
+            and not st.get("return_status")
+            and not self._asked
+        ):  # once per solve() call: a later failure of the call keeps casadi's words
+            self._asked = True
+            st = {**st, "return_status": self._printed_status(n, m, args)}
         x = np.asarray(out["x"]).ravel()
         lam_a = np.asarray(out["lam_a"]).ravel()
         box = qp.lb is not None or qp.ub is not None
@@ -163,13 +199,31 @@ class CasadiConic(QPBackend):
         return (
             x,
             bool(st.get("success")),
-            str(st.get("return_status")),
+            status_text(self.plugin, st),
             None if it is None or it < 0 else int(it),
             float(t),
             lam_a[m_in:] if m_eq else None,
             lam_a[:m_in] if m_in else None,
             np.asarray(out["lam_x"]).ravel() if box else None,
         )
+
+
+def status_text(plugin: str, stats: dict) -> str:
+    """The solver's own status from casadi's ``stats()``: its ``return_status`` (DAQP's
+    integer exit flag in words); where the plugin's interface sets none (casadi's SuperSCS
+    interface keeps the status SCS returns to itself), casadi's unified status and a sentence
+    saying so, never "None"."""
+    rs = stats.get("return_status")
+    if isinstance(rs, str) and rs:
+        return rs
+    if isinstance(rs, (int, float)) and not isinstance(rs, bool):
+        code = int(rs)
+        return DAQP_EXIT.get(code, f"exit flag {code}") if plugin == "daqp" else f"status {code}"
+    unified = stats.get("unified_return_status") or "no unified status"
+    return no_status_text(
+        f"casadi's {plugin} interface",
+        f"{'solved' if stats.get('success') else 'not solved'}, casadi's unified status {unified}",
+    )
 
 
 def register() -> list[BackendInfo]:

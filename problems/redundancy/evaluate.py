@@ -6,16 +6,22 @@ rerun and the report.
 * ``solved`` (the method solved the problem it poses, every step): for a per-step QP method
   (``qp``, ``qp_tube``, the peer ``pink``) the suite's residuals of every step's QP as the
   method posed it — primal residual, dual residual and duality gap of the solver's
-  primal-dual answer (bench/backends/qp.py) — all within the accuracy preset's tolerance;
+  primal-dual answer (bench/backends/qp.py) — all within the accuracy preset's tolerance, and
+  on a sample of steps (REFERENCE_STEPS evenly spaced and the worst) its cost within the
+  stated bound of the exact optimum of the same QP from an independent solver
+  (:func:`reference_check`), so that solved means optimal;
   for the closed forms the defining equation's residual at every step, re-measured from q
   (``pinv``: J_r q̇ = v, 2.71; ``gradient_projection`` also (1 − J⁺J)(q̇ − k_w∇w) = 0, 2.75)
-  within CLOSED_FORM_TOL; for ``nlp_path`` its own constraints re-measured from its knots
-  (tracking box at every knot and interior point, speed per interval, position limits) within
-  the preset's tolerance, and the solver's report of stationarity (its KKT test passed).
-* ``meets_task`` (the instance's engineering tolerance, on the control grid): position (and
-  orientation) tracking error within tol_pos (tol_rot) at every control sample, no position
-  or velocity limit exceeded by more than the preset's tolerance, and a mean manipulability
-  no worse than pinv's: w gain ≥ −W_GAIN_TOL_PCT.
+  within CLOSED_FORM_TOL; for ``nlp_path`` its own constraints re-measured from its knots as
+  the solver returned them, unclipped (tracking box at every knot and interior point by the
+  robot engine's FK, speed per interval, position limits) within the preset's tolerance ε, and
+  the suite's KKT test on the NLP's own functions (bench/verdicts.py ``nlp_kkt``: violation ≤ ε,
+  ‖∇f + Σλ∇c‖∞ ≤ ε·max(1, ‖∇f‖∞) with λ ≥ 0 fitted by NNLS on the constraints within √ε of a
+  bound) — never the solver's own convergence flag.
+* ``meets_task`` (the instance's engineering tolerances only, on the control grid, whatever
+  the solver preset): position (and orientation) tracking error within tol_pos (tol_rot) at
+  every control sample, no position or velocity limit exceeded by more than tol_limit, and a
+  mean manipulability no worse than pinv's: w gain ≥ −W_GAIN_TOL_PCT.
 """
 
 from __future__ import annotations
@@ -25,9 +31,9 @@ import math
 
 import numpy as np
 
-from bench.backends.qp import primal_dual_residuals
+from bench.backends.qp import QPResult, primal_dual_residuals
 from bench.registry import QP_TIMES, Ctx, Metric, Outcome
-from bench.settings import SETTINGS_TOL
+from bench.verdicts import preset_tolerance, qp_reference, qp_solved
 from problems.kinematics import ManipulabilityGradient, manipulability, orientation_error
 from problems.redundancy.instance import RedundancyInstance, RedundancyOutput
 from problems.redundancy.steps import run_steps
@@ -36,19 +42,25 @@ from problems.redundancy.steps import run_steps
 W_GAIN_TOL_PCT = 0.01
 #: solved, closed forms: defining-equation residual ≤ this × (1 + ‖v‖∞) (rad/s, m/s)
 CLOSED_FORM_TOL = 1e-9
+#: steps per run whose QP is also solved by an independent solver (evenly spaced, plus the
+#: step of the largest residual): ``solved`` then means optimal, not only small residuals
+REFERENCE_STEPS = 24
 
 SOLVED_DOC = (
     "every step's subproblem solved, re-measured by the suite: per-step QP methods (qp, "
     "qp_tube, pink) — primal residual, dual residual and duality gap of the solver's answer "
-    "to each step's QP within the preset's tolerance; closed forms (pinv, "
+    "to each step's QP within the preset's tolerance, and on "
+    f"{REFERENCE_STEPS} evenly spaced steps and the worst, the cost within the stated bound of the exact optimum from an "
+    "independent solver (quadprog, certified); closed forms (pinv, "
     "gradient_projection) — the defining equation's residual at every step ≤ "
-    f"{CLOSED_FORM_TOL:g}·(1 + ‖v‖∞); nlp_path — its constraints re-measured at its knots and "
-    "interior points within the preset's tolerance and the solver's stationarity test passed"
+    f"{CLOSED_FORM_TOL:g}·(1 + ‖v‖∞); nlp_path — its constraints re-measured at its unclipped "
+    "knots and interior points within the preset's tolerance and the suite's KKT test "
+    "(NNLS-fitted stationarity on the NLP's own functions) passed, not the solver's flag"
 )
 MEETS_TASK_DOC = (
     "tracking error within tol_pos (and tol_rot) at every control sample, no position or "
-    "velocity limit exceeded by more than the preset's tolerance, and mean manipulability no "
-    f"worse than pinv's (w gain ≥ −{W_GAIN_TOL_PCT:g} %)"
+    "velocity limit exceeded by more than the instance's tol_limit (the solver preset plays no "
+    f"part), and mean manipulability no worse than pinv's (w gain ≥ −{W_GAIN_TOL_PCT:g} %)"
 )
 
 METRICS = (
@@ -211,6 +223,33 @@ def nlp_violation(inst: RedundancyInstance, out: RedundancyOutput) -> tuple[floa
     return worst, where
 
 
+def reference_steps(count: int, worst: int) -> list[int]:
+    """The sampled steps of a run of ``count`` step QPs: REFERENCE_STEPS evenly spaced
+    (first and last included) and the step of the largest residual."""
+    idx = set(np.linspace(0, count - 1, min(count, REFERENCE_STEPS)).round().astype(int))
+    return sorted(idx | ({worst} if 0 <= worst < count else set()))
+
+
+def reference_check(ctx: Ctx, out: RedundancyOutput, tol: float, worst: int) -> tuple[bool, str]:
+    """For the sampled steps (:func:`reference_steps`), the method's answer against the exact
+    optimum of the same step QP from an independent solver (bench/verdicts.py
+    ``qp_reference``: quadprog's own API, or Clarabel at high accuracy when the method ran on
+    quadprog; certified by the suite's residuals): the suite's QP check ``qp_solved`` — the
+    residuals within the preset's tolerance and the cost within the bound a KKT point at that
+    tolerance can have of the optimum's (docs/verdicts.md). (solved, why not)."""
+    steps = out.step_qps
+    for k in reference_steps(len(steps), worst):
+        sq = steps[k]
+        ref = qp_reference(sq.qp, avoid=ctx.backend)
+        if ref is None:
+            return False, f"step {k}: no independent solver certified an optimum of its QP"
+        res = QPResult(sq.x, True, "", None, math.nan, math.nan, y=sq.y, z=sq.z, z_box=sq.z_box)
+        v = qp_solved(sq.qp, res, tol, ref.f, ref.x, ref.z, ref.mu)
+        if not v.solved:
+            return False, f"step {k}: {v.reason} ({ref.solver}'s certified optimum)"
+    return True, ""
+
+
 def verdict_solved(ctx: Ctx, out: RedundancyOutput, m: dict, tol: float) -> tuple[bool, float, str]:
     """``solved`` (module doc), the residual it is judged on and, when not solved, why
     (``m``: :func:`measure` of the same output)."""
@@ -220,14 +259,28 @@ def verdict_solved(ctx: Ctx, out: RedundancyOutput, m: dict, tol: float) -> tupl
             return False, worst, f"no solution at step {out.failed_at}"
         if at < 0:
             return False, math.nan, "no step recorded"
-        ok = worst <= tol
-        return ok, worst, "" if ok else f"step {at}: QP residual {worst:.2g} > {tol:g}"
+        if not worst <= tol:
+            return False, worst, f"step {at}: QP residual {worst:.2g} > {tol:g}"
+        ok, why = reference_check(ctx, out, tol, at)
+        return ok, worst, why
     if out.nlp is not None:
         worst, where = nlp_violation(ctx.instance, out)
-        if not out.nlp.stationary:
-            return False, worst, "the NLP solver did not converge"
-        ok = worst <= tol
-        return ok, worst, "" if ok else f"NLP constraint violated by {worst:.2g} ({where})"
+        kkt = out.nlp.problem.kkt(out.nlp.x, math.sqrt(tol))
+        resid = max(worst, kkt.violation, kkt.stationarity)
+        if max(worst, kkt.violation) > tol:
+            what = where if worst >= kkt.violation else "its own constraint functions"
+            v = max(worst, kkt.violation)
+            return False, resid, f"NLP constraint violated by {v:.2g} ({what})"
+        if kkt.stationarity > tol:
+            return (
+                False,
+                resid,
+                (
+                    f"not stationary: KKT residual {kkt.stationarity:.2g} > {tol:g} "
+                    f"({kkt.active} constraints active)"
+                ),
+            )
+        return True, resid, ""
     if ctx.method.name in ("pinv", "gradient_projection"):
         if out.failed_at is not None:
             return False, math.nan, f"failed at step {out.failed_at}"
@@ -263,11 +316,12 @@ def evaluate(ctx: Ctx, out: RedundancyOutput) -> Outcome:
     inst: RedundancyInstance = ctx.instance
     p = inst.params
     m = measure(inst, out)
-    tol_lim = SETTINGS_TOL.get(ctx.settings, 1e-6)
+    eps = preset_tolerance(ctx.settings)  # solved: the accuracy the solver was asked for
+    tol_lim = float(p["tol_limit"])  # meets_task: the instance's own tolerance
     ns = out.step_ns
     st = (np.asarray(ns, float) * 1e-9) if ns is not None and len(ns) else None
     qd_ratio = np.abs(m["qd"]) / inst.qd_max
-    solved, resid, why = _solved_cached(ctx, out, m, tol_lim)
+    solved, resid, why = _solved_cached(ctx, out, m, eps)
     metrics = {
         "steps": len(out.q) - 1,
         "track_err_max": float(m["e_pos"].max()),

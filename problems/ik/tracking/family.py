@@ -9,8 +9,8 @@ described in :mod:`problems.ik.tracking.instance`.
 """
 
 from bench.registry import Family, Method
-from bench.suites import QUICK_QP
-from problems.ik.tracking.evaluate import METRICS, evaluate
+from bench.suites import QUICK_QP, QUICK_TIMING_REPEAT
+from problems.ik.tracking.evaluate import MEETS_TASK_DOC, METRICS, evaluate
 from problems.ik.tracking.generate import generate
 from problems.ik.tracking.instance import INSTANCES, PARAMS, build, validate
 from problems.ik.tracking.inverses import (
@@ -54,9 +54,9 @@ METHODS = (
 
 _PLANAR = ["planar3r_shoulder_e0.1", "planar3r_shoulder_e0.01", "planar3r_shoulder_e0.001"]
 SUITES = {
-    "quick": [
+    "quick": [  # the 5 ms step: a fifth of the steps, so that the QP backends run 3 repeats
         {
-            "instances": ["planar3r_shoulder_e0.01"],
+            "instances": ["planar3r_shoulder_e0.01_dt5ms"],
             "methods": [
                 "jacobian_inverse",
                 "dls",
@@ -65,7 +65,12 @@ SUITES = {
                 "dls_adaptive(schedule=nakamura)",
             ],
         },
-        {"instances": ["planar3r_shoulder_e0.01"], "methods": ["qp"], "backends": QUICK_QP},
+        {
+            "instances": ["planar3r_shoulder_e0.01_dt5ms"],
+            "methods": ["qp"],
+            "backends": QUICK_QP,
+            "repeat": QUICK_TIMING_REPEAT,
+        },
     ],
     "nightly": [
         {
@@ -113,6 +118,5 @@ FAMILY = Family(
     "J q̇ = u or (JᵀJ + λ1) q̇ = Jᵀu ≤ ε (λ recomputed by the method's schedule); qp — no "
     "failed step and ‖q̇ − q̇*‖∞ ≤ √n ε / λ_min(JᵀJ + k²1) from each step QP's exact optimum "
     "(bounded-variable least squares, KKT checked)",
-    meets_task_doc="the tool stays within tol_pos / tol_rot of the path at every sample (FK of "
-    "the integrated q) and no joint speed exceeds its limit",
+    meets_task_doc=MEETS_TASK_DOC,
 )
