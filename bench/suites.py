@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,7 +38,7 @@ from .registry import (
 )
 from .settings import PRESETS
 
-BUILTIN = ("quick", "nightly", "all")
+BUILTIN = ("quick", "nightly", "all", "generated")
 #: The quick suite's QP backends for every family's ``qp`` method: one solver through its own
 #: API, one through qpsolvers, one casadi conic plugin (the three paths a QP can take).
 QUICK_QP = ["direct:daqp", "qpsolvers:proxqp", "casadi:qpoases"]
@@ -65,6 +66,17 @@ class Suite:
     user_instances: dict[tuple[str, str], dict] = field(default_factory=dict)  # (family, name)
     timeout: float = 600.0  # seconds per case × repeat unless --timeout says otherwise
     robots: dict[str, dict] = field(default_factory=dict)  # [[robot]] name -> definition
+    # cases drawn only when the suite is expanded (the nightly's generated share): a function
+    # returning the suite whose selections and instances join this one's (:meth:`complete`)
+    more: Callable[[], Suite] | None = None
+
+    def complete(self) -> Suite:
+        """This suite with its deferred cases (``more``) joined, drawn once; itself."""
+        if self.more is not None:
+            extra, self.more = self.more(), None
+            self.selections += extra.selections
+            self.user_instances = {**self.user_instances, **extra.user_instances}
+        return self
 
 
 @dataclass
@@ -113,9 +125,14 @@ class Filters:
         return " ".join(parts)
 
 
-def builtin_suite(name: str, flt: Filters | None = None) -> Suite:
-    """``quick`` and ``nightly`` as the families declare them; ``all``: every built-in
-    instance × method × available backend at the settings ``flt`` names (default: default)."""
+def builtin_suite(name: str, flt: Filters | None = None, generated: bool = True) -> Suite:
+    """``quick`` and ``nightly`` as the families declare them (the nightly with the generated
+    set too, :data:`NIGHTLY_GENERATED_REPEAT` repeats, unless ``generated`` is false: its
+    instances are drawn, which takes a while); ``all``: every built-in instance × method ×
+    available backend at the settings ``flt`` names (default: default); ``generated``:
+    :func:`generated_suite`."""
+    if name == "generated":
+        return generated_suite()
     sels: list[Selection] = []
     for fam in families().values():
         if name == "all":
@@ -147,7 +164,48 @@ def builtin_suite(name: str, flt: Filters | None = None) -> Suite:
         sels,
         repeat=5 if name == "nightly" else 1,
         timeout=60.0 if name == "nightly" else 600.0,
+        # the generated set, the same instances every night (bench/generate.py), drawn when
+        # the suite is expanded (not to name it, nor to refuse bad input first)
+        more=_nightly_generated if name == "nightly" and generated else None,
     )
+
+
+def _nightly_generated() -> Suite:
+    """The nightly's generated share: the generated suite at NIGHTLY_GENERATED_REPEAT."""
+    gen = generated_suite()
+    for sel in gen.selections:
+        sel.repeat = NIGHTLY_GENERATED_REPEAT
+    return gen
+
+
+#: repeats of the generated set's cases in the nightly (each family's built-in share has its own)
+NIGHTLY_GENERATED_REPEAT = 3
+_GENERATED: Suite | None = None
+
+
+def generated_suite() -> Suite:
+    """The built-in suite ``generated`` (bench/generate.py ``generated_set``: a fixed seed, one
+    instance of every family on every roster robot that can run it, every method at its
+    defaults on its default backend); drawn once per process."""
+    global _GENERATED
+    if _GENERATED is None:
+        from .generate import generated_set
+
+        _GENERATED = suite_of(generated_set(), "generated")
+    return Suite(
+        _GENERATED.name,
+        [Selection(**vars(s)) for s in _GENERATED.selections],
+        user_instances=dict(_GENERATED.user_instances),
+    )
+
+
+def suite_of(gs, name: str, repeat: int = 1, timeout: float = 600.0) -> Suite:
+    """A :class:`bench.generate.GeneratedSet` as a suite (the cases its TOML would hold)."""
+    sels = [
+        Selection(c["family"], c["instances"], c["methods"], c["backends"]) for c in gs.selections()
+    ]
+    user = {(g.family, g.name): g.params for g in gs.instances}
+    return Suite(name, sels, repeat=repeat, user_instances=user, timeout=timeout)
 
 
 def load_suite(name_or_file: str | None, flt: Filters | None = None) -> Suite:
@@ -315,6 +373,7 @@ def _instances_by_family(suite: Suite) -> dict[str, list[str]]:
 
 def check_filters(flt: Filters, suite: Suite) -> None:
     """Every name of the filters exists somewhere (InputError with "did you mean" if not)."""
+    suite.complete()
     fams = families()
     _check_known(flt.family, list(fams), "family")
     _check_known(flt.settings, list(PRESETS), "settings")
@@ -451,6 +510,7 @@ def _picks(suite: Suite, flt: Filters) -> list[_Pick]:
     suite's cases of that spec; a plain name, every variant of the method; a spec with
     parameters the suite does not hold runs that variant where the suite runs its method
     (instances, backends and settings as the other filters leave them)."""
+    suite.complete()
     all_backends = [b.name for b in bk.backend_table()]
     per_family = method_filter(flt, suite) if flt.method else {}
     out: list[_Pick] = []
@@ -634,7 +694,7 @@ def _empty_message(suite: Suite, flt: Filters) -> str:
     elsewhere = []
     for other in ("quick", "nightly"):
         if other != suite.name:
-            n = _cases(_picks(builtin_suite(other, flt), flt))
+            n = _cases(_picks(builtin_suite(other, flt, generated=False), flt))
             if n:
                 elsewhere.append(f"--suite {other} holds {n} such case{'s' * (n != 1)}")
     n_all = _cases(_picks(builtin_suite("all", flt), flt))

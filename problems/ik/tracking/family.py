@@ -11,10 +11,12 @@ described in :mod:`problems.ik.tracking.instance`.
 from bench.registry import Family, Method
 from bench.suites import QUICK_QP, QUICK_TIMING_REPEAT
 from problems.ik.tracking.evaluate import MEETS_TASK_DOC, METRICS, evaluate
+from problems.ik.tracking.generate import generate
 from problems.ik.tracking.instance import INSTANCES, PARAMS, build, validate
 from problems.ik.tracking.inverses import (
     ADAPTIVE_PARAMS,
     DLS_PARAMS,
+    GAIN,
     prepare_dls,
     prepare_dls_adaptive,
     prepare_jacobian_inverse,
@@ -26,6 +28,7 @@ METHODS = (
         name="jacobian_inverse",
         prepare=prepare_jacobian_inverse,
         doc="eq. 5.15: q̇ = J⁻¹(ẋ_d + Ge) (J⁺ when J is not square)",
+        params=(GAIN,),
     ),
     Method(
         name="dls",
@@ -107,6 +110,7 @@ FAMILY = Family(
     instances=INSTANCES,
     suites=SUITES,
     validate=validate,
+    generate=generate,
     report="problems.ik.tracking.report",
     primary="qd_limit_ratio",
     solved_doc="the integrated state stayed finite and every step's q̇ solves the step problem "
