@@ -127,3 +127,28 @@ def compile_library(src: str, flags: tuple[str, ...] = CFLAGS, prefix: str = "")
             raise RuntimeError(f"codegen: {Path(cc).name} failed: {r.stderr[-2000:]}")
         os.replace(tmp_so, so)  # atomic: other workers see the whole file or none
     return so
+
+
+#: flags of a compiled NLP library (-O1: a third of -O2's compile time on casadi's generated
+#: straight-line arithmetic, which -O2 barely speeds up)
+NLP_CFLAGS = ("-O1", "-shared", "-fPIC")
+
+
+def compiled_nlp(nlp: dict, name: str, flags: tuple[str, ...] = NLP_CFLAGS) -> Path:
+    """Path of a shared library of the NLP's functions (f, g, their derivatives, the exact
+    Hessian of the Lagrangian): casadi's ``generate_dependencies`` of an Ipopt solver on
+    ``nlp`` (dict x, f, g, p), compiled into the cache (:func:`compile_library`, keyed by the
+    source): an NLP whose structure repeats (same sizes and expressions, other parameter
+    values) compiles once per machine. ``nlpsol(..., "ipopt", path)`` loads it."""
+    import casadi as ca
+
+    with tempfile.TemporaryDirectory() as d:
+        cwd = os.getcwd()
+        try:
+            os.chdir(d)
+            opts = {"ipopt": {"print_level": 0}, "print_time": False}
+            ca.nlpsol(name, "ipopt", nlp, opts).generate_dependencies(f"{name}.c")
+            src = Path(d, f"{name}.c").read_text()
+        finally:
+            os.chdir(cwd)
+    return compile_library(src, flags, prefix=f"{name}_")

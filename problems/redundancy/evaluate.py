@@ -30,6 +30,8 @@ from bench.registry import QP_TIMES, Ctx, Metric, Outcome
 from bench.settings import SETTINGS_TOL
 from problems.kinematics import ManipulabilityGradient, manipulability, orientation_error
 from problems.redundancy.instance import RedundancyInstance, RedundancyOutput
+from problems.redundancy.resolved_rate import null_gain
+from problems.redundancy.scales import clik_gain
 from problems.redundancy.steps import run_steps
 
 #: meets_task: the mean-w gain over pinv may fall below 0 by at most this (percentage points)
@@ -157,13 +159,12 @@ def closed_form_residual(ctx: Ctx, out: RedundancyOutput, m: dict) -> tuple[floa
     if S < 1:
         return math.nan, -1
     Jr = m["J"][:S][:, rows, :]
-    v = inst.v_des[:S] + float(inst.params["K"]) * m["e6"][:S][:, rows]
+    v = inst.v_des[:S] + clik_gain(inst, ctx.method_params.get("K")) * m["e6"][:S][:, rows]
     qd = m["qd"][:S]
     res = np.abs(np.einsum("tij,tj->ti", Jr, qd) - v).max(axis=1)
     scale = 1.0 + np.abs(v).max(axis=1)
     if ctx.method.name == "gradient_projection":
-        kw = ctx.method_params.get("k_w")
-        kw = float(inst.params["k_w"] if kw is None else kw)
+        kw = null_gain(ctx)
         mg = ManipulabilityGradient(inst.robot.n, inst.rows)
         g = kw * np.array([mg(J)[1] for J in m["J"][:S]])
         x = qd - g  # its part in the null space of J_r must vanish

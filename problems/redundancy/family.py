@@ -16,6 +16,7 @@ re-measures tracking error, manipulability and both limits from the returned q t
 from bench.registry import Family, Method
 from bench.suites import QUICK_QP
 from problems.redundancy.evaluate import MEETS_TASK_DOC, METRICS, SOLVED_DOC, evaluate
+from problems.redundancy.generate import generate
 from problems.redundancy.instance import INSTANCES, PARAMS, build, validate
 from problems.redundancy.nlp import NLP_PARAMS, prepare_nlp_path
 from problems.redundancy.pink_peer import PINK_PARAMS, prepare_pink
@@ -23,6 +24,7 @@ from problems.redundancy.qp import QP_PARAMS, prepare_qp
 from problems.redundancy.qp_tube import TUBE_PARAMS, prepare_qp_tube
 from problems.redundancy.resolved_rate import (
     GP_PARAMS,
+    PINV_PARAMS,
     prepare_gradient_projection,
     prepare_pinv,
 )
@@ -32,6 +34,7 @@ METHODS = (
         name="pinv",
         prepare=prepare_pinv,
         doc="minimum-norm q̇ = J⁺(ẋd + K e) (seed 2.71), no limits",
+        params=PINV_PARAMS,
     ),
     Method(
         name="gradient_projection",
@@ -186,6 +189,7 @@ FAMILY = Family(
     instances=INSTANCES,
     suites=SUITES,
     validate=validate,
+    generate=generate,
     report="problems.redundancy.report",
     primary="w_gain_vs_pinv_pct",
     solved_doc=SOLVED_DOC,

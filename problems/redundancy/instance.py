@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from bench.backends.qp import QP
 from bench.registry import Param
@@ -44,9 +45,15 @@ PARAMS = (
     Param(
         "law", "str", "345", "timing law along the path (seed §5.2)", choices=("345", "constant")
     ),
+    Param(
+        "rotation",
+        "list[float]",
+        [0.0, 0.0, 0.0],
+        "line: the tool's end orientation relative to its start, an axis-angle vector r (rad, "
+        "base frame): R(s) = exp(s r) R₀ along the path's arc parameter s (0: fixed "
+        "orientation, the only one a circle has)",
+    ),
     Param("q0", "list[float]", None, "start configuration (default: the robot's q_nominal)"),
-    Param("K", "float", 10.0, "closed-loop error gain (1/s), v = ẋd + K e", min=0.0),
-    Param("k_w", "float", 1.0, "manipulability gain of gradient_projection and qp", min=0.0),
     Param(
         "qd_scale",
         "float",
@@ -70,10 +77,6 @@ def validate(p: dict) -> None:
             f"task '{p['task']}' (r = {len(rows)}) leaves robot {r.name} "
             f"(n = {r.n}) no redundancy; choose a smaller task or another robot"
         )
-    if any(t != "R" for t in r.joint_types):
-        raise ValueError(
-            f"robot {r.name} has non-revolute joints; the analytic ∇w here assumes revolute joints"
-        )
     if not r.has_velocity_limits:
         raise ValueError(
             f"robot {r.name} has no velocity limit on every joint (qd_scale × qd_max is "
@@ -83,12 +86,12 @@ def validate(p: dict) -> None:
         raise ValueError(f"q0 must have {r.n} values for robot {r.name}, got {len(p['q0'])}")
     if p["q0"] is not None and not r.within_limits(p["q0"]):
         raise ValueError(f"q0: {r.limit_violation(p['q0'])} (robot {r.name})")
-    if len(p["displacement"]) != 3 or len(p["normal"]) != 3:
-        raise ValueError("displacement and normal must have 3 values each")
+    if len(p["displacement"]) != 3 or len(p["normal"]) != 3 or len(p["rotation"]) != 3:
+        raise ValueError("displacement, normal and rotation must have 3 values each")
+    if p["path"] == "circle" and any(p["rotation"]):
+        raise ValueError("rotation applies to a line; a circle keeps the start orientation")
     if p["path"] == "circle" and np.linalg.norm(p["normal"]) == 0.0:
         raise ValueError("normal must be a non-zero vector")
-    if p["K"] * p["dt"] >= 1.0:
-        raise ValueError(f"K·dt = {p['K'] * p['dt']:g} must be < 1 for a stable error loop")
     if round(p["duration"] / p["dt"]) < 2:
         raise ValueError("duration/dt must give at least 2 steps")
     _check_reachable(p, r)
@@ -105,7 +108,7 @@ def _check_reachable(p: dict, r: Robot) -> None:
     a path that leaves the workspace is bad input, found before anything runs."""
     rows = task_rows(p["task"], r.planar)
     q0 = r.q_nominal.copy() if p["q0"] is None else np.asarray(p["q0"], float)
-    sp = _sample_path(p, r, q0, p["duration"] / (REACH_SAMPLES - 1))
+    sp = sample_path(p, r, q0, p["duration"] / (REACH_SAMPLES - 1))
     tol = REACH_TOL * min(p["tol_pos"], p["tol_rot"] if any(i >= 3 for i in rows) else math.inf)
     res = clik_path(r.model, rows, sp.p, sp.R, q0, max(tol, 1e-12))
     if res.failed_at is not None:
@@ -132,6 +135,7 @@ class RedundancyInstance:
     qd_max: np.ndarray
     v_des: np.ndarray  # (T, r) desired task velocity (feed-forward)
     pinv_w_mean: float | None = None  # mean w of the pinv run (the baseline), filled by evaluate
+    scales: object | None = None  # the instance's scales (scales.py), filled on first use
     solved_cache: dict = field(default_factory=dict)  # evaluate's verdicts of repeated runs
 
     @property
@@ -196,14 +200,20 @@ class NLPCheck:
     stationary: bool  # the solver reports convergence (its KKT tolerance met)
 
 
-def _sample_path(p: dict, robot: Robot, q0: np.ndarray, dt: float) -> paths.SampledPath:
+def sample_path(p: dict, robot: Robot, q0: np.ndarray, dt: float) -> paths.SampledPath:
     """The instance's path from fk(q0), sampled every ``dt`` seconds."""
     T0 = robot.fk(q0)
     p0, R0 = T0[:3, 3], T0[:3, :3]
     if p["path"] == "line":
-        return paths.line(
+        sp = paths.line(
             p0, p0 + np.asarray(p["displacement"]), p["duration"], dt, R0=R0, law=p["law"]
         )
+        rot = np.asarray(p["rotation"], float)
+        if any(rot):  # R(s) = exp(s r) R0, ω = ṡ r (base frame)
+            s, ds = paths.timing_law(sp.t, p["duration"], p["law"])
+            sp.R = np.array([pin.exp3(si * rot) @ R0 for si in s])
+            sp.w = ds[:, None] * rot[None, :]
+        return sp
     sp = paths.circle(
         np.zeros(3),
         p["radius"],
@@ -223,7 +233,7 @@ def build(p: dict) -> RedundancyInstance:
     r = load_robot(p["robot"])
     rows = task_rows(p["task"], r.planar)
     q0 = r.q_nominal.copy() if p["q0"] is None else np.asarray(p["q0"], float)
-    sp = _sample_path(p, r, q0, p["dt"])
+    sp = sample_path(p, r, q0, p["dt"])
     v6 = np.hstack((sp.v, sp.w))
     return RedundancyInstance(
         p,
@@ -263,8 +273,6 @@ INSTANCES = {
         "q0": [0.2, 0.3, 2.4],
         "duration": 8.0,
         "dt": 0.005,
-        "K": 40.0,
-        "k_w": 2.0,
     },
     "planar3r_line": {
         "robot": "planar3r",
@@ -274,7 +282,6 @@ INSTANCES = {
         "displacement": [0.8, 0.6, 0.0],
         "duration": 5.0,
         "dt": 0.01,
-        "k_w": 2.0,
     },
     # pinv keeps the poor start posture (w ≈ 0.085) all along
     "panda_line": {
@@ -285,7 +292,6 @@ INSTANCES = {
         "displacement": [-0.023, 0.139, 0.265],
         "duration": 5.0,
         "dt": 0.005,
-        "k_w": 10.0,
     },
     # gradient projection pushes joint 6 past its limit; the QP's damper holds it
     "panda_limits": {
@@ -296,7 +302,6 @@ INSTANCES = {
         "displacement": [0.15, 0.072, -0.25],
         "duration": 5.0,
         "dt": 0.002,
-        "k_w": 20.0,
     },
     "panda_pose_line": {
         "robot": "panda",
@@ -306,7 +311,6 @@ INSTANCES = {
         "displacement": [0.007, -0.292, 0.068],
         "duration": 6.0,
         "dt": 0.005,
-        "k_w": 10.0,
     },
     "iiwa14_line": {
         "robot": "iiwa14",
@@ -316,7 +320,6 @@ INSTANCES = {
         "displacement": [0.234, 0.085, -0.167],
         "duration": 5.0,
         "dt": 0.001,
-        "k_w": 10.0,
     },
     "iiwa14_pose_line": {
         "robot": "iiwa14",
@@ -326,7 +329,6 @@ INSTANCES = {
         "displacement": [0.084, 0.136, -0.254],
         "duration": 5.0,
         "dt": 0.005,
-        "k_w": 10.0,
     },
 }
 # the same at a 10 ms period (the small panda case of the every-backend sweeps)

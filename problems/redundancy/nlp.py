@@ -28,8 +28,11 @@ import numpy as np
 
 from bench.backends.nlp import nlp_backend
 from bench.registry import Ctx, Param
+from problems import codegen
 from problems.kinematics import sx_manipulability
 from problems.redundancy.instance import NLPCheck, RedundancyOutput, tube_bounds
+from problems.redundancy.resolved_rate import GP_GAIN
+from problems.redundancy.scales import speed_gain
 from problems.redundancy.steps import run_steps
 
 #: speed bound shrink (Ipopt satisfies bounds to ~1e-8 relative; the suite checks at 1e-6)
@@ -59,6 +62,14 @@ NLP_PARAMS = (
         "tracking box half-width at every point, as a fraction of the instance tolerance",
         min=0.0,
         max=1.0,
+    ),
+    Param(
+        "compiled",
+        "bool",
+        True,
+        "the NLP's functions compiled to C (casadi's generated code, cached per machine: the "
+        "first case of a robot, task and size compiles in setup) instead of casadi's virtual "
+        "machine; the same NLP, about ten times faster iterations",
     ),
     Param(
         "objective",
@@ -158,11 +169,15 @@ def prepare_nlp_path(ctx: Ctx) -> Callable[[], RedundancyOutput]:
     ubx = np.tile(inst.q_max, N)
     lbx[:n] = ubx[:n] = inst.q0
     pval = np.vstack((sp.p[pts].T, sp.R[pts].transpose(0, 2, 1).reshape(P, 9).T))
-    q_init = run_steps(inst, "gradient_projection").q  # part of setup, like building the NLP
+    k_w = speed_gain(inst, GP_GAIN)  # gradient_projection at its defaults
+    q_init = run_steps(inst, "gradient_projection", k_w=k_w).q  # in setup, like the NLP
     x0 = np.clip(q_init[idx], inst.q_min, inst.q_max).ravel()
     x0[:n] = inst.q0
     nb = nlp_backend(ctx.backend, ctx.settings, ctx.time_limit)
-    h = nb.build({"x": ca.vec(X), "f": f, "g": g, "p": ca.vec(Pv)})
+    nlp = {"x": ca.vec(X), "f": f, "g": g, "p": ca.vec(Pv)}
+    if mp["compiled"] and ctx.backend == "casadi:ipopt" and codegen.probe()[0]:
+        nlp = str(codegen.compiled_nlp(nlp, "tb_rdnlp"))
+    h = nb.build(nlp)
     pv = pval.ravel(order="F")
     t_grid = sp.t
     note = (

@@ -15,8 +15,12 @@ from bench.backends.qp import QP
 from bench.registry import Ctx, Param
 from problems.redundancy.instance import RedundancyInstance, RedundancyOutput, StepQP
 from problems.redundancy.laws import DamperBounds, damper_bounds
+from problems.redundancy.resolved_rate import K_PARAM
+from problems.redundancy.scales import speed_gain
 from problems.redundancy.steps import run_steps
 
+#: qp's default gain: the share of the joint speed limits k_w ∇w(q₀) reaches at the start
+QP_GAIN = 0.5
 SLACK_BOUND = 1e6  # finite stand-in for an unbounded slack (some QP solvers want finite bounds)
 
 QP_PARAMS = (
@@ -31,11 +35,20 @@ QP_PARAMS = (
     Param("eta", "float", 1.0, "velocity-damper gain η (rad/s)", min=1e-6),
     Param("rho_i", "float", 0.9, "damper influence distance ρi (rad)", min=1e-6),
     Param("rho_s", "float", 0.05, "damper stopping distance ρs (rad)", min=0.0),
+    K_PARAM,
+    Param(
+        "gain",
+        "float",
+        QP_GAIN,
+        "manipulability gain as a share of the joint speed limits: k_w = gain × min_i "
+        "q̇max_i / |∂w/∂q_i(q₀)| (as gradient_projection's; scale-free); the front's parameter",
+        min=0.0,
+    ),
     Param(
         "k_w",
         "float",
         None,
-        "manipulability gain (default: the instance's k_w); the sweep parameter of the front",
+        "the manipulability gain itself (rad²/s per unit of w), replacing the normalised default",
         min=0.0,
     ),
 )
@@ -80,7 +93,7 @@ class QPStep:
         self.solver = make_qp(backend, settings, time_limit)
         n, r = inst.robot.n, len(inst.rows)
         self.n, self.r = n, r
-        self.kw = float(inst.params["k_w"] if mp["k_w"] is None else mp["k_w"])
+        self.kw = float(mp["k_w"]) if mp["k_w"] is not None else speed_gain(inst, mp["gain"])
         self.q_min, self.q_max, self.qd_max = inst.q_min, inst.q_max, inst.qd_max
         self.q_min_b, self.q_max_b = inst.q_min, inst.q_max
         self.damper = (mp["eta"], mp["rho_i"], mp["rho_s"])
@@ -173,4 +186,4 @@ def prepare_qp(ctx: Ctx) -> Callable[[], RedundancyOutput]:
         raise ValueError("qp: rho_s must be smaller than rho_i")
     inst = ctx.instance
     step = QPStep(inst, ctx.backend, ctx.settings, ctx.time_limit, mp)
-    return lambda: run_steps(inst, "qp", qp_step=step)
+    return lambda: run_steps(inst, "qp", qp_step=step, K=mp["K"])

@@ -52,10 +52,32 @@ from problems.redundancy.instance import (
     tube_bounds,
 )
 from problems.redundancy.qp import SLACK_BOUND
+from problems.redundancy.scales import speed_gain
 from problems.redundancy.tube_kernel import make_kernel
 
+#: defaults: the gain as a share of the joint speed limits (scales.speed_gain) and the
+#: look-ahead as a share of the path's duration
+TUBE_GAIN = 10.0
+TUBE_HORIZON = 0.04
+
 TUBE_PARAMS = (
-    Param("k_w", "float", 1000.0, "gain of the manipulability term −k_w∇wᵀq̇", min=0.0),
+    Param(
+        "gain",
+        "float",
+        TUBE_GAIN,
+        "manipulability gain as a share of the joint speed limits: k_w = gain × min_i "
+        "q̇max_i / |∂w/∂q_i(q₀)|, so that the unconstrained step k_w∇w at the start drives the "
+        "fastest-pushed joint at gain × its limit (> 1: the climb runs at the speed limits; "
+        "scale-free: w's magnitude cancels)",
+        min=0.0,
+    ),
+    Param(
+        "k_w",
+        "float",
+        None,
+        "the gain of −k_w∇wᵀq̇ itself (rad²/s per unit of w), replacing the normalised default",
+        min=0.0,
+    ),
     Param(
         "tube",
         "float",
@@ -75,11 +97,11 @@ TUBE_PARAMS = (
     Param(
         "horizon",
         "float",
-        0.2,
-        "look-ahead time h (s) of the second-order model of w: adds ½ h q̇ᵀ(−∇²w)₊q̇ to the "
-        "cost per unit k_w (0: first order only)",
+        TUBE_HORIZON,
+        "look-ahead of the second-order model of w as a share of the path's duration T: "
+        "h = horizon × T adds ½ h q̇ᵀ(−∇²w)₊q̇ to the cost per unit k_w (0: first order only)",
         min=0.0,
-        max=10.0,
+        max=1.0,
     ),
     Param("drift", "bool", True, "feed the second-order drift ½Δt·J̇q̇ forward"),
     Param(
@@ -161,16 +183,12 @@ class TubeRun:
         self.inst = inst
         self.n, self.r = inst.robot.n, len(inst.rows)
         self.equality = not mp["tube"] > 0.0
+        k_w = float(mp["k_w"]) if mp["k_w"] is not None else speed_gain(inst, mp["gain"])
+        h = float(mp["horizon"]) * float(inst.params["duration"])
         self.kernel = make_kernel(
-            inst,
-            tube_bounds(inst, mp["tube"]),
-            mp["k_w"],
-            mp["beta"],
-            mp["drift"],
-            mp["horizon"],
-            mp["kernel"],
+            inst, tube_bounds(inst, mp["tube"]), k_w, mp["beta"], mp["drift"], h, mp["kernel"]
         )
-        self.lookahead = mp["horizon"] > 0.0
+        self.lookahead = h > 0.0
         self.direct = ctx.backend == "direct:daqp"
         if self.direct:
             import daqp
@@ -206,7 +224,7 @@ class TubeRun:
         b, n, r = self.kernel.buf, self.n, self.r
         self.Hs[:n, :n] = b.Hq
         self.As[:, :n] = b.A
-        self.fs[:n] = b.f
+        self.fs[:n] = 0.0  # a step that cannot keep the tube spends nothing on w
         self.bus[:n] = b.bu[:n]
         self.bls[:n] = b.bl[:n]
         self.bus[n + r :] = b.bu[n:]

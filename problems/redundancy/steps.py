@@ -14,20 +14,27 @@ import numpy as np
 from problems.kinematics import ManipulabilityGradient, fk_jacobian_function, pose_error
 from problems.redundancy.instance import RedundancyInstance, RedundancyOutput
 from problems.redundancy.laws import gradient_projection_velocity, pinv_velocity
+from problems.redundancy.scales import clik_gain
 
 
 def run_steps(
-    inst: RedundancyInstance, law: str, k_w: float | None = None, qp_step=None
+    inst: RedundancyInstance,
+    law: str,
+    k_w: float = 0.0,
+    qp_step=None,
+    K: float | None = None,
 ) -> RedundancyOutput:
-    """Integrate the law ``law`` ("pinv" | "gradient_projection" | "qp") along the path.
+    """Integrate the law ``law`` ("pinv" | "gradient_projection" | "qp") along the path, with
+    the error gain ``K`` (1/s; None: the default of scales.clik_gain) and, for
+    gradient_projection, the null-space gain ``k_w``.
 
     For "qp", ``qp_step(q, J_r, v, ∇w) -> q̇`` (None when the step fails) with ``reset()`` and
     ``output(t, Q, step_ns, failed_at=None)`` (problems/redundancy/qp.py)."""
     sp, rows, dt = inst.path, inst.rows, inst.dt
     n, T = inst.robot.n, sp.steps
     fkj = fk_jacobian_function(inst.robot.model)
-    K = float(inst.params["K"])
-    kw = float(inst.params["k_w"] if k_w is None else k_w)
+    K = clik_gain(inst, K)
+    kw = float(k_w)
     mg = ManipulabilityGradient(n, rows) if law != "pinv" else None
     sl = slice(0, len(rows)) if rows == tuple(range(len(rows))) else list(rows)
     pos_rows = [i for i in rows if i < 3]
