@@ -37,6 +37,7 @@ the answer after the step's clock stops) for the suite's residual check (evaluat
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from ctypes import c_int
 from time import perf_counter_ns
@@ -45,6 +46,7 @@ import numpy as np
 
 from bench.backends.qp import QP
 from bench.registry import Ctx, Param
+from problems.redundancy.explore import explore_settings
 from problems.redundancy.instance import (
     RedundancyInstance,
     RedundancyOutput,
@@ -57,8 +59,26 @@ from problems.redundancy.tube_kernel import make_kernel
 
 #: defaults: the gain as a share of the joint speed limits (scales.speed_gain) and the
 #: look-ahead as a share of the path's duration
-TUBE_GAIN = 10.0
-TUBE_HORIZON = 0.04
+TUBE_GAIN = 30.0
+TUBE_HORIZON = 0.0
+TUBE_EXPLORE = 0.1
+TUBE_TRUST = 2.0
+
+
+def step_speed_bound(inst, tube: float, trust: float) -> np.ndarray:
+    """The joint speed bounds of the step QP: q̇max, and for a revolute joint at most
+    trust × ρ / Δt (the ``trust`` parameter's doc); q̇max alone when trust = 0."""
+    qd = np.asarray(inst.qd_max, float).copy()
+    if not trust > 0.0:
+        return qd
+    p, slack = inst.params, max(1.0 - tube, 1e-3)
+    rho = math.sqrt(2.0 * slack * p["tol_pos"] / inst.robot.reach)
+    if inst.orient:
+        rho = min(rho, math.sqrt(2.0 * slack * p["tol_rot"]))
+    rev = np.array([t == "R" for t in inst.robot.joint_types])
+    qd[rev] = np.minimum(qd[rev], trust * rho / inst.dt)
+    return qd
+
 
 TUBE_PARAMS = (
     Param(
@@ -102,6 +122,26 @@ TUBE_PARAMS = (
         "h = horizon × T adds ½ h q̇ᵀ(−∇²w)₊q̇ to the cost per unit k_w (0: first order only)",
         min=0.0,
         max=1.0,
+    ),
+    Param(
+        "explore",
+        "float",
+        TUBE_EXPLORE,
+        "the self-motion explorer (explore.py): the share of the path's duration one "
+        "exploration cycle may take, which sets its probe samples per step (0: no explorer, "
+        "the greedy climb only)",
+        min=0.0,
+        max=1.0,
+    ),
+    Param(
+        "trust",
+        "float",
+        TUBE_TRUST,
+        "a step moves no revolute joint further than trust × ρ, ρ = sqrt(2(1 − tube) tol / L) "
+        "(L the reach; orientation rows: tol_rot with L = 1): the step's second-order task "
+        "error ~ L ρ²/2 then fits the tolerance left outside the tube, at any control period "
+        "(0: the speed limits only)",
+        min=0.0,
     ),
     Param("drift", "bool", True, "feed the second-order drift ½Δt·J̇q̇ forward"),
     Param(
@@ -186,7 +226,15 @@ class TubeRun:
         k_w = float(mp["k_w"]) if mp["k_w"] is not None else speed_gain(inst, mp["gain"])
         h = float(mp["horizon"]) * float(inst.params["duration"])
         self.kernel = make_kernel(
-            inst, tube_bounds(inst, mp["tube"]), k_w, mp["beta"], mp["drift"], h, mp["kernel"]
+            inst,
+            tube_bounds(inst, mp["tube"]),
+            k_w,
+            mp["beta"],
+            mp["drift"],
+            h,
+            mp["kernel"],
+            explore_settings(inst, mp["explore"]),
+            step_speed_bound(inst, mp["tube"], mp["trust"]),
         )
         self.lookahead = h > 0.0
         self.direct = ctx.backend == "direct:daqp"
@@ -294,6 +342,11 @@ class TubeRun:
             else:
                 model.update(f=f, A=A, bupper=bu, blower=bl)
             x, _, flag, info = model.solve()
+            if flag <= 0 and kern.transit_abort():  # the transit's pull is infeasible: climb
+                self.iters += info["iterations"]
+                build(k)
+                model = self._new_model()
+                x, _, flag, info = model.solve()
             t2 = clock()
             self.iters += info["iterations"]
             if flag <= 0:
@@ -328,6 +381,13 @@ class TubeRun:
                 b.Hq.copy(), b.f.copy(), b.A.copy(), b.bu[n:], b.bl[n:], b.bl[:n], b.bu[:n]
             )
             res = self.solver.solve(qp, initvals=x_prev, residuals=False)
+            if not res.found and kern.transit_abort():  # the transit's pull is infeasible
+                self.iters += res.iterations or 0
+                build(k)
+                qp = self._qp(
+                    b.Hq.copy(), b.f.copy(), b.A.copy(), b.bu[n:], b.bl[n:], b.bl[:n], b.bu[:n]
+                )
+                res = self.solver.solve(qp, initvals=x_prev, residuals=False)
             if not res.found and x_prev is not None and res.status.startswith("exception"):
                 warm = False  # the backend rejects a warm start: solve cold from now on
                 res = self.solver.solve(qp, initvals=None, residuals=False)
@@ -353,6 +413,13 @@ class TubeRun:
             qps.append(sq)
         return self._output(None, ns, qp_ns, [], qps)
 
+    def _explorer_note(self) -> str:
+        k = self.kernel
+        if not k.explore.on:
+            return ""
+        t, c, e, *ends = (int(x) for x in k.stats)
+        return f"; explorer: {c} cycles, {e} probes, {t} transits, sweep ends {ends}"
+
     def _output(self, failed_at, ns, qp_ns, lams, qps, msg: str = "") -> RedundancyOutput:
         b = self.kernel.buf
         m = len(ns) if failed_at is None else failed_at
@@ -367,7 +434,7 @@ class TubeRun:
             failed_at=failed_at,
             fail_msg=msg,
             solver_status="ok" if failed_at is None else "failed",
-            note=f"kernel {self.kernel.kind}",
+            note=f"kernel {self.kernel.kind}" + self._explorer_note(),
             step_qps=TubeSteps(b, m, self.equality, lams, qps, dict(self.slack)),
             kin_ns=b.kin_ns[:m].copy(),
             build_ns=b.build_ns[:m].copy(),

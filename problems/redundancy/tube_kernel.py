@@ -34,14 +34,16 @@ from problems.kinematics import (
     sx_manipulability,
     sx_step_kinematics,
 )
+from problems.redundancy.explore import Explorer, ExploreSettings, explore_settings
 
 #: bump when the generated source's meaning changes (it is also in the hash via the source)
-VERSION = 2
+VERSION = 3
 
 
 def casadi_source(function, name: str) -> str:
-    """casadi's C code of ``function`` (doubles, 64-bit integers, no header, no main), to which
-    a caller appends its own C around the generated entry ``function.name()``."""
+    """casadi's C code of ``function`` (or a list of functions; doubles, 64-bit integers, no
+    header, no main), to which a caller appends its own C around the generated entries
+    ``function.name()``."""
     import casadi as ca
 
     cg = ca.CodeGenerator(
@@ -54,7 +56,8 @@ def casadi_source(function, name: str) -> str:
             "casadi_int": "long long int",
         },
     )
-    cg.add(function)
+    for f in function if isinstance(function, (list, tuple)) else [function]:
+        cg.add(f)
     return cg.dump()
 
 
@@ -77,6 +80,19 @@ def kernel_function(robot, rows: tuple[int, ...], hessian: bool, name: str = "tb
     return ca.Function(name, [q, qdp, P], outs, ["q", "qdp", "P"], names, {"cse": True})
 
 
+def probe_function(robot, rows: tuple[int, ...], name: str = "tb_rdp"):
+    """casadi Function ``(q, P) -> (e, JrT, g, w)`` of the explorer's probe (explore.py): the
+    step kinematics at an arbitrary q without drift and ∇²w."""
+    import casadi as ca
+
+    n = robot.n
+    q = ca.SX.sym("q", n)
+    P = ca.SX.sym("P", 12)
+    k = sx_step_kinematics(robot, rows, q, ca.SX.zeros(n), P, False)
+    outs = [ca.densify(o) for o in (k.e, k.Jr.T, k.grad, k.w)]
+    return ca.Function(name, [q, P], outs, ["q", "P"], ["e", "JrT", "g", "w"], {"cse": True})
+
+
 _WRAPPER = r"""
 /* ---- trajbench: one redundancy step around the casadi kernel (problems/redundancy/tube_kernel.py) ---- */
 #include <math.h>
@@ -95,6 +111,9 @@ static double *tb_Hw, *tb_Hq;
 static long long *tb_kin_ns, *tb_build_ns;
 static double *tb_rec_f, *tb_rec_A, *tb_rec_bu, *tb_rec_bl, *tb_rec_H, *tb_rec_x;
 static double tb_dt, tb_beta, tb_kw, tb_drift, tb_h;
+static void tb_ex_setup(const double* d, void** p);
+static void tb_ex_build(int k);
+static void tb_ex_advance(int k, const double* v);
 static long long tb_now(void) {{
   struct timespec s; clock_gettime(CLOCK_MONOTONIC, &s);
   return (long long)s.tv_sec * 1000000000LL + s.tv_nsec;
@@ -193,6 +212,7 @@ CASADI_SYMBOL_EXPORT void tb_rd_setup(const double* d, void** p) {{
   tb_rec_f = p[19]; tb_rec_A = p[20]; tb_rec_bu = p[21]; tb_rec_bl = p[22]; tb_rec_H = p[23];
   tb_rec_x = p[24];
   tb_have_Vp = 0;
+  tb_ex_setup(d + 5, p + 25);
 }}
 static int tb_kernel(const double* q, const double* qdp, const double* P) {{
   tb_arg[0] = q; tb_arg[1] = qdp; tb_arg[2] = P;
@@ -219,6 +239,7 @@ CASADI_SYMBOL_EXPORT int tb_rd_build(int k) {{
     tb_bl[TB_N + i] = v - tb_eps[i] / tb_dt;
   }}
   if (TB_HESS && tb_h > 0.0) tb_hessian_term();
+  tb_ex_build(k);
   t2 = tb_now();
   tb_kin_ns[k] = t1 - t0;
   tb_build_ns[k] = t2 - t1;
@@ -242,6 +263,7 @@ CASADI_SYMBOL_EXPORT void tb_rd_advance(int k, const double* x) {{
     tb_qdp[i] = v;
     qn[i] = q[i] + tb_dt * v;
   }}
+  tb_ex_advance(k, tb_qdp);
 }}
 /* the kernel alone (for tests): outputs into e, A, g, w, a (and Hw) */
 CASADI_SYMBOL_EXPORT int tb_rd_kernel(const double* q, const double* qdp, const double* P) {{
@@ -254,10 +276,244 @@ CASADI_SYMBOL_EXPORT void tb_rd_jacobi(double* A, double* V, double* d) {{ tb_ja
 """
 
 
+_EXPLORER = r"""
+/* ---- trajbench: the self-motion explorer and the transit of qp_tube (problems/redundancy/explore.py
+   is its reference in Python and its documentation) ---- */
+static const casadi_real* px_arg[{psz_arg}];
+static casadi_real* px_res[{psz_res} + 4];
+static casadi_int px_iw[{psz_iw} + 1];
+static casadi_real px_wk[{psz_w} + 1];
+static double px_e[TB_R], px_A[TB_R * TB_N], px_g[TB_N], px_w[1], px_L[TB_R * TB_R];
+static double ex_on, ex_P, ex_delta, ex_lmax, ex_wfloor, ex_climbmax, ex_tau, ex_gmin, ex_kt;
+static double ex_etol, ex_T;
+static const double *ex_scale, *ex_lo, *ex_hi, *ex_eref;
+static double* ex_stats;
+enum {{ EX_IDLE, EX_CLIMB_ARM, EX_SWEEP_P, EX_SWEEP_M, EX_CLIMB_BEST }};
+static int ex_phase, ex_cycle, ex_nclimb, ex_cnt, ex_asc;
+static double ex_q[TB_N], ex_z[TB_N], ex_q0[TB_N], ex_dir0[TB_N], ex_u[TB_N];
+static double ex_s, ex_wstart, ex_wprev, ex_wref, ex_wlast, ex_sumw, ex_tauacc, ex_wcand;
+static double sw_w, sw_s, sw_tau, sw_valley, sw_q[TB_N];
+static double cy_w, cy_s, cy_tau, cy_valley, cy_q[TB_N], cy_dir[TB_N];
+static int tr_on;
+static double tr_z[TB_N], tr_sgoal, tr_s, tr_w0, tr_end;
+static double tb_La[TB_R * TB_R];
+
+/* L Lᵀ = A Aᵀ (A r×n row-major, L lower row-major); 0 when not positive definite */
+static int tb_chol(const double* A, double* L) {{
+  int i, j, m;
+  for (i = 0; i < TB_R; ++i) for (j = 0; j <= i; ++j) {{
+    double s = 0.0;
+    for (m = 0; m < TB_N; ++m) s += A[i * TB_N + m] * A[j * TB_N + m];
+    for (m = 0; m < j; ++m) s -= L[i * TB_R + m] * L[j * TB_R + m];
+    if (i == j) {{
+      if (!(s > 0.0)) return 0;
+      L[i * TB_R + i] = sqrt(s);
+    }} else L[i * TB_R + j] = s / L[j * TB_R + j];
+  }}
+  return 1;
+}}
+/* d = Aᵀ (A Aᵀ)⁻¹ b (b r) */
+static void tb_pinv(const double* A, const double* L, const double* b, double* d) {{
+  double y[TB_R];
+  int i, m;
+  for (i = 0; i < TB_R; ++i) {{
+    double s = b[i];
+    for (m = 0; m < i; ++m) s -= L[i * TB_R + m] * y[m];
+    y[i] = s / L[i * TB_R + i];
+  }}
+  for (i = TB_R - 1; i >= 0; --i) {{
+    double s = y[i];
+    for (m = i + 1; m < TB_R; ++m) s -= L[m * TB_R + i] * y[m];
+    y[i] = s / L[i * TB_R + i];
+  }}
+  for (m = 0; m < TB_N; ++m) {{
+    double s = 0.0;
+    for (i = 0; i < TB_R; ++i) s += A[i * TB_N + m] * y[i];
+    d[m] = s;
+  }}
+}}
+/* z = u − Aᵀ (A Aᵀ)⁻¹ A u: u's part in the null space of A */
+static void tb_null(const double* A, const double* L, const double* u, double* z) {{
+  double b[TB_R], d[TB_N];
+  int i, m;
+  for (i = 0; i < TB_R; ++i) {{
+    double s = 0.0;
+    for (m = 0; m < TB_N; ++m) s += A[i * TB_N + m] * u[m];
+    b[i] = s;
+  }}
+  tb_pinv(A, L, b, d);
+  for (m = 0; m < TB_N; ++m) z[m] = u[m] - d[m];
+}}
+/* the explorer's step length of v: max_i |v_i| / scale_i */
+static double tb_snorm(const double* v) {{
+  double s = 0.0;
+  int i;
+  for (i = 0; i < TB_N; ++i) {{ double a = fabs(v[i]) / ex_scale[i]; if (a > s) s = a; }}
+  return s;
+}}
+static int tb_inbox(const double* q) {{
+  int i;
+  for (i = 0; i < TB_N; ++i) if (q[i] < ex_lo[i] || q[i] > ex_hi[i]) return 0;
+  return 1;
+}}
+/* d: explore, probes, delta, lmax, wfloor, climb_max, tau, gain_min, kt, etol, T;
+   p: scale, lo, hi (the margin box), eref (per task row: the error a sample may keep), stats */
+static void tb_ex_setup(const double* d, void** p) {{
+  ex_on = d[0]; ex_P = d[1]; ex_delta = d[2]; ex_lmax = d[3]; ex_wfloor = d[4];
+  ex_climbmax = d[5]; ex_tau = d[6]; ex_gmin = d[7]; ex_kt = d[8]; ex_etol = d[9]; ex_T = d[10];
+  ex_scale = p[0]; ex_lo = p[1]; ex_hi = p[2]; ex_eref = p[3]; ex_stats = p[4];
+  ex_phase = EX_IDLE; ex_cycle = 0; tr_on = 0;
+}}
+/* the probe's kinematics at q, target of step k + 1; 0 when J_r loses rank */
+static int tb_probe_eval(const double* q, int k) {{
+  px_arg[0] = q; px_arg[1] = tb_targets + (long long)(k + 1) * 12;
+  px_res[0] = px_e; px_res[1] = px_A; px_res[2] = px_g; px_res[3] = px_w;
+  {pname}(px_arg, px_res, px_iw, px_wk, 0);
+  ex_stats[2] += 1.0;
+  return tb_chol(px_A, px_L);
+}}
+static void tb_sweep_start(int k, double sigma) {{
+  int i;
+  if (sigma > 0.0) {{  /* the cycle's direction: a column of the null projector at q0 */
+    double best = 0.0, u[TB_N], z[TB_N];
+    int j, tries;
+    if (!tb_probe_eval(ex_q0, k)) {{ ex_phase = EX_IDLE; return; }}
+    for (tries = 0; tries < TB_N; ++tries) {{
+      j = (ex_cycle + tries) % TB_N;
+      for (i = 0; i < TB_N; ++i) u[i] = i == j ? 1.0 : 0.0;
+      tb_null(px_A, px_L, u, z);
+      best = tb_snorm(z);
+      if (best > 1e-3) break;
+    }}
+    if (!(best > 1e-3)) {{ ex_phase = EX_IDLE; return; }}
+    for (i = 0; i < TB_N; ++i) ex_u[i] = z[i] / best;
+  }}
+  for (i = 0; i < TB_N; ++i) {{ ex_q[i] = ex_q0[i]; ex_z[i] = sigma * ex_u[i]; ex_dir0[i] = ex_z[i]; }}
+  ex_s = 0.0; ex_cnt = 0; ex_asc = 1; ex_sumw = 0.0; ex_tauacc = 0.0; sw_w = -1.0;
+  ex_phase = sigma > 0.0 ? EX_SWEEP_P : EX_SWEEP_M;
+}}
+static void tb_decide(int k) {{
+  double wgoal = ex_wcand > cy_w ? ex_wcand : cy_w;
+  double tau = ex_tau * cy_tau, trem = (ex_T - 1.0 - k) * tb_dt;
+  double loss = ex_wref - cy_valley;
+  double gain = (wgoal - ex_wref) * (trem - tau) - (loss > 0.0 ? loss : 0.0) * tau;
+  int i;
+  if (gain > 0.0 && wgoal > ex_wref * (1.0 + ex_gmin) && !tr_on) {{
+    tr_on = 1;
+    for (i = 0; i < TB_N; ++i) tr_z[i] = cy_dir[i];
+    tr_sgoal = cy_s; tr_s = 0.0; tr_w0 = tb_wv[0];
+    tr_end = k + 2.0 * tau / tb_dt + 10.0;
+    ex_stats[0] += 1.0;
+  }}
+}}
+static void tb_ex_sample(int k) {{
+  double z[TB_N], d[TB_N], nz, w;
+  int i;
+  if (ex_phase == EX_IDLE) {{  /* a new cycle from the arm's next configuration */
+    for (i = 0; i < TB_N; ++i) ex_q0[i] = ex_q[i] = tb_Q[(long long)(k + 1) * TB_N + i];
+    ex_phase = EX_CLIMB_ARM; ex_wprev = -1.0; ex_nclimb = 0; cy_w = -1.0; ex_cycle += 1;
+    ex_stats[1] += 1.0;
+  }}
+  if (!tb_probe_eval(ex_q, k)) {{ ex_phase = EX_IDLE; return; }}
+  w = px_w[0];
+  if (ex_phase == EX_CLIMB_ARM || ex_phase == EX_CLIMB_BEST) {{
+    double gp[TB_N];
+    for (i = 0; i < TB_N; ++i) {{  /* a joint at a limit that the gradient pushes out is held */
+      int held = (ex_q[i] <= tb_qmin[i] && px_g[i] < 0.0) || (ex_q[i] >= tb_qmax[i] && px_g[i] > 0.0);
+      gp[i] = held ? 0.0 : px_g[i];
+    }}
+    tb_null(px_A, px_L, gp, z);
+    nz = tb_snorm(z);
+    if (w <= ex_wprev * (1.0 + 1e-9) || !(nz > 1e-12) || ex_nclimb >= ex_climbmax) {{
+      double wmax = w > ex_wprev ? w : ex_wprev;
+      if (ex_phase == EX_CLIMB_ARM) {{ ex_wref = wmax; tb_sweep_start(k, 1.0); }}
+      else {{ ex_wcand = wmax; tb_decide(k); ex_phase = EX_IDLE; }}
+      return;
+    }}
+    ex_wprev = w; ex_nclimb += 1;
+    tb_pinv(px_A, px_L, px_e, d);
+    for (i = 0; i < TB_N; ++i) {{
+      double v = ex_q[i] + ex_delta * z[i] / nz + d[i];
+      ex_q[i] = v < tb_qmin[i] ? tb_qmin[i] : v > tb_qmax[i] ? tb_qmax[i] : v;
+    }}
+    return;
+  }}
+  /* a sweep along the self-motion */
+  tb_null(px_A, px_L, ex_z, z);
+  nz = tb_snorm(z);
+  if (ex_cnt == 0) ex_wstart = w;
+  {{
+    double emax = 0.0;
+    int ok;
+    for (i = 0; i < TB_R; ++i) if (fabs(px_e[i]) / ex_eref[i] > emax) emax = fabs(px_e[i]) / ex_eref[i];
+    ok = tb_inbox(ex_q) && nz > 1e-12 && emax < ex_etol && w > ex_wfloor * ex_wstart;
+    if (!ok) ex_stats[3 + (!tb_inbox(ex_q) ? 0 : !(nz > 1e-12) ? 1 : !(emax < ex_etol) ? 2 : 3)] += 1.0;
+    else if (!(ex_s < ex_lmax)) ex_stats[7] += 1.0;
+    if (ok) {{
+      if (ex_asc && ex_cnt > 0 && w < ex_wlast) ex_asc = 0;
+      if (!ex_asc && w > sw_w) {{
+        sw_w = w; sw_s = ex_s; sw_tau = ex_tauacc; sw_valley = ex_sumw / ex_cnt;
+        for (i = 0; i < TB_N; ++i) sw_q[i] = ex_q[i];
+      }}
+      ex_sumw += w; ex_cnt += 1; ex_wlast = w;
+    }}
+    if (ok && ex_s < ex_lmax) {{
+      double step_t = 0.0;
+      tb_pinv(px_A, px_L, px_e, d);
+      for (i = 0; i < TB_N; ++i) {{
+        double st = ex_delta * z[i] / nz, t;
+        ex_z[i] = z[i] / nz;
+        t = fabs(st) / tb_qdmax[i];
+        if (t > step_t) step_t = t;
+        ex_q[i] += st + d[i];
+      }}
+      ex_tauacc += step_t; ex_s += ex_delta;
+      return;
+    }}
+  }}
+  if (sw_w > cy_w) {{  /* the sweep's best point after its first local maximum */
+    cy_w = sw_w; cy_s = sw_s; cy_tau = sw_tau; cy_valley = sw_valley;
+    for (i = 0; i < TB_N; ++i) {{ cy_q[i] = sw_q[i]; cy_dir[i] = ex_dir0[i]; }}
+  }}
+  if (ex_phase == EX_SWEEP_P) tb_sweep_start(k, -1.0);
+  else if (cy_w > ex_wref * (1.0 + ex_gmin)) {{
+    for (i = 0; i < TB_N; ++i) ex_q[i] = cy_q[i];
+    ex_phase = EX_CLIMB_BEST; ex_wprev = -1.0; ex_nclimb = 0;
+  }} else ex_phase = EX_IDLE;
+}}
+/* in build(k): the transit replaces the linear term by a pull along its direction */
+static void tb_ex_build(int k) {{
+  double z[TB_N], nz;
+  const double* q = tb_Q + (long long)k * TB_N;
+  int i;
+  if (!tr_on) return;
+  if (!tb_chol(tb_A, tb_La)) {{ tr_on = 0; return; }}
+  tb_null(tb_A, tb_La, tr_z, z);
+  nz = tb_snorm(z);
+  if (!(nz > 1e-12) || k > tr_end || tr_s >= tr_sgoal || !tb_inbox(q) || tb_wv[0] < ex_wfloor * tr_w0) {{
+    tr_on = 0;
+    return;
+  }}
+  for (i = 0; i < TB_N; ++i) {{ tr_z[i] = z[i] / nz; tb_f[i] = -ex_kt * tr_z[i]; }}
+}}
+/* in advance(k): the transit's progress, then the explorer's samples of this step */
+static void tb_ex_advance(int k, const double* v) {{
+  int j;
+  if (!(ex_on > 0.0) || k + 1 >= (int)ex_T) return;
+  if (tr_on) tr_s += tb_snorm(v) * tb_dt;
+  for (j = 0; j < (int)ex_P; ++j) tb_ex_sample(k);
+}}
+CASADI_SYMBOL_EXPORT void tb_rd_transit_abort(void) {{ tr_on = 0; }}
+CASADI_SYMBOL_EXPORT int tb_rd_transit_on(void) {{ return tr_on; }}
+"""
+
+
 def generate_source(robot, rows: tuple[int, ...], hessian: bool) -> str:
-    """The whole C file: casadi's generated kernel + our step wrapper."""
+    """The whole C file: casadi's generated kernel and probe + our step wrapper + the
+    explorer."""
     f = kernel_function(robot, rows, hessian)
-    src = casadi_source(f, "tb_rdk")
+    pf = probe_function(robot, rows)
+    src = casadi_source([f, pf], "tb_rdk")
     src += _WRAPPER.format(
         n=robot.n,
         r=len(rows),
@@ -268,6 +524,13 @@ def generate_source(robot, rows: tuple[int, ...], hessian: bool) -> str:
         sz_iw=f.sz_iw(),
         sz_w=f.sz_w(),
     )
+    src += _EXPLORER.format(
+        pname=pf.name(),
+        psz_arg=pf.sz_arg(),
+        psz_res=pf.sz_res(),
+        psz_iw=pf.sz_iw(),
+        psz_w=pf.sz_w(),
+    )
     head = f"/* trajbench redundancy tube_kernel v{VERSION}, robot {robot.name}, rows {rows}, "
     return head + f"hessian {hessian} */\n" + src
 
@@ -275,14 +538,14 @@ def generate_source(robot, rows: tuple[int, ...], hessian: bool) -> str:
 class _Buffers:
     """The arrays one run's step loop reads and writes (shared by both kernels)."""
 
-    def __init__(self, inst, eps: np.ndarray, record_hessian: bool) -> None:
+    def __init__(self, inst, eps: np.ndarray, record_hessian: bool, qd_max=None) -> None:
         n, r, T = inst.robot.n, len(inst.rows), inst.path.steps
         self.n, self.r, self.T = n, r, T
         sp = inst.path
         self.targets = np.ascontiguousarray(np.hstack((sp.p, sp.R.reshape(T, 9))))
         self.qmin = np.ascontiguousarray(inst.q_min, float)
         self.qmax = np.ascontiguousarray(inst.q_max, float)
-        self.qdmax = np.ascontiguousarray(inst.qd_max, float)
+        self.qdmax = np.ascontiguousarray(inst.qd_max if qd_max is None else qd_max, float)
         self.eps = np.ascontiguousarray(eps, float)
         self.Q = np.zeros((T, n))
         self.qdp = np.zeros(n)
@@ -326,14 +589,30 @@ class CKernel:
     kind = "codegen"
 
     def __init__(
-        self, inst, eps: np.ndarray, k_w: float, beta: float, drift: bool, horizon: float = 0.0
+        self,
+        inst,
+        eps: np.ndarray,
+        k_w: float,
+        beta: float,
+        drift: bool,
+        horizon: float = 0.0,
+        explore: ExploreSettings | None = None,
+        qd_max: np.ndarray | None = None,
     ) -> None:
         t0 = perf_counter_ns()
         self.hessian = horizon > 0.0
         self.lib = _load(inst.robot, tuple(inst.rows), self.hessian)
         self.codegen_s = (perf_counter_ns() - t0) * 1e-9
-        self.buf = _Buffers(inst, eps, self.hessian)
-        self._d = np.array([inst.dt, beta, k_w, 1.0 if drift else 0.0, horizon])
+        self.buf = _Buffers(inst, eps, self.hessian, qd_max)
+        self.explore = explore_settings(inst, 0.0) if explore is None else explore
+        ex = self.explore
+        self._d = np.array(
+            [inst.dt, beta, k_w, 1.0 if drift else 0.0, horizon, *ex.constants()], float
+        )
+        self._ex = [np.ascontiguousarray(a, float) for a in (ex.scale, ex.lo, ex.hi, ex.eref)]
+        #: transits, cycles, probe evaluations, sweeps ended by: the margin box, a vanishing
+        #: direction, the task error, the w floor, the length
+        self.stats = np.zeros(8)
         self.build = self.lib.tb_rd_build
         self._advance = self.lib.tb_rd_advance
         self.bind()
@@ -342,16 +621,23 @@ class CKernel:
         """Point the C state at this kernel's buffers and records (the library is shared per
         process; its look-ahead warm start is reset)."""
         b = self.buf
-        self._p = (ctypes.c_void_p * 25)(*[
+        self.stats[:] = 0.0
+        self._p = (ctypes.c_void_p * 30)(*[
             x.ctypes.data if x is not None else None
             for x in (b.targets, b.qmin, b.qmax, b.qdmax, b.eps, b.Q, b.qdp, b.f, b.A, b.bu,
                       b.bl, b.e, b.g, b.w, b.a, b.kin_ns, b.build_ns, b.Hw, b.Hq, b.rec_f,
-                      b.rec_A, b.rec_bu, b.rec_bl, b.rec_H, b.rec_x)
+                      b.rec_A, b.rec_bu, b.rec_bl, b.rec_H, b.rec_x, *self._ex, self.stats)
         ])  # fmt: skip
         self.lib.tb_rd_setup(self._d.ctypes.data, self._p)
 
     def advance(self, k: int, x: np.ndarray) -> None:
         self._advance(k, x.ctypes.data)
+
+    def transit_abort(self) -> bool:
+        """End a transit (the step QP with its pull is infeasible): True when one was on."""
+        on = bool(self.lib.tb_rd_transit_on())
+        self.lib.tb_rd_transit_abort()
+        return on
 
     def kernel(self, q, qdp, P) -> int:
         """The kinematics alone at (q, q̇_p, target P): results in buf.e, A, g, w, a (Hw)."""
@@ -380,7 +666,15 @@ class PyKernel:
     kind = "pinocchio"
 
     def __init__(
-        self, inst, eps: np.ndarray, k_w: float, beta: float, drift: bool, horizon: float = 0.0
+        self,
+        inst,
+        eps: np.ndarray,
+        k_w: float,
+        beta: float,
+        drift: bool,
+        horizon: float = 0.0,
+        explore: ExploreSettings | None = None,
+        qd_max: np.ndarray | None = None,
     ) -> None:
         import pinocchio as pin
 
@@ -394,7 +688,7 @@ class PyKernel:
             Jr = inst.robot.casadi_jacobian()(qs)[list(inst.rows), :]
             self._hess = ca.Function("hw", [qs], [ca.hessian(sx_manipulability(Jr), qs)[0]])
         self.pin = pin
-        self.buf = _Buffers(inst, eps, horizon > 0.0)
+        self.buf = _Buffers(inst, eps, horizon > 0.0, qd_max)
         self.model = inst.robot.model
         self.data = self.model.createData()
         self.fid = self.model.getFrameId("tool")
@@ -402,9 +696,32 @@ class PyKernel:
         self.mg = ManipulabilityGradient(inst.robot.n, tuple(inst.rows))
         self.dt, self.beta, self.kw, self.drift = inst.dt, beta, k_w, drift
         self._zero = np.zeros(inst.robot.n)
+        self.explore = explore_settings(inst, 0.0) if explore is None else explore
+        self.explorer = Explorer(self.explore, inst, self.buf.qdmax, self._probe)
+        self.stats = self.explorer.stats
+        self._pd = self.model.createData()
 
     def bind(self) -> None:
-        pass
+        """A run's start: the explorer's state reset (as the compiled kernel's setup does)."""
+        self.explorer.reset()
+
+    def _probe(self, q: np.ndarray, k: int):
+        """The explorer's probe: (e, J_r, ∇w, w) at q against the target of step k + 1, or
+        None where J_r loses rank."""
+        pin, m, d = self.pin, self.model, self._pd
+        pin.computeJointJacobians(m, d, q)
+        M = pin.updateFramePlacement(m, d, self.fid)
+        J = pin.getFrameJacobian(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
+        P = self.buf.targets[k + 1]
+        Rd = np.asarray(P[3:], float).reshape(3, 3)
+        e6 = np.r_[np.asarray(P[:3]) - M.translation, orientation_error(Rd, M.rotation)]
+        w, g = self.mg(J)
+        if not w > 0.0:
+            return None
+        return e6[self.rows], J[self.rows].copy(), g, w
+
+    def transit_abort(self) -> bool:
+        return self.explorer.abort()
 
     def kernel(self, q, qdp, P) -> int:
         pin, m, d, b = self.pin, self.model, self.data, self.buf
@@ -445,6 +762,7 @@ class PyKernel:
         b.bl[n:] = v - b.eps / dt
         if self._hess is not None:
             self.hessian_term()
+        self.explorer.build(k, q, b.A, float(b.w[0]), b.f)
         b.kin_ns[k] = t1 - t0
         b.build_ns[k] = perf_counter_ns() - t1
         b.rec_f[k], b.rec_A[k], b.rec_bu[k], b.rec_bl[k] = b.f, b.A, b.bu, b.bl
@@ -458,6 +776,7 @@ class PyKernel:
         v = np.clip(x[: b.n], b.bl[: b.n], b.bu[: b.n])
         b.qdp[:] = v
         b.Q[k + 1] = b.Q[k] + self.dt * v
+        self.explorer.advance(k, v, b.Q[k + 1], float(b.w[0]))
 
 
 _LIBS: dict[tuple, ctypes.CDLL] = {}
@@ -483,12 +802,24 @@ def _load(robot, rows: tuple[int, ...], hessian: bool) -> ctypes.CDLL:
         lib.tb_rd_hessian_term.restype = None
         lib.tb_rd_jacobi.argtypes = [vp, vp, vp]
         lib.tb_rd_jacobi.restype = None
+        lib.tb_rd_transit_abort.argtypes = []
+        lib.tb_rd_transit_abort.restype = None
+        lib.tb_rd_transit_on.argtypes = []
+        lib.tb_rd_transit_on.restype = ci
         _LIBS[key] = lib
     return _LIBS[key]
 
 
 def make_kernel(
-    inst, eps, k_w: float, beta: float, drift: bool, horizon: float = 0.0, kind: str = "auto"
+    inst,
+    eps,
+    k_w: float,
+    beta: float,
+    drift: bool,
+    horizon: float = 0.0,
+    kind: str = "auto",
+    explore: ExploreSettings | None = None,
+    qd_max: np.ndarray | None = None,
 ):
     """A :class:`CKernel` (``kind`` codegen, or auto when a C compiler works) or a
     :class:`PyKernel` (pinocchio, or auto without a compiler)."""
@@ -498,5 +829,5 @@ def make_kernel(
         ok, _, why = ccode.probe()
         if not ok:
             raise ValueError(f"qp_tube: kernel=codegen is not available here: {why}")
-        return CKernel(inst, eps, k_w, beta, drift, horizon)
-    return PyKernel(inst, eps, k_w, beta, drift, horizon)
+        return CKernel(inst, eps, k_w, beta, drift, horizon, explore, qd_max)
+    return PyKernel(inst, eps, k_w, beta, drift, horizon, explore, qd_max)
