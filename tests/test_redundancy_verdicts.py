@@ -245,35 +245,53 @@ def test_an_unreachable_path_is_bad_input_before_anything_runs(tmp_path):
 # ----------------------------------------------------------------- the report's best-of
 
 
-def test_best_admissible_per_method_ignores_inadmissible_points():
-    from problems.redundancy.report import _best
+def test_best_front_point_per_method_with_equal_chance_only():
+    """Issue 24 §5: the table reports each method's default case; its best front point (the
+    best admissible of its points on the backend where it ran the most, default preset) is
+    chosen among the same number of points for every method, or not shown at all."""
+    from problems.redundancy.report import _best, fair_instances
 
-    rows = [  # instance, method, backend, gain, step, success share
-        ("a", "qp_tube(k_w=10)", "direct:daqp", 50.0, 5e-6, 1.0),
-        ("a", "qp_tube(k_w=100)", "direct:daqp", 60.0, 6e-6, 0.0),  # higher, inadmissible
-        ("a", "qp_tube(k_w=1000)", "direct:daqp", 50.0, 4e-6, 1.0),  # tie: the faster wins
-        ("a", "qp_tube(k_w=10)", "qpsolvers:daqp", 50.0, 4e-5, 1.0),  # kept apart
-        ("a", "pink", "qpsolvers:daqp", 49.0, 3e-4, 1.0),
-        ("a", "pink(cost=1)", "qpsolvers:daqp", 55.0, 3e-4, 2 / 3),  # one repeat failed
-        ("b", "pink", "qpsolvers:daqp", 10.0, 3e-4, 0.0),  # nothing admissible on b
+    rows = [  # instance, method, backend, settings, gain, step, success share
+        ("a", "qp_tube", "direct:daqp", "default", 48.0, 5e-6, 1.0),
+        ("a", "qp_tube(gain=10)", "direct:daqp", "default", 50.0, 5e-6, 1.0),
+        ("a", "qp_tube(gain=100)", "direct:daqp", "default", 60.0, 6e-6, 0.0),  # inadmissible
+        ("a", "qp_tube(gain=3)", "direct:daqp", "default", 50.0, 4e-6, 1.0),  # tie: faster
+        ("a", "qp_tube", "qpsolvers:daqp", "default", 50.0, 4e-5, 1.0),  # kept apart
+        ("a", "pink", "qpsolvers:daqp", "default", 49.0, 3e-4, 1.0),
+        ("a", "pink(cost=1)", "qpsolvers:daqp", "default", 55.0, 3e-4, 2 / 3),  # a repeat failed
+        ("a", "pink(cost=0.1)", "qpsolvers:daqp", "default", 51.0, 3e-4, 1.0),
+        ("a", "pink(cost=0.01)", "qpsolvers:daqp", "default", 52.0, 3e-4, 1.0),
+        ("a", "pink", "qpsolvers:quadprog", "default", 70.0, 3e-4, 1.0),  # a solver, not a point
+        ("a", "pink", "qpsolvers:daqp", "high_accuracy", 80.0, 3e-4, 1.0),  # a preset, too
+        ("a", "pinv", "numpy", "default", 0.0, 1e-5, 1.0),
+        ("b", "pink", "qpsolvers:daqp", "default", 10.0, 3e-4, 0.0),
+        ("b", "pink(cost=1)", "qpsolvers:daqp", "default", 12.0, 3e-4, 1.0),
+        ("b", "pink(cost=0.1)", "qpsolvers:daqp", "default", 11.0, 3e-4, 1.0),
+        ("b", "qp_tube", "direct:daqp", "default", 20.0, 5e-6, 1.0),
+        ("b", "qp_tube(gain=10)", "direct:daqp", "default", 21.0, 5e-6, 1.0),
     ]
-    c = pd.DataFrame(rows, columns=["instance", "method", "backend", "g", "s", "_success"]).assign(
-        settings="default"
+    c = pd.DataFrame(
+        rows, columns=["instance", "method", "backend", "settings", "g", "s", "_success"]
     )
     c["_name"] = c["method"].str.split("(").str[0]
     c["_qpsolvers"] = c["backend"].str.startswith("qpsolvers:")
     c["_admissible"] = c["_success"] >= 1.0
     best = _best(c, "g", "s")
     got = {
-        (r["instance"], r["method"], r["backend"]): (r["g"], r["_points"])
+        (r["instance"], r["method"], r["backend"]): (
+            r["g"], r["_points"], r["_admissible_n"], r["_best_method"], r["_best_gain"]
+        )
         for _, r in best.iterrows()
-    }
+    }  # fmt: skip
     assert got == {
-        ("a", "qp_tube(k_w=1000)", "direct:daqp"): (50.0, "2 / 3"),
-        ("a", "qp_tube(k_w=10)", "qpsolvers:daqp"): (50.0, "1 / 1"),
-        ("a", "pink", "qpsolvers:daqp"): (49.0, "1 / 2"),
+        ("a", "qp_tube", "direct:daqp"): (48.0, 4, 3, "qp_tube(gain=3)", 50.0),
+        ("a", "qp_tube", "qpsolvers:daqp"): (50.0, 1, 1, "qp_tube", 50.0),
+        ("a", "pink", "qpsolvers:daqp"): (49.0, 4, 3, "pink(cost=0.01)", 52.0),
+        ("a", "pinv", "numpy"): (0.0, 1, 1, "pinv", 0.0),
+        ("b", "pink", "qpsolvers:daqp"): (10.0, 3, 2, "pink(cost=1)", 12.0),
+        ("b", "qp_tube", "direct:daqp"): (20.0, 2, 2, "qp_tube(gain=10)", 21.0),
     }
-    assert not math.isnan(best["s"].iloc[0])
+    assert fair_instances(best) == {"a"}  # on b pink had three points, qp_tube two
 
 
 # ----------------------------------------------------------------- like for like in the suites

@@ -96,17 +96,18 @@ _FAST_QP = [
     "casadi:qpoases",
 ]
 _SMALL = ["planar3r_line", "panda_line_coarse"]
-#: the quality–cost fronts: each method at points of the parameter that trades manipulability
-#: against tracking and limits (the instance's k_w is the default point of gp and qp)
-_GP_FRONT = [f"gradient_projection(k_w={k})" for k in (0.3, 3, 30, 300)]
-_QP_FRONT = [f"qp(k_w={k})" for k in (100, 1000, 10000)]
-_TUBE_FRONT = [
-    f"qp_tube(k_w={k},tube={t},horizon={h})"
-    for k in (1000, 10000)
-    for t in (0.5, 0.9)
-    for h in (0, 0.2)
-]
-_PINK_FRONT = ["pink(cost=0.01,rate=1)", "pink(cost=0.01,rate=10)", "pink(cost=0.1,rate=0.1)"]
+#: the quality–cost fronts: every method with a manipulability gain at the same number of
+#: points per instance — its default and these FRONT_POINTS, on the backend its default runs
+#: on, at the default preset — so that the report's best point per method on an instance is
+#: chosen with the same chance for each (issue 24 §5); the scale-free gains of the Params
+FRONTS = {
+    "gradient_projection": [f"gradient_projection(gain={g})" for g in (0.25, 0.5, 2, 4)],
+    "qp": [f"qp(gain={g})" for g in (0.5, 1, 4, 8)],
+    "qp_tube": [f"qp_tube(gain={g})" for g in (3, 10, 100, 300)],
+    "pink": [f"pink(cost={c})" for c in (1e-5, 1e-3, 1e-2, 1e-1)],
+}
+FRONT_POINTS = 4
+assert all(len(v) == FRONT_POINTS for v in FRONTS.values())
 
 SUITES = {
     "quick": [
@@ -132,42 +133,32 @@ SUITES = {
         {"instances": ["panda_line_coarse"], "methods": ["pink"], "backends": ["qpsolvers:daqp"]},
     ],
     "nightly": [
-        # the whole-path yardstick first: its cases are the longest (up to ~40 s on a pose
-        # instance), so that the workers do not end on them
+        # the whole-path yardstick first: its cases are the longest, so that the workers do
+        # not end on them
         {"instances": _ALL, "methods": ["nlp_path"], "backends": ["casadi:ipopt"], "repeat": 1},
         {"instances": _ALL, "methods": ["pinv", "gradient_projection"], "repeat": 3},
-        {"instances": _ALL, "methods": _GP_FRONT, "repeat": 1},
+        {"instances": _ALL, "methods": FRONTS["gradient_projection"], "repeat": 1},
         {"instances": _ALL, "methods": ["qp"], "backends": _FAST_QP, "repeat": 1},
-        {"instances": _ALL, "methods": _QP_FRONT, "backends": ["direct:daqp"], "repeat": 1},
+        {"instances": _ALL, "methods": FRONTS["qp"], "backends": ["direct:daqp"], "repeat": 1},
         {"instances": _SMALL, "methods": ["qp"], "repeat": 1},  # every available QP backend
+        {"instances": _ALL, "methods": ["qp_tube"], "backends": ["direct:daqp"], "repeat": 3},
         {
             "instances": _ALL,
-            "methods": ["qp_tube", *_TUBE_FRONT],
+            "methods": FRONTS["qp_tube"],
             "backends": ["direct:daqp"],
-            "repeat": 3,
+            "repeat": 1,
         },
         {  # like for like with pink's interface
             "instances": _ALL,
-            "methods": ["qp_tube", "qp_tube(k_w=10000,tube=0.9)"],
+            "methods": ["qp_tube"],
             "backends": ["qpsolvers:daqp"],
             "repeat": 3,
         },
         {"instances": _ALL, "methods": ["pink"], "backends": ["qpsolvers:daqp"], "repeat": 3},
-        {  # the cold-started row (as pink was called before issue 13 §4), for comparison
-            "instances": _ALL,
-            "methods": ["pink(warm_start=false)"],
-            "backends": ["qpsolvers:daqp"],
-            "repeat": 1,
-        },
-        {
-            "instances": _ALL,
-            "methods": [*_PINK_FRONT, "pink(secondary=posture)"],
-            "backends": ["qpsolvers:daqp"],
-            "repeat": 1,
-        },
+        {"instances": _ALL, "methods": FRONTS["pink"], "backends": ["qpsolvers:daqp"], "repeat": 1},
         {  # daqp's 1e-6 default tolerance is on pink's Δq = q̇Δt: up to 1e-3 rad/s at 1 ms
             "instances": _ALL,
-            "methods": ["pink", *_PINK_FRONT],
+            "methods": ["pink"],
             "backends": ["qpsolvers:daqp"],
             "settings": ["high_accuracy"],
             "repeat": 1,

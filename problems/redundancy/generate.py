@@ -221,3 +221,58 @@ def generate(rng: np.random.Generator, robot: str | dict) -> dict:
     raise ValueError(
         f"no reachable redundancy instance for robot {r.name} in {ATTEMPTS} draws: {last}"
     )
+
+
+#: the goal-reaching set after Haviland & Corke 2020 (docs/references.md): the tool's peak
+#: speed and turn rate along the line under the 3-4-5 law (m/s, rad/s), the control period
+GOAL_SPEED = 0.25
+GOAL_TURN = 0.5
+GOAL_DT = 0.01
+
+
+def generate_goal_line(rng: np.random.Generator, robot: str | dict = "panda") -> dict:
+    """One instance of the goal-reaching experiment of Haviland & Corke 2020 as the family
+    allows it: a random start inside the limits (uniform), a random reachable goal pose —
+    fk of another uniform configuration — reached along a straight line with the tool turning
+    from its start orientation to the goal's (``rotation`` = log(R_goal R₀ᵀ)), pose task,
+    3-4-5 timing with the duration that keeps the tool's peak speed and turn rate at
+    GOAL_SPEED and GOAL_TURN. Kept when the family's own ``validate`` accepts it (the path
+    lies in the workspace); the joint limits are *not* checked beforehand: a run that hits
+    one fails, as in the published experiment."""
+    import pinocchio as pin
+
+    r = load_robot(robot)
+    if len(task_rows("pose", r.planar)) >= r.n:
+        raise ValueError(f"robot {r.name} (n = {r.n}) has no redundancy for a pose task")
+    last = ""
+    for _ in range(ATTEMPTS):
+        q0 = rng.uniform(r.q_min, r.q_max)
+        qg = rng.uniform(r.q_min, r.q_max)
+        T0, Tg = r.fk(q0), r.fk(qg)
+        d = Tg[:3, 3] - T0[:3, 3]
+        rot = pin.log3(Tg[:3, :3] @ T0[:3, :3].T)
+        peak = 1.875  # the 3-4-5 law's peak rate over the mean rate
+        duration = max(
+            1.0,
+            peak * float(np.linalg.norm(d)) / GOAL_SPEED,
+            peak * float(np.linalg.norm(rot)) / GOAL_TURN,
+        )
+        p = dict(_DEFAULTS)
+        p.update(
+            robot=robot,
+            task="pose",
+            path="line",
+            law="345",
+            duration=round(duration, 3),
+            dt=GOAL_DT,
+            q0=[round(float(x), 4) for x in q0],
+            displacement=[round(float(x), 4) for x in d],
+            rotation=[round(float(x), 4) for x in rot],
+        )
+        try:
+            validate(p)
+        except ValueError as exc:
+            last = str(exc)
+            continue
+        return p
+    raise ValueError(f"no reachable goal line for robot {r.name} in {ATTEMPTS} draws: {last}")

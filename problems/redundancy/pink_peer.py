@@ -27,6 +27,7 @@ from bench.backends.qp import QP
 from bench.registry import Ctx, Param
 from bench.settings import solver_options
 from problems.redundancy.instance import RedundancyOutput, StepQP
+from problems.redundancy.scales import scales
 
 
 def step_qp(problem, solution) -> StepQP:
@@ -57,6 +58,11 @@ class PinkSteps(Sequence):
         return step_qp(*self.kept[k])
 
 
+#: pink's defaults, scale-free (the Param texts): at a Panda's w(q₀) ≈ 0.085 they are the
+#: suite's earlier cost 1e-3 · w-units and pink's own manipulability_rate 0.1
+PINK_COST = 1e-4
+PINK_RATE = 1.0
+
 PINK_PARAMS = (
     Param(
         "secondary",
@@ -66,9 +72,23 @@ PINK_PARAMS = (
         choices=("manipulability", "posture"),
     ),
     Param(
-        "cost", "float", 1e-3, "weight of the secondary task (the frame task has cost 1)", min=0.0
+        "cost",
+        "float",
+        PINK_COST,
+        "weight of the secondary task (the frame task has cost 1): the ManipulabilityTask's "
+        "cost is this / w(q₀), so that its residual weighs the same whatever w's magnitude "
+        "(scale-free); a PostureTask takes it as is",
+        min=0.0,
     ),
-    Param("rate", "float", 0.1, "ManipulabilityTask manipulability_rate", min=0.0),
+    Param(
+        "rate",
+        "float",
+        PINK_RATE,
+        "requested increase of w per control step as a share of w(q₀): the "
+        "ManipulabilityTask's manipulability_rate (w per step of pink's Δq) is this × w(q₀) "
+        "(scale-free; pink's own default 0.1 is ≈ 1 × a Panda's w)",
+        min=0.0,
+    ),
     Param(
         "gain",
         "float",
@@ -108,6 +128,7 @@ def prepare_pink(ctx: Ctx) -> Callable[[], RedundancyOutput]:
     rot_cost = np.array([1.0 if i + 3 in rows else 0.0 for i in range(3)])
     frame = FrameTask("tool", position_cost=pos_cost, orientation_cost=rot_cost)
     if mp["secondary"] == "manipulability":
+        w0 = max(scales(inst).w0, 1e-12)
         if r.planar:
             mask = "planar_xy" if len(rows) == 2 else np.array([1.0, 1, 0, 0, 0, 1])
         else:
@@ -115,9 +136,9 @@ def prepare_pink(ctx: Ctx) -> Callable[[], RedundancyOutput]:
         second = ManipulabilityTask(
             "tool",
             model,
-            cost=mp["cost"],
+            cost=mp["cost"] / w0,
             gain=mp["gain"],
-            manipulability_rate=mp["rate"],
+            manipulability_rate=mp["rate"] * w0,
             mask=mask,
         )
     else:

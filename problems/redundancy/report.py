@@ -1,6 +1,7 @@
-"""The ``redundancy`` family's report section: the best admissible run of each method per
-instance (w gain, its share of the pinv → nlp_path gap, its step time and the ratio to pink's,
-with what each side's timed region holds), the quality–cost front of every instance (w gain
+"""The ``redundancy`` family's report section: each method at its defaults per instance (w
+gain, its share of the pinv → nlp_path gap, its step time and the ratio to pink's, with what
+each side's timed region holds) and, where every method had the same number of front points
+on the instance, each method's best point there; the quality–cost front of every instance (w gain
 against step time, admissible runs filled, the others hollow and grey), the per-case table
 and, for the first instances, manipulability, joint speed and tracking error over time.
 
@@ -108,17 +109,48 @@ TIE_PCT = 0.005
 
 
 def _best(cases: pd.DataFrame, gain: str, step: str) -> pd.DataFrame:
-    """Per (instance, method name, interface): the admissible case of highest w gain (gains
-    within TIE_PCT of it: the fastest), with the number of points run and admissible."""
+    """Per (instance, method name, interface): the method's default case and its front, with
+    the best admissible point of the front (gains within TIE_PCT of it: the fastest).
+
+    A method's front on an instance is its cases at the default preset on the backend where it
+    ran the most parameter points (the nightly's front backend; a run's other backends and
+    presets are solver comparisons, not points); its default case is the bare method name
+    there. Columns: the default case's, ``_points`` (the front's size), ``_admissible_n``
+    (admissible points) and the best point's ``_best_method``, ``_best_gain``, ``_best_step``
+    (NaN when none is admissible); a group without a default case is left out."""
     rows = []
-    for _, g in cases.groupby(["instance", "_name", "_qpsolvers"], sort=False):
-        ok = g[g["_admissible"] & g[gain].notna()]
-        if not len(ok):
+    for (inst, name, qps), g in cases.groupby(["instance", "_name", "_qpsolvers"], sort=False):
+        g = g[g["settings"] == "default"]
+        if not len(g):
             continue
-        top = ok[ok[gain] >= ok[gain].max() - TIE_PCT]
-        b = top.sort_values([step, gain], ascending=[True, False], na_position="last").iloc[0]
-        rows.append({**b.to_dict(), "_points": f"{len(ok)} / {len(g)}"})
+        per = g.groupby("backend", sort=False)["method"].nunique()
+        front = g[g["backend"] == per.idxmax()]
+        bare = front[front["method"] == name]
+        if not len(bare):
+            continue
+        d = bare.iloc[0].to_dict()
+        ok = front[front["_admissible"] & front[gain].notna()]
+        d.update(_points=len(front), _admissible_n=len(ok))
+        if len(ok):
+            top = ok[ok[gain] >= ok[gain].max() - TIE_PCT]
+            b = top.sort_values([step, gain], ascending=[True, False], na_position="last")
+            b = b.iloc[0]
+            d.update(_best_method=b["method"], _best_gain=b[gain], _best_step=b[step])
+        else:
+            d.update(_best_method="", _best_gain=np.nan, _best_step=np.nan)
+        rows.append(d)
     return pd.DataFrame(rows)
+
+
+def fair_instances(best: pd.DataFrame) -> set:
+    """The instances where every method with a front (more than one point) had the same
+    number of points: only there is a best point per method a comparison of equal chance."""
+    out = set()
+    for inst, g in best.groupby("instance", sort=False):
+        sizes = set(g.loc[g["_points"] > 1, "_points"])
+        if len(sizes) == 1:
+            out.add(inst)
+    return out
 
 
 def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
@@ -131,53 +163,68 @@ def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
         return []
     (pink,) = ctx.methods("pink")
     (nlp,) = ctx.methods("nlp_path")
+    fair = fair_instances(best)
     key = ["instance", "method", "backend", "settings"]
     med = ctx.case_medians(df, [*split, codegen]).set_index(key)
     worst = df.groupby(["instance", "method"])[codegen].max()  # its first case in a worker
     rows = []
     for inst in ctx.instances(best, 50):
-        on = best[best["instance"] == inst].sort_values(gain, ascending=False)
-        yard = on.loc[on["_name"] == nlp, gain]
-        peer = on.loc[(on["_name"] == pink) & on["_qpsolvers"], step]  # on qpsolvers:daqp
+        on = best[best["instance"] == inst].copy()
+        on["_g"] = on[gain].where(on["_admissible"])
+        on = on.sort_values("_g", ascending=False, na_position="last")
+        yard = on.loc[(on["_name"] == nlp) & on["_admissible"], gain]
+        peer = on.loc[(on["_name"] == pink) & on["_qpsolvers"], step]  # default, qpsolvers:daqp
         for _, b in on.iterrows():
-            share = 100.0 * b[gain] / yard.iloc[0] if len(yard) and yard.iloc[0] > 0 else np.nan
+            g = b[gain] if b["_admissible"] else np.nan
+            share = 100.0 * g / yard.iloc[0] if len(yard) and yard.iloc[0] > 0 else np.nan
             ratio = b[step] / peer.min() if len(peer) and peer.min() > 0 else np.nan
             m = med.loc[(b["instance"], b["method"], b["backend"], b["settings"])]
             parts = [m[c] for c in split]
+            if b["_points"] <= 1:
+                front = "–"
+            elif inst not in fair:
+                front = "– (unequal points)"
+            elif not np.isfinite(b["_best_gain"]):
+                front = "none admissible"
+            else:
+                front = f"{_signed(b['_best_gain'])} `{b['_best_method']}`"
             rows.append(
                 [
                     inst,
                     b["method"] + (" *(peer)*" if ctx.is_peer(b["method"]) else ""),
                     f"{b['backend']} · {b['settings']}",
-                    _signed(b[gain]),
+                    _signed(g) if b["_admissible"] else "not admissible",
                     _pct(share),
                     ctx.fmt_time(b[step]),
                     _ratio(ratio),
                     " / ".join(ctx.fmt_time(x) for x in parts) if np.isfinite(parts).any() else "–",
                     _codegen(ctx, m[codegen], worst.get((inst, b["method"]), np.nan)),
-                    b["_points"],
+                    front,
+                    f"{b['_admissible_n']} / {b['_points']}",
                 ]
             )
     caption = (
-        "Best admissible run of each method per instance (admissible = every repeat solved "
-        "and meeting the task: tracking within tolerance on the control grid, no limit "
-        "violated, w no worse than pinv's), over every sweep point, backend and preset the "
-        "run holds; a method's runs on qpsolvers:daqp are kept apart as the like-for-like "
-        "interface and solver of pink. Gap share = w gain / nlp_path's best admissible gain (0 % = pinv, 100 % = "
-        "the whole-path optimum under the same limits and tolerance). Step ÷ pink's = median "
-        "step time / pink's at its best admissible point on qpsolvers:daqp, same instance; split = "
+        "Each method at its defaults per instance (scale-free defaults: the same method on "
+        "every instance; admissible = every repeat solved and meeting the task: tracking "
+        "within tolerance on the control grid, no limit violated, w no worse than pinv's); "
+        "a method's runs on qpsolvers:daqp are kept apart as the like-for-like interface and "
+        "solver of pink. Gap share = w gain / nlp_path's gain (0 % = pinv, 100 % = the "
+        "whole-path optimum under the same limits and tolerance). Step ÷ pink's = median "
+        "step time / pink's at its defaults on qpsolvers:daqp, same instance; split = "
         "kinematics / QP build / QP solve of qp_tube's step; codegen = its code generation "
         "and C compile in setup: this case's median (a lookup when the worker process has "
         "the library loaded, ~0.1–0.2 s from the disk cache, seconds on a cache miss) and "
-        "the largest over the method's cases of the instance in this run. Gains within "
-        f"{TIE_PCT:g} points of a method's best count as ties (the faster is shown). "
-        + TIMED
-        + " "
-        + ctx.verdict("success")
+        "the largest over the method's cases of the instance in this run. Best front point = "
+        "the best admissible of the method's points on this instance (its default and its "
+        "front's parameter points, at the default preset on its front backend): a point "
+        "chosen on the instance it is reported for, shown only where every method with a "
+        "front had the same number of points here (equal chance), '– (unequal points)' "
+        f"elsewhere; gains within {TIE_PCT:g} points of the best count as ties (the faster "
+        "is shown). " + TIMED + " " + ctx.verdict("success")
     )
     headers = [
         "instance",
-        "method (best point)",
+        "method",
         "backend · preset",
         "w gain vs pinv",
         "share of pinv→nlp_path gap",
@@ -185,6 +232,7 @@ def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
         "step ÷ pink's",
         "split kin / build / QP",
         "codegen (setup)",
+        "best front point (tuned on this instance)",
         "admissible points",
     ]
     return [ctx.table(headers, rows, caption)]
