@@ -19,6 +19,7 @@ from problems.redundancy.laws import (
     pinv_velocity,
 )
 from problems.redundancy.qp import QPStep
+from problems.redundancy.scales import clik_gain, speed_gain
 from problems.redundancy.steps import run_steps
 from problems.robots import load_robot
 
@@ -77,7 +78,7 @@ def _task_velocity_residual(inst, out: RedundancyOutput, mp=None):
     """max |J(q_k) q̇_k − (ẋd_k + K e_k)| over steps where no velocity bound/damper is near."""
     r, rows = inst.robot, inst.rows
     fkj = fk_jacobian_function(r.model)
-    K = inst.params["K"]
+    K = clik_gain(inst, None)
     Q = out.q
     qd = np.diff(Q, axis=0) / inst.dt
     worst, used = 0.0, 0
@@ -100,8 +101,10 @@ def _task_velocity_residual(inst, out: RedundancyOutput, mp=None):
 def test_task_equality_holds_for_pinv_gradient_projection_and_qp(name):
     inst, _ = _inst(name, duration=0.6)
     mp = {p.name: p.default for p in get_family(FAM).methods["qp"].params}
+    mp["gain"] = 0.25  # a gain that leaves most steps off the velocity bounds
     for law in ("pinv", "gradient_projection"):
-        worst, used = _task_velocity_residual(inst, run_steps(inst, law))
+        out = run_steps(inst, law, k_w=speed_gain(inst, 1.0))
+        worst, used = _task_velocity_residual(inst, out)
         assert used > 50 and worst < 1e-9, (law, worst)
     step = QPStep(inst, "direct:daqp", "high_accuracy", None, mp)
     out = run_steps(inst, "qp", qp_step=step)
@@ -110,7 +113,7 @@ def test_task_equality_holds_for_pinv_gradient_projection_and_qp(name):
     assert used > 50 and worst < 1e-9, ("qp", worst)
 
 
-@pytest.mark.parametrize("name", ["planar3r_line", "panda_line"])
+@pytest.mark.parametrize("name", ["planar3r_line", "iiwa14_pose_line"])
 def test_gradient_projection_and_qp_raise_mean_manipulability_over_pinv(name):
     rows = {m: run_inline(FAM, name, m).row for m in ("pinv", "gradient_projection", "qp")}
     base = rows["pinv"]["w_mean"]
@@ -166,11 +169,12 @@ INACCURATE = {
 def test_qp_trajectory_is_the_same_on_every_backend_at_high_accuracy(backend):
     # qd_scale 0.8: the velocity bounds are active on ~20 of the 100 steps (no slack step)
     over = {"duration": 0.5, "dt": 0.005, "qd_scale": 0.8}
+    spec = "qp(k_w=20,K=10)"  # gains fixed: the QP this test was calibrated on
     ref = run_inline(
-        FAM, "panda_limits", "qp", backend="direct:daqp", settings="high_accuracy", overrides=over
+        FAM, "panda_limits", spec, backend="direct:daqp", settings="high_accuracy", overrides=over
     )
     res = run_inline(
-        FAM, "panda_limits", "qp", backend=backend, settings="high_accuracy", overrides=over
+        FAM, "panda_limits", spec, backend=backend, settings="high_accuracy", overrides=over
     )
     assert res.row["status"] == "ok", res.row["message"]
     dq = np.abs(res.series["ts/q"] - ref.series["ts/q"]).max()
@@ -187,7 +191,7 @@ def test_no_success_while_a_limit_is_violated():
     assert row["pos_limit_violation"] > 0.1 and not row["success"]
     m = fam.methods["pinv"]
     ctx = Ctx(fam, "planar3r_circle", inst, p, m, {}, "numpy", "default")
-    good = run_steps(inst, "gradient_projection")
+    good = run_steps(inst, "gradient_projection", k_w=speed_gain(inst, 2.0))
     assert evaluate(ctx, good).success
     pos = good.q.copy()
     pos[-1, 0] = inst.q_max[0] + 1e-4  # one sample past the position limit
@@ -230,8 +234,8 @@ def test_bad_instances_are_rejected_with_one_sentence():
         fam.resolve_params({"robot": "planar3r", "task": "pose"}, "x")
     with pytest.raises(InputError, match="unknown robot"):
         fam.resolve_params({"robot": "nope"}, "x")
-    with pytest.raises(InputError, match="K·dt"):
-        fam.resolve_params({"K": 200.0, "dt": 0.01}, "x")
+    with pytest.raises(InputError, match="rotation applies to a line"):
+        fam.resolve_params({"path": "circle", "rotation": [0.0, 0.0, 0.1]}, "x")
 
 
 def test_slack_variant_takes_over_when_the_hard_qp_is_infeasible():

@@ -244,7 +244,7 @@ def test_nlp_path_is_judged_on_the_control_grid():
     assert coarse.row["track_err_max"] > 1e-3
     full = run_inline(FAM, "panda_line_coarse", "nlp_path", backend="casadi:ipopt").row
     assert full["success"], full["message"]
-    assert "warm start: the gradient_projection run (in setup_time_s)" in full["message"]
+    assert "warm start: the qp_tube run (in setup_time_s)" in full["message"]
     tube = run_inline(FAM, "panda_line_coarse", "qp_tube(tube=0.5)").row
     assert full["w_gain_vs_pinv_pct"] > tube["w_gain_vs_pinv_pct"]
 

@@ -89,9 +89,10 @@ def test_pink_records_its_own_problem_of_every_step():
     from pink.tasks import FrameTask, ManipulabilityTask
 
     mp = ctx.method_params
+    w0 = inst.robot.manipulability(inst.q0, inst.rows)  # the scale-free defaults' scale
     frame = FrameTask("tool", position_cost=np.ones(3), orientation_cost=np.zeros(3))
     manip = ManipulabilityTask(
-        "tool", model, cost=mp["cost"], manipulability_rate=mp["rate"], mask="position"
+        "tool", model, cost=mp["cost"] / w0, manipulability_rate=mp["rate"] * w0, mask="position"
     )
     limits = [ConfigurationLimit(model), VelocityLimit(model)]
     for k in (0, 7, len(out.step_qps) - 1):
@@ -133,7 +134,7 @@ def test_solved_fails_when_one_steps_answer_is_broken(name, spec, backend):
 def test_a_loose_solver_is_not_solved_at_the_default_tolerance():
     """osqp at eps 1e-6 stops with residuals above 1e-6 on these QPs: tracking still meets the
     task, but the suite's residuals say the subproblems were not solved to the preset."""
-    row = run_inline(FAM, "planar3r_line", "qp", backend="direct:osqp").row
+    row = run_inline(FAM, "planar3r_line", "qp(k_w=2,K=10)", backend="direct:osqp").row
     assert row["meets_task"] and not row["solved"] and not row["success"]
     assert row["residual_max"] > 1e-6 and "not solved: step" in row["message"]
 

@@ -16,7 +16,9 @@ interval's velocity is the constant (q_{k+1} − q_k)/Δt.  w = sqrt(det(J_r J_r
 robot's casadi Jacobian by the Cholesky product (problems/kinematics.py, exact derivatives);
 the orientation rows are the skew part of R_dᵀR(q) (zero iff R = R_d near the solution).
 Constraints and objective are casadi ``map``s over the points, the interpolation one sparse
-product.  Started from the ``gradient_projection`` trajectory at the knots, clipped into the
+product.  Started from the trajectory of a per-step method at its defaults (``start``:
+``qp_tube``, the suite's best, inside the limits and the tracking tube, so that Ipopt starts
+feasible and ends at least as high; or ``gradient_projection``) at the knots, clipped into the
 position limits; that run is part of ``setup_time_s`` (the message says so).
 """
 
@@ -62,6 +64,14 @@ NLP_PARAMS = (
         "tracking box half-width at every point, as a fraction of the instance tolerance",
         min=0.0,
         max=1.0,
+    ),
+    Param(
+        "start",
+        "str",
+        "qp_tube",
+        "the warm start: the trajectory of qp_tube or of gradient_projection at its defaults "
+        "(run in setup), at the knots",
+        choices=("qp_tube", "gradient_projection"),
     ),
     Param(
         "compiled",
@@ -116,8 +126,26 @@ def check_points(idx: np.ndarray, checks: int, t: np.ndarray):
     return np.asarray(pts), (Wi, Wj, Wv)
 
 
+def warm_start(inst, method: str) -> np.ndarray:
+    """The joint trajectory (T, n) of ``method`` at its defaults on the instance (qp_tube on
+    direct:daqp, or gradient_projection); where a run stops early, its last sample is held."""
+    from types import SimpleNamespace
+
+    if method == "gradient_projection":
+        return run_steps(inst, "gradient_projection", k_w=speed_gain(inst, GP_GAIN)).q
+    from problems.redundancy.qp_tube import TUBE_PARAMS, TubeRun
+
+    mp = {p.name: p.default for p in TUBE_PARAMS}
+    ctx = SimpleNamespace(
+        instance=inst, method_params=mp, backend="direct:daqp", settings="default", time_limit=None
+    )
+    Q = TubeRun(ctx)().q
+    T = inst.path.steps
+    return Q if len(Q) == T else np.vstack((Q, np.repeat(Q[-1:], T - len(Q), axis=0)))
+
+
 def prepare_nlp_path(ctx: Ctx) -> Callable[[], RedundancyOutput]:
-    """Build the NLP once (setup, with the gradient_projection start); ``solve`` solves it."""
+    """Build the NLP once (setup, with its warm start); ``solve`` solves it."""
     import casadi as ca
 
     inst = ctx.instance
@@ -169,8 +197,7 @@ def prepare_nlp_path(ctx: Ctx) -> Callable[[], RedundancyOutput]:
     ubx = np.tile(inst.q_max, N)
     lbx[:n] = ubx[:n] = inst.q0
     pval = np.vstack((sp.p[pts].T, sp.R[pts].transpose(0, 2, 1).reshape(P, 9).T))
-    k_w = speed_gain(inst, GP_GAIN)  # gradient_projection at its defaults
-    q_init = run_steps(inst, "gradient_projection", k_w=k_w).q  # in setup, like the NLP
+    q_init = warm_start(inst, mp["start"])  # in setup, like building the NLP
     x0 = np.clip(q_init[idx], inst.q_min, inst.q_max).ravel()
     x0[:n] = inst.q0
     nb = nlp_backend(ctx.backend, ctx.settings, ctx.time_limit)
@@ -183,7 +210,7 @@ def prepare_nlp_path(ctx: Ctx) -> Callable[[], RedundancyOutput]:
     note = (
         f"NLP on {N} knots + {P - (N - 1)} interior points of the {sp.steps}-sample path, "
         "executed by linear interpolation and judged on every control sample; warm start: "
-        "the gradient_projection run (in setup_time_s)"
+        f"the {mp['start']} run (in setup_time_s)"
     )
 
     def solve() -> RedundancyOutput:

@@ -20,7 +20,7 @@ from problems.redundancy.scales import speed_gain
 from problems.redundancy.steps import run_steps
 
 #: qp's default gain: the share of the joint speed limits k_w ∇w(q₀) reaches at the start
-QP_GAIN = 0.5
+QP_GAIN = 2.0
 SLACK_BOUND = 1e6  # finite stand-in for an unbounded slack (some QP solvers want finite bounds)
 
 QP_PARAMS = (

@@ -13,7 +13,7 @@ from problems.redundancy.steps import run_steps
 
 #: gradient_projection's default gain: the share of the joint speed limits that k_w ∇w(q₀)
 #: reaches at the start (scales.speed_gain)
-GP_GAIN = 0.5
+GP_GAIN = 1.0
 
 K_PARAM = Param(
     "K",
