@@ -17,7 +17,7 @@ One *cycle* of the explorer, from the arm's configuration q_a at the cycle's sta
 2. **sweep ±**: from q_a along ±u, u a column of the null projector 1 − J⁺J at q_a (joint
    j = cycle mod n, the next one where it vanishes), following the self-motion with steps δ
    (the direction re-projected at every sample, so the sweep follows the curve, not the
-   tangent), until it leaves the joint limits shrunk by MARGIN, w falls below WFLOOR × its
+   tangent), until a joint inside MARGIN of a limit moves further towards it, w falls below WFLOOR × its
    start, the task error of a sample exceeds ETOL (a share of the reach, or of a radian), or
    the sweep's length
    reaches LMAX. Each sweep keeps its best sample *after* its first local maximum (what the
@@ -34,7 +34,7 @@ A *transit* replaces the step QP's linear term −k_w∇w by −k_t ẑ, ẑ the
 re-projected into the null space at every step (so the arm follows the self-motion the sweep
 took), k_t = KT × max_i(q̇max_i / scale_i): the QP's bounds saturate it, the tracking tube and
 the limits stay hard. It ends when the arm has covered the sweep's distance to the best
-sample, after 2τ' + 10 steps, when a joint leaves the margin box, when w falls below WFLOOR ×
+sample, after 2τ' + 10 steps, when a joint inside the margin moves towards its limit, when w falls below WFLOOR ×
 its value at the transit's start, or when the step QP is infeasible (the step is then solved
 again as a climb); the climb then takes the arm up the new ridge.
 
@@ -169,8 +169,11 @@ class Explorer:
     def _norm(self, v: np.ndarray) -> float:
         return float(np.max(np.abs(v) / self.s.scale))
 
-    def _inbox(self, q: np.ndarray) -> bool:
-        return bool(np.all(q >= self.s.lo) and np.all(q <= self.s.hi))
+    def _free(self, q: np.ndarray, z: np.ndarray) -> bool:
+        """q may move along z: inside the limits, no joint in the margin zone moving out."""
+        if np.any(q < self.q_min) or np.any(q > self.q_max):
+            return False
+        return not bool(np.any((q < self.s.lo) & (z < 0.0)) or np.any((q > self.s.hi) & (z > 0.0)))
 
     def _eval(self, q: np.ndarray, k: int):
         self.stats[2] += 1
@@ -187,7 +190,7 @@ class Explorer:
             not nz > 1e-12
             or k > self.tr_end
             or self.tr_s >= self.tr_sgoal
-            or not self._inbox(q)
+            or not self._free(q, z)
             or w < WFLOOR * self.tr_w0
         ):
             self.transit = False
@@ -285,10 +288,10 @@ class Explorer:
         if self.cnt == 0:
             self.wstart = w
         emax = float(np.max(np.abs(e) / self.s.eref))
-        inbox = self._inbox(self.q)
-        ok = inbox and nz > 1e-12 and emax < ETOL and w > WFLOOR * self.wstart
+        free = self._free(self.q, z)
+        ok = free and nz > 1e-12 and emax < ETOL and w > WFLOOR * self.wstart
         if not ok:
-            why = 0 if not inbox else 1 if not nz > 1e-12 else 2 if not emax < ETOL else 3
+            why = 0 if not free else 1 if not nz > 1e-12 else 2 if not emax < ETOL else 3
             self.stats[3 + why] += 1
         elif not self.sl < LMAX:
             self.stats[7] += 1

@@ -104,7 +104,7 @@ FRONTS = {
     "gradient_projection": [f"gradient_projection(gain={g})" for g in (0.25, 0.5, 2, 4)],
     "qp": [f"qp(gain={g})" for g in (0.5, 1, 4, 8)],
     "qp_tube": [f"qp_tube(gain={g})" for g in (3, 10, 100, 300)],
-    "pink": [f"pink(cost={c})" for c in (1e-5, 1e-3, 1e-2, 1e-1)],
+    "pink": [f"pink(cost={c})" for c in (1e-5, 1e-4, 1e-2, 1e-1)],
 }
 FRONT_POINTS = 4
 assert all(len(v) == FRONT_POINTS for v in FRONTS.values())

@@ -40,6 +40,9 @@ from problems.redundancy.steps import run_steps
 #: speed bound shrink (Ipopt satisfies bounds to ~1e-8 relative; the suite checks at 1e-6)
 VEL_MARGIN = 1e-6
 
+#: Ipopt's options for a start near the optimum (the ``warm`` parameter)
+IPOPT_WARM = {"ipopt": {"bound_push": 1e-9, "bound_frac": 1e-9, "mu_init": 1e-6}}
+
 NLP_PARAMS = (
     Param(
         "knots",
@@ -72,6 +75,14 @@ NLP_PARAMS = (
         "the warm start: the trajectory of qp_tube or of gradient_projection at its defaults "
         "(run in setup), at the knots",
         choices=("qp_tube", "gradient_projection"),
+    ),
+    Param(
+        "warm",
+        "bool",
+        True,
+        "Ipopt warm-started from the start trajectory (a feasible point near the optimum): "
+        "the start kept where it is inside its bounds (bound_push = bound_frac = 1e-9) and a "
+        "small first barrier parameter (mu_init = 1e-6); false: Ipopt's cold defaults",
     ),
     Param(
         "compiled",
@@ -200,7 +211,10 @@ def prepare_nlp_path(ctx: Ctx) -> Callable[[], RedundancyOutput]:
     q_init = warm_start(inst, mp["start"])  # in setup, like building the NLP
     x0 = np.clip(q_init[idx], inst.q_min, inst.q_max).ravel()
     x0[:n] = inst.q0
-    nb = nlp_backend(ctx.backend, ctx.settings, ctx.time_limit)
+    warm = mp["warm"] and ctx.backend == "casadi:ipopt"
+    nb = nlp_backend(
+        ctx.backend, ctx.settings, ctx.time_limit, options=IPOPT_WARM if warm else None
+    )
     nlp = {"x": ca.vec(X), "f": f, "g": g, "p": ca.vec(Pv)}
     if mp["compiled"] and ctx.backend == "casadi:ipopt" and codegen.probe()[0]:
         nlp = str(codegen.compiled_nlp(nlp, "tb_rdnlp"))

@@ -58,9 +58,10 @@ class PinkSteps(Sequence):
         return step_qp(*self.kept[k])
 
 
-#: pink's defaults, scale-free (the Param texts): at a Panda's w(q₀) ≈ 0.085 they are the
-#: suite's earlier cost 1e-3 · w-units and pink's own manipulability_rate 0.1
-PINK_COST = 1e-4
+#: pink's defaults, scale-free (the Param texts): the cost is the best of 1e-5 … 1e-2 over
+#: the development sets that stays admissible most often (at a Panda's w(q₀) ≈ 0.085 it is
+#: pink's cost ≈ 0.012); the rate is pink's own manipulability_rate 0.1 at that w(q₀)
+PINK_COST = 1e-3
 PINK_RATE = 1.0
 
 PINK_PARAMS = (

@@ -37,7 +37,6 @@ the answer after the step's clock stops) for the suite's residual check (evaluat
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from ctypes import c_int
 from time import perf_counter_ns
@@ -62,22 +61,8 @@ from problems.redundancy.tube_kernel import make_kernel
 TUBE_GAIN = 30.0
 TUBE_HORIZON = 0.0
 TUBE_EXPLORE = 0.1
-TUBE_TRUST = 2.0
-
-
-def step_speed_bound(inst, tube: float, trust: float) -> np.ndarray:
-    """The joint speed bounds of the step QP: q̇max, and for a revolute joint at most
-    trust × ρ / Δt (the ``trust`` parameter's doc); q̇max alone when trust = 0."""
-    qd = np.asarray(inst.qd_max, float).copy()
-    if not trust > 0.0:
-        return qd
-    p, slack = inst.params, max(1.0 - tube, 1e-3)
-    rho = math.sqrt(2.0 * slack * p["tol_pos"] / inst.robot.reach)
-    if inst.orient:
-        rho = min(rho, math.sqrt(2.0 * slack * p["tol_rot"]))
-    rev = np.array([t == "R" for t in inst.robot.joint_types])
-    qd[rev] = np.minimum(qd[rev], trust * rho / inst.dt)
-    return qd
+TUBE_REFINE = 1
+TUBE_TUBE = 0.9
 
 
 TUBE_PARAMS = (
@@ -101,7 +86,7 @@ TUBE_PARAMS = (
     Param(
         "tube",
         "float",
-        0.5,
+        TUBE_TUBE,
         "tracking box half-width as a fraction of the instance tolerance (0: exact tracking)",
         min=0.0,
         max=1.0,
@@ -133,17 +118,17 @@ TUBE_PARAMS = (
         min=0.0,
         max=1.0,
     ),
-    Param(
-        "trust",
-        "float",
-        TUBE_TRUST,
-        "a step moves no revolute joint further than trust × ρ, ρ = sqrt(2(1 − tube) tol / L) "
-        "(L the reach; orientation rows: tol_rot with L = 1): the step's second-order task "
-        "error ~ L ρ²/2 then fits the tolerance left outside the tube, at any control period "
-        "(0: the speed limits only)",
-        min=0.0,
-    ),
     Param("drift", "bool", True, "feed the second-order drift ½Δt·J̇q̇ forward"),
+    Param(
+        "refine",
+        "int",
+        TUBE_REFINE,
+        "re-linearisations of a step: the drift recomputed at the step's own velocity and the "
+        "QP solved again (the step's second-order task error then follows its own motion, not "
+        "the previous step's)",
+        min=0,
+        max=5,
+    ),
     Param(
         "kernel",
         "str",
@@ -234,9 +219,9 @@ class TubeRun:
             h,
             mp["kernel"],
             explore_settings(inst, mp["explore"]),
-            step_speed_bound(inst, mp["tube"], mp["trust"]),
         )
         self.lookahead = h > 0.0
+        self.refine = int(mp["refine"])
         self.direct = ctx.backend == "direct:daqp"
         if self.direct:
             import daqp
@@ -328,7 +313,7 @@ class TubeRun:
         kern, b = self.kernel, self.kernel.buf
         build, advance, clock = kern.build, kern.advance, perf_counter_ns
         f, A, bu, bl, Hq = b.f, b.A, b.bu, b.bl, b.Hq
-        lookahead = self.lookahead
+        lookahead, n = self.lookahead, self.n
         lams = [None] * (T - 1)
         model = None  # set up at the first step and after a slack step, else updated
         for k in range(T - 1):
@@ -347,6 +332,14 @@ class TubeRun:
                 build(k)
                 model = self._new_model()
                 x, _, flag, info = model.solve()
+            for _ in range(self.refine if flag > 0 else 0):  # the drift at this velocity
+                self.iters += info["iterations"]
+                np.clip(x, bl[:n], bu[:n], out=b.qdp)
+                build(k)
+                model.update(H=Hq, f=f, A=A, bupper=bu, blower=bl)
+                x, _, flag, info = model.solve()
+                if flag <= 0:
+                    break
             t2 = clock()
             self.iters += info["iterations"]
             if flag <= 0:
@@ -391,6 +384,16 @@ class TubeRun:
             if not res.found and x_prev is not None and res.status.startswith("exception"):
                 warm = False  # the backend rejects a warm start: solve cold from now on
                 res = self.solver.solve(qp, initvals=None, residuals=False)
+            for _ in range(self.refine if res.found else 0):  # the drift at this velocity
+                self.iters += res.iterations or 0
+                np.clip(res.x, b.bl[:n], b.bu[:n], out=b.qdp)
+                build(k)
+                qp = self._qp(
+                    b.Hq.copy(), b.f.copy(), b.A.copy(), b.bu[n:], b.bl[n:], b.bl[:n], b.bu[:n]
+                )
+                res = self.solver.solve(qp, initvals=res.x if warm else None, residuals=False)
+                if not res.found:
+                    break
             t2 = clock()
             self.iters += res.iterations or 0
             if res.found:

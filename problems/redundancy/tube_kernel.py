@@ -37,7 +37,7 @@ from problems.kinematics import (
 from problems.redundancy.explore import Explorer, ExploreSettings, explore_settings
 
 #: bump when the generated source's meaning changes (it is also in the hash via the source)
-VERSION = 3
+VERSION = 4
 
 
 def casadi_source(function, name: str) -> str:
@@ -351,9 +351,13 @@ static double tb_snorm(const double* v) {{
   for (i = 0; i < TB_N; ++i) {{ double a = fabs(v[i]) / ex_scale[i]; if (a > s) s = a; }}
   return s;
 }}
-static int tb_inbox(const double* q) {{
+/* q may move along z: inside the limits, and no joint in the margin zone moving outwards */
+static int tb_free(const double* q, const double* z) {{
   int i;
-  for (i = 0; i < TB_N; ++i) if (q[i] < ex_lo[i] || q[i] > ex_hi[i]) return 0;
+  for (i = 0; i < TB_N; ++i) {{
+    if (q[i] < tb_qmin[i] || q[i] > tb_qmax[i]) return 0;
+    if ((q[i] < ex_lo[i] && z[i] < 0.0) || (q[i] > ex_hi[i] && z[i] > 0.0)) return 0;
+  }}
   return 1;
 }}
 /* d: explore, probes, delta, lmax, wfloor, climb_max, tau, gain_min, kt, etol, T;
@@ -446,8 +450,9 @@ static void tb_ex_sample(int k) {{
     double emax = 0.0;
     int ok;
     for (i = 0; i < TB_R; ++i) if (fabs(px_e[i]) / ex_eref[i] > emax) emax = fabs(px_e[i]) / ex_eref[i];
-    ok = tb_inbox(ex_q) && nz > 1e-12 && emax < ex_etol && w > ex_wfloor * ex_wstart;
-    if (!ok) ex_stats[3 + (!tb_inbox(ex_q) ? 0 : !(nz > 1e-12) ? 1 : !(emax < ex_etol) ? 2 : 3)] += 1.0;
+    int fr = tb_free(ex_q, z);
+    ok = fr && nz > 1e-12 && emax < ex_etol && w > ex_wfloor * ex_wstart;
+    if (!ok) ex_stats[3 + (!fr ? 0 : !(nz > 1e-12) ? 1 : !(emax < ex_etol) ? 2 : 3)] += 1.0;
     else if (!(ex_s < ex_lmax)) ex_stats[7] += 1.0;
     if (ok) {{
       if (ex_asc && ex_cnt > 0 && w < ex_wlast) ex_asc = 0;
@@ -490,7 +495,7 @@ static void tb_ex_build(int k) {{
   if (!tb_chol(tb_A, tb_La)) {{ tr_on = 0; return; }}
   tb_null(tb_A, tb_La, tr_z, z);
   nz = tb_snorm(z);
-  if (!(nz > 1e-12) || k > tr_end || tr_s >= tr_sgoal || !tb_inbox(q) || tb_wv[0] < ex_wfloor * tr_w0) {{
+  if (!(nz > 1e-12) || k > tr_end || tr_s >= tr_sgoal || !tb_free(q, z) || tb_wv[0] < ex_wfloor * tr_w0) {{
     tr_on = 0;
     return;
   }}
@@ -538,14 +543,14 @@ def generate_source(robot, rows: tuple[int, ...], hessian: bool) -> str:
 class _Buffers:
     """The arrays one run's step loop reads and writes (shared by both kernels)."""
 
-    def __init__(self, inst, eps: np.ndarray, record_hessian: bool, qd_max=None) -> None:
+    def __init__(self, inst, eps: np.ndarray, record_hessian: bool) -> None:
         n, r, T = inst.robot.n, len(inst.rows), inst.path.steps
         self.n, self.r, self.T = n, r, T
         sp = inst.path
         self.targets = np.ascontiguousarray(np.hstack((sp.p, sp.R.reshape(T, 9))))
         self.qmin = np.ascontiguousarray(inst.q_min, float)
         self.qmax = np.ascontiguousarray(inst.q_max, float)
-        self.qdmax = np.ascontiguousarray(inst.qd_max if qd_max is None else qd_max, float)
+        self.qdmax = np.ascontiguousarray(inst.qd_max, float)
         self.eps = np.ascontiguousarray(eps, float)
         self.Q = np.zeros((T, n))
         self.qdp = np.zeros(n)
@@ -597,13 +602,12 @@ class CKernel:
         drift: bool,
         horizon: float = 0.0,
         explore: ExploreSettings | None = None,
-        qd_max: np.ndarray | None = None,
     ) -> None:
         t0 = perf_counter_ns()
         self.hessian = horizon > 0.0
         self.lib = _load(inst.robot, tuple(inst.rows), self.hessian)
         self.codegen_s = (perf_counter_ns() - t0) * 1e-9
-        self.buf = _Buffers(inst, eps, self.hessian, qd_max)
+        self.buf = _Buffers(inst, eps, self.hessian)
         self.explore = explore_settings(inst, 0.0) if explore is None else explore
         ex = self.explore
         self._d = np.array(
@@ -674,7 +678,6 @@ class PyKernel:
         drift: bool,
         horizon: float = 0.0,
         explore: ExploreSettings | None = None,
-        qd_max: np.ndarray | None = None,
     ) -> None:
         import pinocchio as pin
 
@@ -688,7 +691,7 @@ class PyKernel:
             Jr = inst.robot.casadi_jacobian()(qs)[list(inst.rows), :]
             self._hess = ca.Function("hw", [qs], [ca.hessian(sx_manipulability(Jr), qs)[0]])
         self.pin = pin
-        self.buf = _Buffers(inst, eps, horizon > 0.0, qd_max)
+        self.buf = _Buffers(inst, eps, horizon > 0.0)
         self.model = inst.robot.model
         self.data = self.model.createData()
         self.fid = self.model.getFrameId("tool")
@@ -819,7 +822,6 @@ def make_kernel(
     horizon: float = 0.0,
     kind: str = "auto",
     explore: ExploreSettings | None = None,
-    qd_max: np.ndarray | None = None,
 ):
     """A :class:`CKernel` (``kind`` codegen, or auto when a C compiler works) or a
     :class:`PyKernel` (pinocchio, or auto without a compiler)."""
@@ -829,5 +831,5 @@ def make_kernel(
         ok, _, why = ccode.probe()
         if not ok:
             raise ValueError(f"qp_tube: kernel=codegen is not available here: {why}")
-        return CKernel(inst, eps, k_w, beta, drift, horizon, explore, qd_max)
-    return PyKernel(inst, eps, k_w, beta, drift, horizon, explore, qd_max)
+        return CKernel(inst, eps, k_w, beta, drift, horizon, explore)
+    return PyKernel(inst, eps, k_w, beta, drift, horizon, explore)
