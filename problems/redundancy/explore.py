@@ -25,10 +25,10 @@ One *cycle* of the explorer, from the arm's configuration q_a at the cycle's sta
    at its speed limit, and the mean w of the samples before it (the valley);
 3. **climb from the best** of both sweeps, when it beats w_ref by GAIN_MIN: w_cand, the
    ridge there;
-4. **decide**: go when (w_goal − w_ref)(T_rem − τ') − (w_ref − w_valley)₊ τ' > 0 and
-   w_goal > (1 + GAIN_MIN) w_ref, with w_goal = max(w_cand, best sample), τ' = TAU × τ and
-   T_rem the path's remaining time: the w gained over the rest of the path against the w
-   lost on the way.
+4. **decide**: go when (w_valley − w_ref) min(τ', T_rem) + (w_goal − w_ref)(T_rem − τ')₊ > 0
+   and w_goal > (1 + GAIN_MIN) w_ref, with w_goal = max(w_cand, best sample), τ' = TAU × τ
+   and T_rem the path's remaining time: the w gained (or lost) on the way and over the rest
+   of the path against staying on the arm's own ridge.
 
 A *transit* replaces the step QP's linear term −k_w∇w by −k_t ẑ, ẑ the sweep's direction
 re-projected into the null space at every step (so the arm follows the self-motion the sweep
@@ -68,7 +68,7 @@ WFLOOR = 0.5
 #: climb steps at most
 CLIMB_MAX = 20
 #: the transit time is taken as TAU × the slowest joint's time at its speed limit
-TAU = 1.5
+TAU = 1.2
 #: a better ridge counts when it beats the arm's by this share
 GAIN_MIN = 0.02
 #: the transit's pull, in units of the largest joint speed limit per scale
@@ -247,7 +247,8 @@ class Explorer:
         wgoal = max(self.wcand, self.cy[0])
         tau = TAU * self.cy[2]
         trem = (self.s.steps - 1.0 - k) * self.dt
-        gain = (wgoal - self.wref) * (trem - tau) - max(self.wref - self.cy[3], 0.0) * tau
+        way, there = min(tau, trem), max(trem - tau, 0.0)
+        gain = (self.cy[3] - self.wref) * way + (wgoal - self.wref) * there
         if gain > 0.0 and wgoal > self.wref * (1.0 + GAIN_MIN) and not self.transit:
             self.transit = True
             self.tr_z, self.tr_sgoal, self.tr_s = self.cy[5].copy(), self.cy[1], 0.0

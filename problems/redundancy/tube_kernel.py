@@ -37,7 +37,7 @@ from problems.kinematics import (
 from problems.redundancy.explore import Explorer, ExploreSettings, explore_settings
 
 #: bump when the generated source's meaning changes (it is also in the hash via the source)
-VERSION = 4
+VERSION = 5
 
 
 def casadi_source(function, name: str) -> str:
@@ -399,8 +399,8 @@ static void tb_sweep_start(int k, double sigma) {{
 static void tb_decide(int k) {{
   double wgoal = ex_wcand > cy_w ? ex_wcand : cy_w;
   double tau = ex_tau * cy_tau, trem = (ex_T - 1.0 - k) * tb_dt;
-  double loss = ex_wref - cy_valley;
-  double gain = (wgoal - ex_wref) * (trem - tau) - (loss > 0.0 ? loss : 0.0) * tau;
+  double way = tau < trem ? tau : trem, there = trem > tau ? trem - tau : 0.0;
+  double gain = (cy_valley - ex_wref) * way + (wgoal - ex_wref) * there;
   int i;
   if (gain > 0.0 && wgoal > ex_wref * (1.0 + ex_gmin) && !tr_on) {{
     tr_on = 1;
