@@ -260,8 +260,8 @@ def test_explorer_escapes_the_trap_the_greedy_climb_cannot():
     greedy = run_inline(FAM, "trap", "qp_tube(explore=0)", overrides=TRAP).row
     explorer = run_inline(FAM, "trap", "qp_tube", overrides=TRAP).row
     assert greedy["success"] and explorer["success"], explorer["message"]
-    assert greedy["w_gain_vs_pinv_pct"] < 1.0  # no gain escapes the local maximum
-    assert explorer["w_gain_vs_pinv_pct"] > 10.0 and "1 transits" in explorer["message"]
+    assert greedy["w_gain_vs_pinv_pct"] < 3.0  # the tube's slack only: no gain escapes
+    assert explorer["w_gain_vs_pinv_pct"] > 20.0 and "1 transits" in explorer["message"]
 
 
 @needs_cc

@@ -25,8 +25,8 @@ One *cycle* of the explorer, from the arm's configuration q_a at the cycle's sta
    at its speed limit, and the mean w of the samples before it (the valley);
 3. **climb from the best** of both sweeps, when it beats w_ref by GAIN_MIN: w_cand, the
    ridge there;
-4. **decide**: go when (w_valley − w_ref) min(τ', T_rem) + (w_goal − w_ref)(T_rem − τ')₊ > 0
-   and w_goal > (1 + GAIN_MIN) w_ref, with w_goal = max(w_cand, best sample), τ' = TAU × τ
+4. **decide**: go when the gain G = (w_valley − w_ref) min(τ', T_rem) + (w_goal − w_ref)
+   (T_rem − τ')₊ exceeds GAIN_MIN × w_ref T_rem and w_goal > (1 + GAIN_MIN) w_ref, with w_goal = max(w_cand, best sample), τ' = TAU × τ
    and T_rem the path's remaining time: the w gained (or lost) on the way and over the rest
    of the path against staying on the arm's own ridge.
 
@@ -249,7 +249,11 @@ class Explorer:
         trem = (self.s.steps - 1.0 - k) * self.dt
         way, there = min(tau, trem), max(trem - tau, 0.0)
         gain = (self.cy[3] - self.wref) * way + (wgoal - self.wref) * there
-        if gain > 0.0 and wgoal > self.wref * (1.0 + GAIN_MIN) and not self.transit:
+        if (
+            gain > GAIN_MIN * self.wref * trem
+            and wgoal > self.wref * (1.0 + GAIN_MIN)
+            and not self.transit
+        ):
             self.transit = True
             self.tr_z, self.tr_sgoal, self.tr_s = self.cy[5].copy(), self.cy[1], 0.0
             self.tr_w0, self.tr_end = w_arm, k + 2.0 * tau / self.dt + 10.0

@@ -37,7 +37,7 @@ from problems.kinematics import (
 from problems.redundancy.explore import Explorer, ExploreSettings, explore_settings
 
 #: bump when the generated source's meaning changes (it is also in the hash via the source)
-VERSION = 5
+VERSION = 6
 
 
 def casadi_source(function, name: str) -> str:
@@ -402,7 +402,7 @@ static void tb_decide(int k) {{
   double way = tau < trem ? tau : trem, there = trem > tau ? trem - tau : 0.0;
   double gain = (cy_valley - ex_wref) * way + (wgoal - ex_wref) * there;
   int i;
-  if (gain > 0.0 && wgoal > ex_wref * (1.0 + ex_gmin) && !tr_on) {{
+  if (gain > ex_gmin * ex_wref * trem && wgoal > ex_wref * (1.0 + ex_gmin) && !tr_on) {{
     tr_on = 1;
     for (i = 0; i < TB_N; ++i) tr_z[i] = cy_dir[i];
     tr_sgoal = cy_s; tr_s = 0.0; tr_w0 = tb_wv[0];
