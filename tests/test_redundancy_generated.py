@@ -58,15 +58,41 @@ def test_generated_instances_are_explicit_valid_and_reproducible(robot):
     assert s[-1] / s[0] >= MIN_INV_COND
 
 
-def test_generated_paths_are_followed_inside_the_limits():
-    """What the generator promises beyond validate: some method follows the path inside the
-    limits — qp_tube, judged by the suite, meets the task on every draw of two robots."""
-    for robot in ("panda", "planar3r"):
-        rng = np.random.default_rng(11)
-        for _ in range(2):
-            p = generate(rng, robot) | {"duration": 1.0}
-            row = run_inline(FAM, "gen", "qp_tube", overrides=p).row
-            assert row["success"], (robot, p, row["message"])
+TALOS = {
+    "name": "talos_arm",
+    "example_robot_data": "talos_left_arm",
+    "tool": "wrist_left_ft_tool_link",
+}
+#: a circle in the workspace of the arm that its joint 1 cannot follow inside its range
+#: (arm_left_2 ≥ 0): the family's reachability test (limits not imposed) accepts it
+BLOCKED = {
+    "robot": TALOS,
+    "task": "position",
+    "path": "circle",
+    "radius": 0.08,
+    "normal": [-0.8578, -0.4174, 0.2999],
+    "duration": 4.105,
+    "dt": 0.002,
+    "q0": [0.421, -1.582, -1.7425, -1.1741, -0.3805, -0.3383],
+}
+
+
+def test_generator_keeps_only_paths_followed_inside_the_limits():
+    """The family's validate accepts the blocked circle; qp_tube (which never passes a
+    limit) cannot track it; the generator's check refuses it, and keeps what qp_tube, judged
+    by the suite, tracks on the arm's generated instances."""
+    from problems.redundancy.generate import _followable
+
+    fam = get_family(FAM)
+    p = fam.resolve_params(dict(BLOCKED), "blocked")  # no ValueError: in the workspace
+    row = run_inline(FAM, "blocked", "qp_tube", overrides=BLOCKED).row
+    assert not row["success"] and row["track_err_max"] > 1e-3
+    assert not _followable(p, load_robot(TALOS), (0, 1, 2))
+    rng = np.random.default_rng(11)
+    for _ in range(2):
+        g = generate(rng, TALOS)
+        row = run_inline(FAM, "gen", "qp_tube", overrides=g).row
+        assert row["success"], (g, row["message"])
 
 
 def test_generator_refuses_a_robot_without_redundancy():
