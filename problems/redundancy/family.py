@@ -4,10 +4,16 @@ spends its spare freedom on manipulability w = sqrt(det(J Jᵀ)) (seed §2.4, eq
 Methods: ``pinv`` (minimum norm, 2.71, with closed-loop error feedback), ``gradient_projection``
 (2.75 with the analytic ∇w), ``qp`` (one QP per step with joint velocity bounds and position
 limits as velocity dampers, warm-started; slack variant for infeasible steps), ``qp_tube`` (one
-QP per step: dead-beat tracking in a tube of the tolerance, one-step position bounds, a
-look-ahead second-order model of w, compiled kinematics; qp_tube.py), ``nlp_path`` (one casadi
+QP per step: dead-beat tracking in a tube of the tolerance re-linearised at the step's own
+velocity, one-step position bounds, a self-motion explorer that leaves a local maximum of w
+for a better ridge, compiled kinematics; qp_tube.py, explore.py), ``nlp_path`` (one casadi
 NLP over the path, executed by interpolation and judged on the control grid: the whole-path
 yardstick) and the peer ``pink``.
+
+Instances describe the task only (robot, path, limits, tolerances); every method's default
+gains are scale-free, normalised by the instance's own scales (scales.py; each Param says
+how). ``generate`` (generate.py) draws held-out instances on any robot that can run the
+family.
 
 Every step-wise method integrates q_{k+1} = q_k + Δt q̇_k on the path's own time grid; the suite
 re-measures tracking error, manipulability and both limits from the returned q trajectory.
@@ -39,7 +45,8 @@ METHODS = (
     Method(
         name="gradient_projection",
         prepare=prepare_gradient_projection,
-        doc="q̇ = J⁺v + k_w (1 − J⁺J) ∇w (seed 2.75 for the criterion −w), analytic ∇w, no limits",
+        doc="q̇ = J⁺v + k_w (1 − J⁺J) ∇w (seed 2.75 for the criterion −w), analytic ∇w, "
+        "scale-free k_w, no limits",
         params=GP_PARAMS,
     ),
     Method(
@@ -56,10 +63,10 @@ METHODS = (
         prepare=prepare_qp_tube,
         backends=("direct:daqp", "qp"),
         default_backend="direct:daqp",
-        doc="per-step QP: max the rate of w over a look-ahead h (concave second-order model) "
-        "− ‖q̇‖²/2k_w, dead-beat tracking within a tube of the tolerance (drift fed "
-        "forward), one-step position bounds; compiled kinematics, a daqp.Model updated "
-        "step to step on direct:daqp",
+        doc="per-step QP: max k_w∇wᵀq̇ − ‖q̇‖²/2 (scale-free k_w), dead-beat tracking within "
+        "a tube of the tolerance (drift fed forward, re-linearised at the step's velocity), "
+        "one-step position bounds, a self-motion explorer with transits to a better ridge; "
+        "compiled kinematics, a daqp.Model updated step to step on direct:daqp",
         params=TUBE_PARAMS,
     ),
     Method(

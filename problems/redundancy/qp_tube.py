@@ -1,38 +1,49 @@
 """Method ``qp_tube`` of the ``redundancy`` family: one QP per control step that spends the
-spare freedom and the tracking tolerance on manipulability, without ever passing a limit.
+spare freedom and the tracking tolerance on manipulability, without ever passing a limit, and
+a self-motion explorer that takes the arm off a ridge of w when a better one pays.
 
     min ½ q̇ᵀ(I + k_w h N) q̇ − k_w ∇w(q_k)ᵀq̇,   N = (−∇²w(q_k))₊
     s.t. v − ε/Δt ≤ J_r q̇ ≤ v + ε/Δt,   v = e/Δt − ½Δt a          (tracking tube)
          max(−q̇max, β(q_min − q_k)/Δt) ≤ q̇ ≤ min(q̇max, β(q_max − q_k)/Δt)   (limits)
 
-* the cost (divided by k_w) is minus the rate of w predicted over a look-ahead time h at
-  constant q̇, w(q + h q̇) ≈ w + h∇wᵀq̇ + ½h² q̇ᵀ∇²w q̇, with only the concave part of the
-  quadratic model kept (N = the positive part of −∇²w by eigen-decomposition, so the QP stays
-  convex), plus ½‖q̇‖²/k_w.  h = 0 (``horizon``) is first-order gradient ascent.  The
-  curvature term makes the step prefer directions in which w keeps growing over those in
-  which it is about to peak (on ``panda_limits`` it leaves the greedy climb into the joint-2
-  limit for the basin of the whole-path optimum);
+* k_w = ``gain`` × min_i q̇max_i / |∂w/∂q_i(q₀)| (scales.py): scale-free, the same climb on a
+  planar arm (w ≈ 1) and on an iiwa (w ≈ 0.1); at the default gain the unconstrained step
+  would drive joints far beyond their limits, so the climb runs along the speed bounds;
+* the optional look-ahead (``horizon`` h = share × the path's duration; 0 by default) adds
+  minus the concave part of w's second-order model over h (N = the positive part of −∇²w by
+  eigen-decomposition, so the QP stays convex);
 * e is the dead-beat error to the *next* sample, x_d(t_{k+1}) − x(q_k) (as pink's FrameTask
-  at gain 1), not the instance's ẋd + K e loop: the error of one step never accumulates;
-* a = J̇ q̇ at the previous step's velocity (the classical acceleration at q̈ = 0) feeds the
-  second-order drift of the linearised task forward (``drift``);
+  at gain 1), not a K e loop: the error of one step never accumulates;
+* a = J̇ q̇ (the classical acceleration at q̈ = 0) feeds the second-order drift of the
+  linearised task forward (``drift``), first at the previous step's velocity and then, for
+  each of the ``refine`` re-linearisations, at the step's own answer (the QP solved again):
+  the task error left by a step is then third order in its motion, so that the tube can take
+  nearly all of the tolerance at any control period;
 * ε = ``tube`` × the instance tolerance / sqrt(rows of that kind) per task row (a box inside
   the tolerance ball; ``tube = 0`` gives equality rows): the arm may leave the path by up to
   ε wherever that raises w — the slack-relaxed tracking of Haviland & Corke's MMC (2020),
   with a hard bound on the slack so that tracking stays admissible;
 * one step covers at most the fraction β of the distance to a position limit (pink's
   ConfigurationLimit form), instead of ``qp``'s velocity dampers, whose influence distance
-  (0.9 rad) holds joints away from the limits where w is often largest.
+  (0.9 rad) holds joints away from the limits where w is often largest;
+* the explorer (explore.py; ``explore``): probe samples along the self-motion of the task
+  point, a few per step inside the step's time, find whether a ridge beyond the arm's own
+  local maximum of w pays for the way there; a transit then replaces −k_w∇w by a pull along
+  the self-motion towards it. A start that is a local maximum of w along the self-motion —
+  a symmetric default start is one — is no longer a trap (issue 24).
 
-When the QP is infeasible (the tube cannot be kept within the speed limits) the slack variant
-x = [q̇; δ], cost ½q̇ᵀ(I + k_w h N)q̇ + ½λ‖δ‖² − k_w∇wᵀq̇, tube rows on J_r q̇ + δ, is solved
-instead (counted as slack steps; the limits are never relaxed).  The kinematics and the QP
-data come from problems/redundancy/tube_kernel.py (one C call per step, or pinocchio); on
+When the QP is infeasible (the tube cannot be kept within the speed limits) during a transit,
+the transit ends and the step is solved again as a climb; when it is still infeasible, the
+slack variant x = [q̇; δ], cost ½q̇ᵀ(I + k_w h N)q̇ + ½λ‖δ‖², tube rows on J_r q̇ + δ, is
+solved instead (counted as slack steps; the limits are never relaxed; a step that cannot keep
+the tube spends nothing on w).  The kinematics, the QP data and the explorer come from
+problems/redundancy/tube_kernel.py (one C call per build, or pinocchio and numpy); on
 ``direct:daqp`` the QP goes to a ``daqp.Model`` set up at the first step of every solve and
 updated from step to step (workspace and working set kept: a warm start), on any other QP
 backend through the suite's uniform QP interface, warm-started with the previous solution.
-Each step's QP data and the solver's primal-dual answer are recorded (the data by the C code,
-the answer after the step's clock stops) for the suite's residual check (evaluate.py).
+Each step's QP data (the last one solved) and the solver's primal-dual answer are recorded
+(the data by the C code, the answer after the step's clock stops) for the suite's residual
+check (evaluate.py).
 """
 
 from __future__ import annotations
