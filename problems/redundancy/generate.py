@@ -228,6 +228,8 @@ def generate(rng: np.random.Generator, robot: str | dict) -> dict:
 GOAL_SPEED = 0.25
 GOAL_TURN = 0.5
 GOAL_DT = 0.01
+#: random goal lines are seldom followable inside the limits: draws per kept instance, at most
+GOAL_ATTEMPTS = 2000
 
 
 def generate_goal_line(rng: np.random.Generator, robot: str | dict = "panda") -> dict:
@@ -236,16 +238,17 @@ def generate_goal_line(rng: np.random.Generator, robot: str | dict = "panda") ->
     fk of another uniform configuration — reached along a straight line with the tool turning
     from its start orientation to the goal's (``rotation`` = log(R_goal R₀ᵀ)), pose task,
     3-4-5 timing with the duration that keeps the tool's peak speed and turn rate at
-    GOAL_SPEED and GOAL_TURN. Kept when the family's own ``validate`` accepts it (the path
-    lies in the workspace); the joint limits are *not* checked beforehand: a run that hits
-    one fails, as in the published experiment."""
+    GOAL_SPEED and GOAL_TURN. Kept when the goal is reachable along the line: a limit-aware
+    IK follows it inside the joint limits and speeds (:func:`_followable`) and the family's
+    own ``validate`` accepts it; a method that runs into a limit on the way fails, as the
+    published controllers did."""
     import pinocchio as pin
 
     r = load_robot(robot)
     if len(task_rows("pose", r.planar)) >= r.n:
         raise ValueError(f"robot {r.name} (n = {r.n}) has no redundancy for a pose task")
     last = ""
-    for _ in range(ATTEMPTS):
+    for _ in range(GOAL_ATTEMPTS):
         q0 = rng.uniform(r.q_min, r.q_max)
         qg = rng.uniform(r.q_min, r.q_max)
         T0, Tg = r.fk(q0), r.fk(qg)
@@ -269,10 +272,13 @@ def generate_goal_line(rng: np.random.Generator, robot: str | dict = "panda") ->
             displacement=[round(float(x), 4) for x in d],
             rotation=[round(float(x), 4) for x in rot],
         )
+        if not _followable(p, r, task_rows("pose", r.planar)):
+            last = "the line leaves the joint limits or needs joint speeds beyond them"
+            continue
         try:
             validate(p)
         except ValueError as exc:
             last = str(exc)
             continue
         return p
-    raise ValueError(f"no reachable goal line for robot {r.name} in {ATTEMPTS} draws: {last}")
+    raise ValueError(f"no reachable goal line for robot {r.name} in {GOAL_ATTEMPTS} draws: {last}")
