@@ -12,7 +12,7 @@ import re
 import sys
 
 from .names import did_you_mean
-from .registry import InputError, TrajbenchError
+from .registry import InputError, TrajbenchError, split_specs
 from .run import RunOptions, summary_lines
 from .suites import Filters
 
@@ -35,14 +35,15 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(f"{message} (see {self.prog} --help)")
 
 
-def _csv(text: str) -> list[str]:
-    return [t.strip() for t in text.split(",") if t.strip()]
-
-
 def _add_filters(p: argparse.ArgumentParser) -> None:
     p.add_argument("--family", action="append", help="family name(s), comma-separated")
     p.add_argument("--instance", action="append", help="instance name(s)")
-    p.add_argument("--method", action="append", help="method name(s) or spec(s) like dls(k=0.01)")
+    p.add_argument(
+        "--method",
+        action="append",
+        help="method name(s) or spec(s) like 'dls(k=0.01)' (its family's parameters: "
+        "trajbench list methods); a sweep: 'qp_tube(k_w=10|100|1000)'",
+    )
     p.add_argument("--backend", action="append", help="backend name(s), e.g. direct:daqp")
     p.add_argument("--settings", action="append", help="default, low_accuracy, high_accuracy")
     p.add_argument("--repeat", type=int, help="repeats per case (overrides the suite)")
@@ -54,12 +55,11 @@ def _add_filters(p: argparse.ArgumentParser) -> None:
 
 
 def _flat(v):
+    """A repeatable option's values, comma-separated values split (not inside parentheses:
+    ``--method "qp_tube(k_w=10,tube=0.9),dls"`` is two specs)."""
     if not v:
         return None
-    out = []
-    for s in v:
-        out += _csv(s) if "(" not in s else [s]
-    return out
+    return [t for s in v for t in split_specs(s)] or None
 
 
 LISTS = ["families", "instances", "methods", "backends", "suites", "robots", "plugins"]
@@ -111,6 +111,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--report", action="store_true", help="build the report when the run ends (as report)"
     )
+    r.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the cases, runs and estimated duration of the selection, run nothing",
+    )
     rp = sub.add_parser("report", help="build report/ from a run folder")
     rp.add_argument("run_dir")
     rp.add_argument("--baseline", help="a run folder to compare with (adds a changes section)")
@@ -128,13 +133,16 @@ def build_parser() -> argparse.ArgumentParser:
         "the history store and write the report. One summary line on stdout, the details on "
         "stderr; exit 0 no regression, 1 regression, 2 bad input. The selection filters "
         "(--family, --repeat, ...) make a smoke run: it is compared only with smoke runs of "
-        "the same selection and is never the full suite's baseline.",
+        "the same selection and is never the full suite's baseline. Its size before it "
+        "starts: trajbench run --suite nightly --dry-run (cases, runs, estimated duration); "
+        "the measured time and disk of a quick run, a smoke and a full nightly: README, "
+        "'How long and how big'.",
     )
-    from .nightly import add_arguments as nightly_arguments  # the nightly's options live there
+    from .gate.nightly import add_arguments as nightly_arguments  # the nightly's options live there
 
     nightly_arguments(n, _add_filters)
     h = sub.add_parser("history", help="print the nightly history of the cases selected")
-    from .history import add_arguments as history_arguments
+    from .gate.history import add_arguments as history_arguments
 
     history_arguments(h, _add_filters)
     return p
@@ -322,20 +330,22 @@ def _list_robots(available: bool) -> None:
             "--available; your own: a [[robot]] table, README)"
         )
         return
-    from problems.robots.definitions import erd_robot
+    from problems.robots.definitions import erd_robot, erd_version
     from problems.robots.erd import erd_urdfs
 
     from .backends.base import quiet_output
 
     entries = {e.name: e for e in erd_urdfs().values()}
     builtin = set(list_robots())
+    root = erd_robots_dir()
     print(
-        f'\n# example-robot-data ({len(entries)} URDFs): robot = "NAME" (the chain below, limits '
-        'from the URDF), or a [[robot]] table with example_robot_data = "NAME" and base/tool '
-        "links; * = a built-in robot has this name (robot = NAME is the built-in one)"
+        f"\n# example-robot-data {erd_version()}: {len(entries)} URDFs under {root}{os.sep}\n"
+        '# robot = "NAME" runs the chain below (base → tool: the arm up to its flange or tool '
+        "link, a gripper's joints held still; limits from the URDF), or a [[robot]] table with "
+        'example_robot_data = "NAME" and your own base/tool links; * = a built-in robot has '
+        "this name (robot = NAME is the built-in one)"
     )
     print(f"{'name':28s} {'joints':>6s}  {'chain (base → tool)':46s} dyn  file")
-    root = erd_robots_dir()
     for e in entries.values():
         star = "*" if builtin & {e.name, *e.aliases} else ""
         also = f" (also: {', '.join(e.aliases)})" if e.aliases else ""
@@ -343,13 +353,13 @@ def _list_robots(available: bool) -> None:
             with quiet_output():
                 r = erd_robot(e.name)
         except ValueError as ex:
-            why = " ".join(str(ex).replace(root + os.sep, "").split())
-            print(f"{e.name + star:28s} {'-':>6s}  not usable as is: {why}")
+            why = " ".join(str(ex).split()).removeprefix(f"robot '{e.name}': ")
+            print(f"{e.name + star:28s} {'-':>6s}  cannot load: {why}")
             continue
-        chain = r.source.split(", chain ")[-1].split(" (")[0]
+        chain = f"{r.urdf.base} → {r.urdf.tool}"
         print(
             f"{e.name + star:28s} {r.n:6d}  {chain:46s} {'yes' if r.has_dynamics else 'no ':3s}  "
-            f"{e.relpath}{also}"
+            f"{e.path}{also}"
         )
 
 
@@ -416,14 +426,18 @@ def cmd_run(a, argv: list[str]) -> int:
     arguments, then its summary lines."""
     from . import api
 
-    filters = Filters(
-        *(_flat(getattr(a, k)) for k in ("family", "instance", "method", "backend", "settings")),
-        repeat=a.repeat,
-        timeout=a.timeout,
-    )
+    filters = Filters.from_args(a)
+    if a.dry_run:
+        from .run import plan
+
+        print(plan(RunOptions.from_args(a, filters)))
+        return 0
     run = api.start(RunOptions.from_args(a, filters), argv)
-    for line in summary_lines(run.path):
-        print(line, file=sys.stderr)
+    try:
+        for line in summary_lines(run.path):
+            print(line, file=sys.stderr)
+    except (BrokenPipeError, OSError):  # the reader has gone; the run is complete
+        pass
     return cmd_report(run.path, None) if a.report else 0
 
 
@@ -478,11 +492,11 @@ def main(argv: list[str] | None = None) -> int:
         if a.cmd == "export":
             return cmd_export(a, argv)
         if a.cmd == "nightly":
-            from .nightly import cmd_nightly
+            from .gate.nightly import cmd_nightly
 
             return cmd_nightly(a, argv)
         if a.cmd == "history":
-            from .history import cmd_history
+            from .gate.history import cmd_history
 
             return cmd_history(a)
     except TrajbenchError as e:  # bad input, an unwritable folder: one line, exit 2

@@ -50,11 +50,15 @@ def _run(name, spec, backend, settings="default", **over):
 def test_qp_tube_records_the_qp_it_solved():
     """The recorded QP of a step is the documented QP rebuilt at that step's q_k and q̇_{k−1}
     (taken from the returned trajectory) with the pinocchio kernel, and quadprog's answer to
-    it is the recorded x."""
-    ctx, _, out = _run("panda_limits", "qp_tube(k_w=1e4,tube=0.9)", "direct:daqp")
+    it is the recorded x (one linearisation, no explorer: the QP is a function of the
+    trajectory alone)."""
+    ctx, _, out = _run(
+        "panda_limits", "qp_tube(k_w=1e4,tube=0.9,refine=0,explore=0,horizon=0.04)", "direct:daqp"
+    )
     assert out.slack_steps == 0
     inst, mp = ctx.instance, ctx.method_params
-    ref = PyKernel(inst, tube_bounds(inst, 0.9), 1e4, mp["beta"], True, mp["horizon"])
+    h = mp["horizon"] * inst.params["duration"]
+    ref = PyKernel(inst, tube_bounds(inst, 0.9), 1e4, mp["beta"], True, h)
     quadprog = make_qp("direct:quadprog", "high_accuracy")
     Q, dt, n = out.q, inst.dt, inst.robot.n
     for k in (0, 1, 577, len(out.step_qps) - 1):

@@ -147,24 +147,11 @@ def single(tmp_path_factory):
 
 
 def md_tables(md: str) -> list[tuple[str, list[str], list[list[str]]]]:
-    """(the nearest heading above, header, rows) of every pipe table."""
-    out, heading = [], ""
-    lines = md.splitlines()
-    i = 0
-    while i < len(lines):
-        if lines[i].startswith("#"):
-            heading = lines[i]
-        if lines[i].startswith("|") and i + 1 < len(lines) and lines[i + 1].startswith("|-"):
-            split = lambda s: [c.strip() for c in re.split(r"(?<!\\)\|", s.strip()[1:-1])]
-            hdr, rows, j = split(lines[i]), [], i + 2
-            while j < len(lines) and lines[j].startswith("|"):
-                rows.append(split(lines[j]))
-                j += 1
-            out.append((heading, hdr, rows))
-            i = j
-            continue
-        i += 1
-    return out
+    """(the nearest heading above, header, rows) of every pipe table (report/consistency.py
+    reads them so for its checks)."""
+    from report.consistency import tables
+
+    return [(t.heading, t.header, t.rows) for t in tables(md)]
 
 
 def family_md(md: str, fam: str) -> str:
@@ -252,7 +239,7 @@ def test_no_figure_has_more_than_eight_lines(full):
 def test_fewer_than_three_problems_get_a_table_not_a_profile(full):
     run, md_path, _ = full
     sec = family_md(md_path.read_text(), "testqp")  # qp on 3 backends, 2 instances
-    solvers = [h for _, h, _ in md_tables(sec) if "qpbenchmark sgm ×best" in h]
+    solvers = [h for _, h, _ in md_tables(sec) if any(c.startswith("qpbenchmark sgm") for c in h)]
     assert solvers, "no solver table"
     assert "fewer than 3" in sec and "Dolan–Moré" not in sec
     assert not list((run / "report").glob("testqp_*profile*")) and not list(
@@ -270,10 +257,14 @@ def test_overview_ranks_per_method_and_per_instance(full):
     algos = next(rows for _, h, rows in tabs if "best method · backend" in h)
     # failure counts beside the times, never folded into them; nothing crowned that failed
     for r in solvers:
-        assert re.fullmatch(r"[1-9]\d*/\d+ solved", r[3]) or (
-            r[2].startswith("none") and r[3] == "0 solved"
+        # counts name their unit (issue 28 §4): "92/100 targets solved", "2/2 instances solved"
+        assert re.fullmatch(r"[1-9]\d*/\d+ (instance|target)s? solved", r[3]) or (
+            r[2].startswith("none") and re.fullmatch(r"0/\d+ \w+ solved", r[3])
         ), r
     for r in algos:
+        if r[2].startswith("none: the instance is infeasible"):
+            assert r[3].endswith("methods answer infeasible: correct"), r
+            continue
         if r[2].startswith("none"):
             assert r[6].startswith("closest: "), r
             continue
@@ -564,7 +555,7 @@ def test_the_overview_never_crowns_a_backend_that_solved_nothing():
     rows += [("n", "x", f"p{i}", True, 2.0) for i in range(3)]
     rows += [("n", "y", f"p{i}", i == 0, 1.0) for i in range(3)]
     picks = {p.what: p for p in solver_picks("f", _problems(rows), 60.0)}
-    assert picks["m"].best.startswith("none") and picks["m"].verdict == "0 solved"
+    assert picks["m"].best.startswith("none") and picks["m"].verdict == "0/3 problems solved"
     # most solved first (qpbenchmark's charge), although y is faster where it solved
     assert picks["n"].best == "x" and picks["n"].runner_up == "y"
 
@@ -658,3 +649,13 @@ def test_one_legend_is_true_of_every_panel(tmp_path):
     assert leg.get_bbox_to_anchor().x0 > axes[-1].get_window_extent().x1 - 1  # outside
     assert figure_stats(fig)["max_unlabelled"] == 0
     save(fig, tmp_path, "x.png")
+
+
+def test_the_report_reads_back_without_a_contradiction(full, single):
+    """issue 28 §3–4 on a real run's report: no bold or rank-1 row fails its verdict, shares,
+    counts, units, ratios, shifts and abbreviations agree with their captions
+    (report/consistency.py; tests/test_report_captions.py plants each fault it finds)."""
+    from report.consistency import check_markdown
+
+    for md in (full[1], single[1]):
+        assert check_markdown(md.read_text()) == []

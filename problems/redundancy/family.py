@@ -20,7 +20,7 @@ re-measures tracking error, manipulability and both limits from the returned q t
 """
 
 from bench.registry import Family, Method
-from bench.suites import QUICK_QP
+from bench.suites import QUICK_QP, QUICK_TIMING_REPEAT
 from problems.redundancy.evaluate import MEETS_TASK_DOC, METRICS, SOLVED_DOC, evaluate
 from problems.redundancy.generate import generate
 from problems.redundancy.instance import INSTANCES, PARAMS, build, validate
@@ -122,15 +122,18 @@ SUITES = {
             "instances": ["planar3r_line", "panda_line_coarse"],
             "methods": ["pinv", "gradient_projection"],
         },
-        {  # qpsolvers:daqp: like for like with pink's interface
-            "instances": ["planar3r_line", "panda_line_coarse"],
+        {"instances": ["planar3r_line"], "methods": ["qp"], "backends": ["direct:daqp"]},
+        {  # qpsolvers:daqp: like for like with pink's interface; the timed backend comparison
+            "instances": ["panda_line_coarse"],
             "methods": ["qp"],
             "backends": [*QUICK_QP, "qpsolvers:daqp"],
+            "repeat": QUICK_TIMING_REPEAT,
         },
         {
             "instances": ["planar3r_line", "panda_line_coarse"],
             "methods": ["qp_tube"],
             "backends": ["direct:daqp", "qpsolvers:daqp"],
+            "repeat": QUICK_TIMING_REPEAT,
         },
         {
             "instances": ["planar3r_line"],

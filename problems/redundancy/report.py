@@ -196,11 +196,11 @@ def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
                     _signed(g) if b["_admissible"] else "not admissible",
                     _pct(share),
                     ctx.fmt_time(b[step]),
-                    _ratio(ratio),
+                    ctx.fmt_ratio(ratio, "than pink"),
                     " / ".join(ctx.fmt_time(x) for x in parts) if np.isfinite(parts).any() else "–",
                     _codegen(ctx, m[codegen], worst.get((inst, b["method"]), np.nan)),
                     front,
-                    f"{b['_admissible_n']} / {b['_points']}",
+                    f"{b['_admissible_n']} of {b['_points']} point{'s' * (b['_points'] != 1)}",
                 ]
             )
     caption = (
@@ -208,9 +208,13 @@ def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
         "every instance; admissible = every repeat solved and meeting the task: tracking "
         "within tolerance on the control grid, no limit violated, w no worse than pinv's); "
         "a method's runs on qpsolvers:daqp are kept apart as the like-for-like interface and "
-        "solver of pink. Gap share = w gain / nlp_path's gain (0 % = pinv, 100 % = the "
-        "whole-path optimum under the same limits and tolerance). Step ÷ pink's = median "
-        "step time / pink's at its defaults on qpsolvers:daqp, same instance; split = "
+        "solver of pink. Gap share = w gain / nlp_path's gain (0 % = pinv, 100 % = "
+        "nlp_path's whole-path plan under the same limits and tolerance, at the knots it ran "
+        "with). nlp_path is a yardstick, not a bound: its plan is optimal over its knots only "
+        "(and within its solver's tolerance, from its start), so a per-step method that keeps "
+        "w higher between the knots can exceed it — a share above 100 % is such a case, shown "
+        "as measured. Step time against pink's = median step time / pink's at its defaults on "
+        "qpsolvers:daqp, same instance (×N slower or faster than pink); split = "
         "kinematics / QP build / QP solve of qp_tube's step; codegen = its code generation "
         "and C compile in setup: this case's median (a lookup when the worker process has "
         "the library loaded, ~0.1–0.2 s from the disk cache, seconds on a cache miss) and "
@@ -229,7 +233,7 @@ def _best_table(ctx, df: pd.DataFrame, cases: pd.DataFrame) -> list:
         "w gain vs pinv",
         "share of pinv→nlp_path gap",
         "step time",
-        "step ÷ pink's",
+        "step time against pink's",
         "split kin / build / QP",
         "codegen (setup)",
         "best front point (tuned on this instance)",
@@ -253,10 +257,6 @@ def _signed(v) -> str:
 
 def _pct(v) -> str:
     return _fmt(v, "{:.1f} %")
-
-
-def _ratio(v) -> str:
-    return _fmt(v, "{:.3f}×")
 
 
 def _codegen(ctx, this: float, most: float) -> str:
