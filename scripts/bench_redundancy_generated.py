@@ -41,9 +41,9 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np
 
 FAM = "redundancy"
-#: the robots of the generated sets: catalog arms, example-robot-data arms (the arm's own
-#: chain, flange or wrist to base, where the default chain ends at a finger) and one with a
-#: prismatic torso joint
+#: the robots of the generated sets (a robot's index here seeds its instances): catalog arms,
+#: example-robot-data arms by name (their default chain, base to flange or tool), one with a
+#: prismatic torso joint (tiago_no_hand)
 ROBOTS: dict[str, str | dict] = {
     "panda": "panda",
     "iiwa14": "iiwa14",
@@ -53,12 +53,9 @@ ROBOTS: dict[str, str | dict] = {
     "centauro": "centauro",
     "kinova": "kinova",
     "ur5": "ur5",
-    "z1_arm": {"name": "z1_arm", "example_robot_data": "z1", "tool": "link06"},
-    "talos_arm": {
-        "name": "talos_arm",
-        "example_robot_data": "talos_left_arm",
-        "tool": "wrist_left_ft_tool_link",
-    },
+    "z1": "z1",
+    "talos_left_arm": "talos_left_arm",
+    "baxter": "baxter",
 }
 #: our per-step methods compared with pink; the whole-path yardstick; the baseline
 OURS = ("qp_tube", "gradient_projection", "qp")
