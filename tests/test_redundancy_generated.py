@@ -298,3 +298,29 @@ def test_compiled_explorer_and_its_numpy_reference_take_the_same_path():
     np.testing.assert_allclose(p.series["ts/q"], c.series["ts/q"], atol=1e-9)
     stats = [m.split("explorer: ")[1] for m in (c.row["message"], p.row["message"])]
     assert stats[0] == stats[1]
+
+
+# ----------------------------------------------------------------- fair fronts
+
+
+def test_nightly_gives_every_front_method_the_same_points_per_instance():
+    """Issue 24 §5: in the nightly, every method with a front (peers included) runs the same
+    number of parameter points per instance on its front backend at the default preset, so
+    that the report's best point per method is chosen with equal chance everywhere."""
+    from bench.suites import Filters, expand, load_suite
+
+    flt = Filters(family=[FAM])
+    jobs = expand(load_suite("nightly", flt), flt)
+    points: dict = {}
+    for j in jobs:
+        if j.settings != "default":
+            continue
+        points.setdefault((j.instance, j.method.split("(")[0], j.backend), set()).add(j.method)
+    per: dict = {}
+    for (inst, name, _backend), specs in points.items():
+        per.setdefault(inst, {})
+        per[inst][name] = max(per[inst].get(name, 0), len(specs))
+    fronts = {"gradient_projection", "qp", "qp_tube", "pink"}
+    for inst, sizes in per.items():
+        got = {sizes[m] for m in fronts}
+        assert len(got) == 1 and got.pop() > 1, (inst, sizes)
