@@ -2,7 +2,7 @@
 
 For every instance: ``pinv`` (the baseline) and ``nlp_path`` (the whole-path yardstick) once,
 then a sweep of every method that trades manipulability against tracking —
-``gradient_projection`` and ``qp`` over their ``k_w``, ``qp_tube`` over ``k_w`` ×
+``gradient_projection`` and ``qp`` over their ``gain``, ``qp_tube`` over ``gain`` ×
 ``tube`` × ``horizon``, ``pink`` (warm-started, qpsolvers:daqp) over its ManipulabilityTask ``cost`` ×
 ``rate`` (its ``gain`` enters pink's QP only as gain·rate, so ``rate`` covers it), once as
 pink is called by default and once at its strongest (high_accuracy preset, free_rotation).  Every
@@ -40,18 +40,21 @@ from bench.case import run_inline
 from problems.redundancy.instance import INSTANCES
 
 FAM = "redundancy"
-KW = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0)
-TUBE_KW = (1000.0, 10000.0)
-TUBES = (0.0, 0.5, 0.9, 0.95)
-HORIZONS = (0.0, 0.2, 0.5)
-PINK_COST = (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0)
-PINK_RATE = (0.01, 0.1, 1.0, 10.0)
+# the scale-free parameters of every method (their Param texts): gains as shares of the joint
+# speed limits, the horizon as a share of the path's duration, pink's cost per unit of w(q0)
+# and its rate per step as a share of w(q0)
+KW = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
+TUBE_KW = (10.0, 30.0, 100.0)
+TUBES = (0.5, 0.9, 0.95)
+HORIZONS = (0.0, 0.04)
+PINK_COST = (1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
+PINK_RATE = (0.1, 1.0, 10.0)
 SMALL = {
-    "kw": (10.0, 100.0, 1000.0),
-    "tube_kw": (1000.0,),
-    "tubes": (0.0, 0.9),
-    "horizons": (0.0, 0.2),
-    "pink_cost": (1e-3, 1e-2, 0.1),
+    "kw": (0.5, 1.0, 2.0),
+    "tube_kw": (30.0,),
+    "tubes": (0.5, 0.9),
+    "horizons": (0.0, 0.04),
+    "pink_cost": (1e-4, 1e-3, 1e-2),
     "pink_rate": (0.1, 1.0),
 }
 COLS = (
@@ -75,12 +78,12 @@ def sweep_points(small: bool) -> dict[str, list[tuple[str, str, dict]]]:
     pr = SMALL["pink_rate"] if small else PINK_RATE
     return {
         "gradient_projection": [
-            (f"gradient_projection(k_w={_fmt_num(k)})", "numpy", {}) for k in kw
+            (f"gradient_projection(gain={_fmt_num(k)})", "numpy", {}) for k in kw
         ],
-        "qp": [(f"qp(k_w={_fmt_num(k)})", "direct:daqp", {}) for k in kw],
+        "qp": [(f"qp(gain={_fmt_num(k)})", "direct:daqp", {}) for k in kw],
         "qp_tube": [
             (
-                f"qp_tube(k_w={_fmt_num(k)},tube={_fmt_num(t)},horizon={_fmt_num(h)})",
+                f"qp_tube(gain={_fmt_num(k)},tube={_fmt_num(t)},horizon={_fmt_num(h)})",
                 "direct:daqp",
                 {},
             )
