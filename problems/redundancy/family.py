@@ -4,10 +4,16 @@ spends its spare freedom on manipulability w = sqrt(det(J Jᵀ)) (seed §2.4, eq
 Methods: ``pinv`` (minimum norm, 2.71, with closed-loop error feedback), ``gradient_projection``
 (2.75 with the analytic ∇w), ``qp`` (one QP per step with joint velocity bounds and position
 limits as velocity dampers, warm-started; slack variant for infeasible steps), ``qp_tube`` (one
-QP per step: dead-beat tracking in a tube of the tolerance, one-step position bounds, a
-look-ahead second-order model of w, compiled kinematics; qp_tube.py), ``nlp_path`` (one casadi
+QP per step: dead-beat tracking in a tube of the tolerance re-linearised at the step's own
+velocity, one-step position bounds, a self-motion explorer that leaves a local maximum of w
+for a better ridge, compiled kinematics; qp_tube.py, explore.py), ``nlp_path`` (one casadi
 NLP over the path, executed by interpolation and judged on the control grid: the whole-path
 yardstick) and the peer ``pink``.
+
+Instances describe the task only (robot, path, limits, tolerances); every method's default
+gains are scale-free, normalised by the instance's own scales (scales.py; each Param says
+how). ``generate`` (generate.py) draws held-out instances on any robot that can run the
+family.
 
 Every step-wise method integrates q_{k+1} = q_k + Δt q̇_k on the path's own time grid; the suite
 re-measures tracking error, manipulability and both limits from the returned q trajectory.
@@ -16,6 +22,7 @@ re-measures tracking error, manipulability and both limits from the returned q t
 from bench.registry import Family, Method
 from bench.suites import QUICK_QP, QUICK_TIMING_REPEAT
 from problems.redundancy.evaluate import MEETS_TASK_DOC, METRICS, SOLVED_DOC, evaluate
+from problems.redundancy.generate import generate
 from problems.redundancy.instance import INSTANCES, PARAMS, build, validate
 from problems.redundancy.nlp import NLP_PARAMS, prepare_nlp_path
 from problems.redundancy.pink_peer import PINK_PARAMS, prepare_pink
@@ -23,6 +30,7 @@ from problems.redundancy.qp import QP_PARAMS, prepare_qp
 from problems.redundancy.qp_tube import TUBE_PARAMS, prepare_qp_tube
 from problems.redundancy.resolved_rate import (
     GP_PARAMS,
+    PINV_PARAMS,
     prepare_gradient_projection,
     prepare_pinv,
 )
@@ -32,11 +40,13 @@ METHODS = (
         name="pinv",
         prepare=prepare_pinv,
         doc="minimum-norm q̇ = J⁺(ẋd + K e) (seed 2.71), no limits",
+        params=PINV_PARAMS,
     ),
     Method(
         name="gradient_projection",
         prepare=prepare_gradient_projection,
-        doc="q̇ = J⁺v + k_w (1 − J⁺J) ∇w (seed 2.75 for the criterion −w), analytic ∇w, no limits",
+        doc="q̇ = J⁺v + k_w (1 − J⁺J) ∇w (seed 2.75 for the criterion −w), analytic ∇w, "
+        "scale-free k_w, no limits",
         params=GP_PARAMS,
     ),
     Method(
@@ -53,10 +63,10 @@ METHODS = (
         prepare=prepare_qp_tube,
         backends=("direct:daqp", "qp"),
         default_backend="direct:daqp",
-        doc="per-step QP: max the rate of w over a look-ahead h (concave second-order model) "
-        "− ‖q̇‖²/2k_w, dead-beat tracking within a tube of the tolerance (drift fed "
-        "forward), one-step position bounds; compiled kinematics, a daqp.Model updated "
-        "step to step on direct:daqp",
+        doc="per-step QP: max k_w∇wᵀq̇ − ‖q̇‖²/2 (scale-free k_w), dead-beat tracking within "
+        "a tube of the tolerance (drift fed forward, re-linearised at the step's velocity), "
+        "one-step position bounds, a self-motion explorer with transits to a better ridge; "
+        "compiled kinematics, a daqp.Model updated step to step on direct:daqp",
         params=TUBE_PARAMS,
     ),
     Method(
@@ -93,17 +103,18 @@ _FAST_QP = [
     "casadi:qpoases",
 ]
 _SMALL = ["planar3r_line", "panda_line_coarse"]
-#: the quality–cost fronts: each method at points of the parameter that trades manipulability
-#: against tracking and limits (the instance's k_w is the default point of gp and qp)
-_GP_FRONT = [f"gradient_projection(k_w={k})" for k in (0.3, 3, 30, 300)]
-_QP_FRONT = [f"qp(k_w={k})" for k in (100, 1000, 10000)]
-_TUBE_FRONT = [
-    f"qp_tube(k_w={k},tube={t},horizon={h})"
-    for k in (1000, 10000)
-    for t in (0.5, 0.9)
-    for h in (0, 0.2)
-]
-_PINK_FRONT = ["pink(cost=0.01,rate=1)", "pink(cost=0.01,rate=10)", "pink(cost=0.1,rate=0.1)"]
+#: the quality–cost fronts: every method with a manipulability gain at the same number of
+#: points per instance — its default and these FRONT_POINTS, on the backend its default runs
+#: on, at the default preset — so that the report's best point per method on an instance is
+#: chosen with the same chance for each (issue 24 §5); the scale-free gains of the Params
+FRONTS = {
+    "gradient_projection": [f"gradient_projection(gain={g})" for g in (0.25, 0.5, 2, 4)],
+    "qp": [f"qp(gain={g})" for g in (0.5, 1, 4, 8)],
+    "qp_tube": [f"qp_tube(gain={g})" for g in (3, 10, 100, 300)],
+    "pink": [f"pink(cost={c})" for c in (1e-5, 1e-4, 1e-2, 1e-1)],
+}
+FRONT_POINTS = 4
+assert all(len(v) == FRONT_POINTS for v in FRONTS.values())
 
 SUITES = {
     "quick": [
@@ -132,42 +143,32 @@ SUITES = {
         {"instances": ["panda_line_coarse"], "methods": ["pink"], "backends": ["qpsolvers:daqp"]},
     ],
     "nightly": [
-        # the whole-path yardstick first: its cases are the longest (up to ~40 s on a pose
-        # instance), so that the workers do not end on them
+        # the whole-path yardstick first: its cases are the longest, so that the workers do
+        # not end on them
         {"instances": _ALL, "methods": ["nlp_path"], "backends": ["casadi:ipopt"], "repeat": 1},
         {"instances": _ALL, "methods": ["pinv", "gradient_projection"], "repeat": 3},
-        {"instances": _ALL, "methods": _GP_FRONT, "repeat": 1},
+        {"instances": _ALL, "methods": FRONTS["gradient_projection"], "repeat": 1},
         {"instances": _ALL, "methods": ["qp"], "backends": _FAST_QP, "repeat": 1},
-        {"instances": _ALL, "methods": _QP_FRONT, "backends": ["direct:daqp"], "repeat": 1},
+        {"instances": _ALL, "methods": FRONTS["qp"], "backends": ["direct:daqp"], "repeat": 1},
         {"instances": _SMALL, "methods": ["qp"], "repeat": 1},  # every available QP backend
+        {"instances": _ALL, "methods": ["qp_tube"], "backends": ["direct:daqp"], "repeat": 3},
         {
             "instances": _ALL,
-            "methods": ["qp_tube", *_TUBE_FRONT],
+            "methods": FRONTS["qp_tube"],
             "backends": ["direct:daqp"],
-            "repeat": 3,
+            "repeat": 1,
         },
         {  # like for like with pink's interface
             "instances": _ALL,
-            "methods": ["qp_tube", "qp_tube(k_w=10000,tube=0.9)"],
+            "methods": ["qp_tube"],
             "backends": ["qpsolvers:daqp"],
             "repeat": 3,
         },
         {"instances": _ALL, "methods": ["pink"], "backends": ["qpsolvers:daqp"], "repeat": 3},
-        {  # the cold-started row (as pink was called before issue 13 §4), for comparison
-            "instances": _ALL,
-            "methods": ["pink(warm_start=false)"],
-            "backends": ["qpsolvers:daqp"],
-            "repeat": 1,
-        },
-        {
-            "instances": _ALL,
-            "methods": [*_PINK_FRONT, "pink(secondary=posture)"],
-            "backends": ["qpsolvers:daqp"],
-            "repeat": 1,
-        },
+        {"instances": _ALL, "methods": FRONTS["pink"], "backends": ["qpsolvers:daqp"], "repeat": 1},
         {  # daqp's 1e-6 default tolerance is on pink's Δq = q̇Δt: up to 1e-3 rad/s at 1 ms
             "instances": _ALL,
-            "methods": ["pink", *_PINK_FRONT],
+            "methods": ["pink"],
             "backends": ["qpsolvers:daqp"],
             "settings": ["high_accuracy"],
             "repeat": 1,
@@ -189,6 +190,7 @@ FAMILY = Family(
     instances=INSTANCES,
     suites=SUITES,
     validate=validate,
+    generate=generate,
     report="problems.redundancy.report",
     primary="w_gain_vs_pinv_pct",
     solved_doc=SOLVED_DOC,

@@ -1,38 +1,49 @@
 """Method ``qp_tube`` of the ``redundancy`` family: one QP per control step that spends the
-spare freedom and the tracking tolerance on manipulability, without ever passing a limit.
+spare freedom and the tracking tolerance on manipulability, without ever passing a limit, and
+a self-motion explorer that takes the arm off a ridge of w when a better one pays.
 
     min ½ q̇ᵀ(I + k_w h N) q̇ − k_w ∇w(q_k)ᵀq̇,   N = (−∇²w(q_k))₊
     s.t. v − ε/Δt ≤ J_r q̇ ≤ v + ε/Δt,   v = e/Δt − ½Δt a          (tracking tube)
          max(−q̇max, β(q_min − q_k)/Δt) ≤ q̇ ≤ min(q̇max, β(q_max − q_k)/Δt)   (limits)
 
-* the cost (divided by k_w) is minus the rate of w predicted over a look-ahead time h at
-  constant q̇, w(q + h q̇) ≈ w + h∇wᵀq̇ + ½h² q̇ᵀ∇²w q̇, with only the concave part of the
-  quadratic model kept (N = the positive part of −∇²w by eigen-decomposition, so the QP stays
-  convex), plus ½‖q̇‖²/k_w.  h = 0 (``horizon``) is first-order gradient ascent.  The
-  curvature term makes the step prefer directions in which w keeps growing over those in
-  which it is about to peak (on ``panda_limits`` it leaves the greedy climb into the joint-2
-  limit for the basin of the whole-path optimum);
+* k_w = ``gain`` × min_i q̇max_i / |∂w/∂q_i(q₀)| (scales.py): scale-free, the same climb on a
+  planar arm (w ≈ 1) and on an iiwa (w ≈ 0.1); at the default gain the unconstrained step
+  would drive joints far beyond their limits, so the climb runs along the speed bounds;
+* the optional look-ahead (``horizon`` h = share × the path's duration; 0 by default) adds
+  minus the concave part of w's second-order model over h (N = the positive part of −∇²w by
+  eigen-decomposition, so the QP stays convex);
 * e is the dead-beat error to the *next* sample, x_d(t_{k+1}) − x(q_k) (as pink's FrameTask
-  at gain 1), not the instance's ẋd + K e loop: the error of one step never accumulates;
-* a = J̇ q̇ at the previous step's velocity (the classical acceleration at q̈ = 0) feeds the
-  second-order drift of the linearised task forward (``drift``);
+  at gain 1), not a K e loop: the error of one step never accumulates;
+* a = J̇ q̇ (the classical acceleration at q̈ = 0) feeds the second-order drift of the
+  linearised task forward (``drift``), first at the previous step's velocity and then, for
+  each of the ``refine`` re-linearisations, at the step's own answer (the QP solved again):
+  the task error left by a step is then third order in its motion, so that the tube can take
+  nearly all of the tolerance at any control period;
 * ε = ``tube`` × the instance tolerance / sqrt(rows of that kind) per task row (a box inside
   the tolerance ball; ``tube = 0`` gives equality rows): the arm may leave the path by up to
   ε wherever that raises w — the slack-relaxed tracking of Haviland & Corke's MMC (2020),
   with a hard bound on the slack so that tracking stays admissible;
 * one step covers at most the fraction β of the distance to a position limit (pink's
   ConfigurationLimit form), instead of ``qp``'s velocity dampers, whose influence distance
-  (0.9 rad) holds joints away from the limits where w is often largest.
+  (0.9 rad) holds joints away from the limits where w is often largest;
+* the explorer (explore.py; ``explore``): probe samples along the self-motion of the task
+  point, a few per step inside the step's time, find whether a ridge beyond the arm's own
+  local maximum of w pays for the way there; a transit then replaces −k_w∇w by a pull along
+  the self-motion towards it. A start that is a local maximum of w along the self-motion —
+  a symmetric default start is one — is no longer a trap (issue 24).
 
-When the QP is infeasible (the tube cannot be kept within the speed limits) the slack variant
-x = [q̇; δ], cost ½q̇ᵀ(I + k_w h N)q̇ + ½λ‖δ‖² − k_w∇wᵀq̇, tube rows on J_r q̇ + δ, is solved
-instead (counted as slack steps; the limits are never relaxed).  The kinematics and the QP
-data come from problems/redundancy/tube_kernel.py (one C call per step, or pinocchio); on
+When the QP is infeasible (the tube cannot be kept within the speed limits) during a transit,
+the transit ends and the step is solved again as a climb; when it is still infeasible, the
+slack variant x = [q̇; δ], cost ½q̇ᵀ(I + k_w h N)q̇ + ½λ‖δ‖², tube rows on J_r q̇ + δ, is
+solved instead (counted as slack steps; the limits are never relaxed; a step that cannot keep
+the tube spends nothing on w).  The kinematics, the QP data and the explorer come from
+problems/redundancy/tube_kernel.py (one C call per build, or pinocchio and numpy); on
 ``direct:daqp`` the QP goes to a ``daqp.Model`` set up at the first step of every solve and
 updated from step to step (workspace and working set kept: a warm start), on any other QP
 backend through the suite's uniform QP interface, warm-started with the previous solution.
-Each step's QP data and the solver's primal-dual answer are recorded (the data by the C code,
-the answer after the step's clock stops) for the suite's residual check (evaluate.py).
+Each step's QP data (the last one solved) and the solver's primal-dual answer are recorded
+(the data by the C code, the answer after the step's clock stops) for the suite's residual
+check (evaluate.py).
 """
 
 from __future__ import annotations
@@ -45,6 +56,7 @@ import numpy as np
 
 from bench.backends.qp import QP
 from bench.registry import Ctx, Param
+from problems.redundancy.explore import explore_settings
 from problems.redundancy.instance import (
     RedundancyInstance,
     RedundancyOutput,
@@ -52,14 +64,40 @@ from problems.redundancy.instance import (
     tube_bounds,
 )
 from problems.redundancy.qp import SLACK_BOUND
+from problems.redundancy.scales import speed_gain
 from problems.redundancy.tube_kernel import make_kernel
 
+#: defaults: the gain as a share of the joint speed limits (scales.speed_gain) and the
+#: look-ahead as a share of the path's duration
+TUBE_GAIN = 30.0
+TUBE_HORIZON = 0.0
+TUBE_EXPLORE = 0.1
+TUBE_REFINE = 1
+TUBE_TUBE = 0.9
+
+
 TUBE_PARAMS = (
-    Param("k_w", "float", 1000.0, "gain of the manipulability term −k_w∇wᵀq̇", min=0.0),
+    Param(
+        "gain",
+        "float",
+        TUBE_GAIN,
+        "manipulability gain as a share of the joint speed limits: k_w = gain × min_i "
+        "q̇max_i / |∂w/∂q_i(q₀)|, so that the unconstrained step k_w∇w at the start drives the "
+        "fastest-pushed joint at gain × its limit (> 1: the climb runs at the speed limits; "
+        "scale-free: w's magnitude cancels)",
+        min=0.0,
+    ),
+    Param(
+        "k_w",
+        "float",
+        None,
+        "the gain of −k_w∇wᵀq̇ itself (rad²/s per unit of w), replacing the normalised default",
+        min=0.0,
+    ),
     Param(
         "tube",
         "float",
-        0.5,
+        TUBE_TUBE,
         "tracking box half-width as a fraction of the instance tolerance (0: exact tracking)",
         min=0.0,
         max=1.0,
@@ -75,13 +113,33 @@ TUBE_PARAMS = (
     Param(
         "horizon",
         "float",
-        0.2,
-        "look-ahead time h (s) of the second-order model of w: adds ½ h q̇ᵀ(−∇²w)₊q̇ to the "
-        "cost per unit k_w (0: first order only)",
+        TUBE_HORIZON,
+        "look-ahead of the second-order model of w as a share of the path's duration T: "
+        "h = horizon × T adds ½ h q̇ᵀ(−∇²w)₊q̇ to the cost per unit k_w (0: first order only)",
         min=0.0,
-        max=10.0,
+        max=1.0,
+    ),
+    Param(
+        "explore",
+        "float",
+        TUBE_EXPLORE,
+        "the self-motion explorer (explore.py): the share of the path's duration one "
+        "exploration cycle may take, which sets its probe samples per step (0: no explorer, "
+        "the greedy climb only)",
+        min=0.0,
+        max=1.0,
     ),
     Param("drift", "bool", True, "feed the second-order drift ½Δt·J̇q̇ forward"),
+    Param(
+        "refine",
+        "int",
+        TUBE_REFINE,
+        "re-linearisations of a step: the drift recomputed at the step's own velocity and the "
+        "QP solved again (the step's second-order task error then follows its own motion, not "
+        "the previous step's)",
+        min=0,
+        max=5,
+    ),
     Param(
         "kernel",
         "str",
@@ -161,16 +219,20 @@ class TubeRun:
         self.inst = inst
         self.n, self.r = inst.robot.n, len(inst.rows)
         self.equality = not mp["tube"] > 0.0
+        k_w = float(mp["k_w"]) if mp["k_w"] is not None else speed_gain(inst, mp["gain"])
+        h = float(mp["horizon"]) * float(inst.params["duration"])
         self.kernel = make_kernel(
             inst,
             tube_bounds(inst, mp["tube"]),
-            mp["k_w"],
+            k_w,
             mp["beta"],
             mp["drift"],
-            mp["horizon"],
+            h,
             mp["kernel"],
+            explore_settings(inst, mp["explore"]),
         )
-        self.lookahead = mp["horizon"] > 0.0
+        self.lookahead = h > 0.0
+        self.refine = int(mp["refine"])
         self.direct = ctx.backend == "direct:daqp"
         if self.direct:
             import daqp
@@ -206,7 +268,7 @@ class TubeRun:
         b, n, r = self.kernel.buf, self.n, self.r
         self.Hs[:n, :n] = b.Hq
         self.As[:, :n] = b.A
-        self.fs[:n] = b.f
+        self.fs[:n] = 0.0  # a step that cannot keep the tube spends nothing on w
         self.bus[:n] = b.bu[:n]
         self.bls[:n] = b.bl[:n]
         self.bus[n + r :] = b.bu[n:]
@@ -262,7 +324,7 @@ class TubeRun:
         kern, b = self.kernel, self.kernel.buf
         build, advance, clock = kern.build, kern.advance, perf_counter_ns
         f, A, bu, bl, Hq = b.f, b.A, b.bu, b.bl, b.Hq
-        lookahead = self.lookahead
+        lookahead, n = self.lookahead, self.n
         lams = [None] * (T - 1)
         model = None  # set up at the first step and after a slack step, else updated
         for k in range(T - 1):
@@ -276,6 +338,19 @@ class TubeRun:
             else:
                 model.update(f=f, A=A, bupper=bu, blower=bl)
             x, _, flag, info = model.solve()
+            if flag <= 0 and kern.transit_abort():  # the transit's pull is infeasible: climb
+                self.iters += info["iterations"]
+                build(k)
+                model = self._new_model()
+                x, _, flag, info = model.solve()
+            for _ in range(self.refine if flag > 0 else 0):  # the drift at this velocity
+                self.iters += info["iterations"]
+                np.clip(x, bl[:n], bu[:n], out=b.qdp)
+                build(k)
+                model.update(H=Hq, f=f, A=A, bupper=bu, blower=bl)
+                x, _, flag, info = model.solve()
+                if flag <= 0:
+                    break
             t2 = clock()
             self.iters += info["iterations"]
             if flag <= 0:
@@ -310,9 +385,26 @@ class TubeRun:
                 b.Hq.copy(), b.f.copy(), b.A.copy(), b.bu[n:], b.bl[n:], b.bl[:n], b.bu[:n]
             )
             res = self.solver.solve(qp, initvals=x_prev, residuals=False)
+            if not res.found and kern.transit_abort():  # the transit's pull is infeasible
+                self.iters += res.iterations or 0
+                build(k)
+                qp = self._qp(
+                    b.Hq.copy(), b.f.copy(), b.A.copy(), b.bu[n:], b.bl[n:], b.bl[:n], b.bu[:n]
+                )
+                res = self.solver.solve(qp, initvals=x_prev, residuals=False)
             if not res.found and x_prev is not None and res.status.startswith("exception"):
                 warm = False  # the backend rejects a warm start: solve cold from now on
                 res = self.solver.solve(qp, initvals=None, residuals=False)
+            for _ in range(self.refine if res.found else 0):  # the drift at this velocity
+                self.iters += res.iterations or 0
+                np.clip(res.x, b.bl[:n], b.bu[:n], out=b.qdp)
+                build(k)
+                qp = self._qp(
+                    b.Hq.copy(), b.f.copy(), b.A.copy(), b.bu[n:], b.bl[n:], b.bl[:n], b.bu[:n]
+                )
+                res = self.solver.solve(qp, initvals=res.x if warm else None, residuals=False)
+                if not res.found:
+                    break
             t2 = clock()
             self.iters += res.iterations or 0
             if res.found:
@@ -335,6 +427,13 @@ class TubeRun:
             qps.append(sq)
         return self._output(None, ns, qp_ns, [], qps)
 
+    def _explorer_note(self) -> str:
+        k = self.kernel
+        if not k.explore.on:
+            return ""
+        t, c, e, *ends = (int(x) for x in k.stats)
+        return f"; explorer: {c} cycles, {e} probes, {t} transits, sweep ends {ends}"
+
     def _output(self, failed_at, ns, qp_ns, lams, qps, msg: str = "") -> RedundancyOutput:
         b = self.kernel.buf
         m = len(ns) if failed_at is None else failed_at
@@ -349,7 +448,7 @@ class TubeRun:
             failed_at=failed_at,
             fail_msg=msg,
             solver_status="ok" if failed_at is None else "failed",
-            note=f"kernel {self.kernel.kind}",
+            note=f"kernel {self.kernel.kind}" + self._explorer_note(),
             step_qps=TubeSteps(b, m, self.equality, lams, qps, dict(self.slack)),
             kin_ns=b.kin_ns[:m].copy(),
             build_ns=b.build_ns[:m].copy(),
