@@ -136,10 +136,20 @@ class GeneratedSet:
 
 
 def _default_backend_groups(fam: Family) -> dict[str, list[str]]:
-    """The family's methods grouped by their default backend (so each runs there only)."""
+    """The family's methods grouped by their default backend (so each runs there only), and,
+    where a peer runs on a backend of its own users' interface (pink on qpsolvers:daqp), every
+    method of ours that accepts that backend beside it: the like-for-like rows, so a peer's
+    ratio is never only against our fastest interface."""
+    from . import backends as bk
+
     out: dict[str, list[str]] = {}
     for m in fam.methods.values():
         out.setdefault(m.default_backend, []).append(m.name)
+    for peer in (m for m in fam.methods.values() if m.peer):
+        b = peer.default_backend
+        for m in fam.methods.values():
+            if not m.peer and m.name not in out[b] and bk.accepts(m.backends, b):
+                out[b].append(m.name)
     return out
 
 
