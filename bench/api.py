@@ -38,12 +38,14 @@ __all__ = [
     "ExportResult",
     "Run",
     "TrajbenchError",
+    "Tuned",
     "compare",
     "export_qp_testset",
     "load",
     "reload_plugins",
     "run",
     "start",
+    "tune",
 ]
 
 #: the common columns' types (the family's metric columns take theirs from run.json)
@@ -154,6 +156,96 @@ def start(opts, argv: list[str]) -> Run:
         if "bench.runner" in sys.modules:  # workers started for this run end with it
             sys.modules["bench.runner"].discard_prestarted()
     return Run(Path(run_dir))
+
+
+@dataclass(frozen=True)
+class Tuned:
+    """A finished tune (bench/tune/): the study folder (its run.json ``study`` holds every
+    trial), the tuned suite file and the evaluation run (None with ``evaluate=False``)."""
+
+    study: Run
+    suite: Path
+    evaluation: Run | None
+
+    @property
+    def record(self) -> dict:
+        """run.json's ``study``: the split, the budget, per study the space and every trial."""
+        return self.study.meta["study"]
+
+
+def tune(
+    family: str,
+    *,
+    suite: str | None = None,
+    instance: str | Iterable[str] | None = None,
+    method: str | Iterable[str] | None = None,
+    backend: str | Iterable[str] | None = None,
+    settings: str | Iterable[str] | None = None,
+    trials: int = 30,
+    seed: int = 0,
+    sampler: str = "auto",
+    tune_on: str | None = None,
+    evaluate_on: str | None = None,
+    timeout: float | None = None,
+    repeat: int = 1,
+    evaluate: bool = True,
+    executor: str = "process",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    out: str | Path = "results",
+    run_id: str | None = None,
+    rerun: bool = True,
+    argv: list[str] | None = None,
+) -> Tuned:
+    """Tune every selected method of ``family`` with the same budget of ``trials`` and run the
+    tuned parameters beside the defaults, as ``trajbench tune`` does (bench/tune/run.py)."""
+    import sys
+
+    from .suites import Filters
+    from .tune.run import TuneOptions, tune_run
+
+    flt = Filters(
+        family=[family],
+        instance=names(instance),
+        method=names(method),
+        backend=names(backend),
+        settings=names(settings),
+        timeout=timeout,
+    )
+    opts = TuneOptions(
+        family=family,
+        trials=trials,
+        seed=seed,
+        sampler=sampler,
+        suite=suite,
+        filters=flt,
+        tune_on=tune_on,
+        evaluate_on=evaluate_on,
+        executor=executor,
+        workers=workers,
+        scheduler=scheduler,
+        out=str(out),
+        run_id=run_id,
+        evaluate=evaluate,
+        repeat=repeat,
+        rerun=rerun,
+    )
+    if argv is None:
+        argv = ["tune", "--family", family, "--trials", str(trials), "--seed", str(seed)]
+        for k, v in (("suite", suite), ("tune-on", tune_on), ("evaluate-on", evaluate_on)):
+            if v is not None:
+                argv += [f"--{k}", str(v)]
+        for k in ("instance", "method", "backend", "settings"):
+            for v in getattr(flt, k) or []:
+                argv += [f"--{k}", v]
+        argv += ["--executor", executor, "--out", str(out)]
+    try:
+        res = tune_run(opts, argv)
+    finally:
+        if "bench.runner" in sys.modules:
+            sys.modules["bench.runner"].discard_prestarted()
+    ev = Run(res.evaluation_dir) if res.evaluation_dir is not None else None
+    return Tuned(Run(res.study_dir), res.suite_file, ev)
 
 
 def reload_plugins() -> None:

@@ -111,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--report", action="store_true", help="build the report when the run ends (as report)"
     )
+    _add_tune(sub)
     rp = sub.add_parser("report", help="build report/ from a run folder")
     rp.add_argument("run_dir")
     rp.add_argument("--baseline", help="a run folder to compare with (adds a changes section)")
@@ -138,6 +139,86 @@ def build_parser() -> argparse.ArgumentParser:
 
     history_arguments(h, _add_filters)
     return p
+
+
+TUNE_HELP = """\
+Give every method of the family, peers included, the same budget of trials over its declared
+search space (trajbench list methods shows them), then run the tuned parameters beside the
+defaults. Without --tune-on each instance of the selection is tuned on itself (train = test,
+labelled so); --tune-on A --evaluate-on B tunes on A and evaluates on B (each a suite:
+quick, nightly, all, a .toml file such as trajbench generate writes, or instance names).
+Objective: the family's primary metric, the median over the training instances; a trial
+that misses its task on any of them never wins. Output: the study folder OUT/RUN_ID (run.json
+with every trial, the trials' CSV, tuned.toml) and the evaluation run OUT/RUN_ID-eval."""
+
+
+def _add_tune(sub) -> None:
+    """``trajbench tune``: equal-budget tuning (bench/tune/)."""
+    t = sub.add_parser(
+        "tune",
+        help="tune every method with the same budget, evaluate the tuned parameters",
+        description=TUNE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    t.add_argument("--family", required=True, help="the family to tune")
+    t.add_argument(
+        "--suite",
+        help="the suite whose methods (and, without --tune-on, instances) are tuned "
+        "(default: quick; all with --tune-on or a filter)",
+    )
+    t.add_argument("--instance", action="append", help="instance name(s) (without --tune-on)")
+    t.add_argument("--method", action="append", help="method name(s)")
+    t.add_argument("--backend", action="append", help="the backend to tune a method on")
+    t.add_argument("--settings", action="append", help="default, low_accuracy, high_accuracy")
+    t.add_argument("--trials", type=int, default=30, help="trials per study, every method (30)")
+    t.add_argument("--seed", type=int, default=0, help="the studies' seed (0)")
+    t.add_argument("--sampler", default="auto", choices=["auto", "tpe", "grid"],
+                   help="auto: a grid for one or two parameters, else TPE")  # fmt: skip
+    t.add_argument("--tune-on", help="training instances: a suite or instance names")
+    t.add_argument("--evaluate-on", help="test instances: a suite or instance names")
+    t.add_argument("--timeout", type=float, help="seconds per case (default 600)")
+    t.add_argument("--repeat", type=int, default=1, help="repeats of every evaluation case")
+    t.add_argument("--no-evaluate", action="store_true", help="write tuned.toml, run nothing")
+    t.add_argument("--executor", default="process", choices=["serial", "process", "dask"])
+    t.add_argument("--workers", type=int, help="worker processes (default: the core count)")
+    t.add_argument("--scheduler", help="Dask scheduler address tcp://HOST:PORT")
+    t.add_argument("--out", default="results", help="parent folder of the study folder")
+    t.add_argument("--run-id", help="study folder name (default: a timestamp + '-tune')")
+    t.add_argument("--no-rerun", action="store_true", help="evaluation: no .rrd recordings")
+
+
+def cmd_tune(a, argv: list[str]) -> int:
+    """``tune``: :func:`bench.api.tune` with the parsed arguments."""
+    from . import api
+
+    res = api.tune(
+        a.family,
+        suite=a.suite,
+        instance=_flat(a.instance),
+        method=_flat(a.method),
+        backend=_flat(a.backend),
+        settings=_flat(a.settings),
+        trials=a.trials,
+        seed=a.seed,
+        sampler=a.sampler,
+        tune_on=a.tune_on,
+        evaluate_on=a.evaluate_on,
+        timeout=a.timeout,
+        repeat=a.repeat,
+        evaluate=not a.no_evaluate,
+        executor=a.executor,
+        workers=a.workers,
+        scheduler=a.scheduler,
+        out=a.out,
+        run_id=a.run_id,
+        rerun=not a.no_rerun,
+        argv=argv,
+    )
+    if res.evaluation is not None:
+        for line in summary_lines(res.evaluation.path):
+            print(line, file=sys.stderr)
+    print(res.study.path)
+    return 0
 
 
 def _add_export(sub) -> None:
@@ -384,7 +465,8 @@ def cmd_list(a) -> int:
                 tag = " [peer]" if m.peer else ""
                 print(f"    {m.name:22s}{tag} backends: {', '.join(avail)}")
                 for prm in m.params:
-                    print(f"        {prm.name}: {prm.type} = {prm.default!r}  {prm.doc}")
+                    tune = f"  [tune: {prm.space.describe()}]" if prm.space else ""
+                    print(f"        {prm.name}: {prm.type} = {prm.default!r}{tune}  {prm.doc}")
     elif a.what == "backends":
         _list_backends(a.all)
     elif a.what == "suites":
@@ -471,6 +553,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_list(a)
         if a.cmd == "run":
             return cmd_run(a, argv)
+        if a.cmd == "tune":
+            return cmd_tune(a, argv)
         if a.cmd == "report":
             return cmd_report(a.run_dir, a.baseline)
         if a.cmd == "compare":

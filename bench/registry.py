@@ -98,9 +98,127 @@ class InputError(TrajbenchError, ValueError):
     """Bad user input: the CLI prints the message as one line and exits 2."""
 
 
+# ---------------------------------------------------------------- search spaces (issue 27)
+
+
+class Space:
+    """Where ``trajbench tune`` may move a method's parameter (bench/tune/): a real range
+    (:class:`Range` linear, :class:`LogRange` logarithmic), an integer range
+    (:class:`IntRange`) or a list of values (:class:`Choice`). A space is validated against
+    its :class:`Param` when the Param is declared (type, ``choices``, ``min``, ``max``), so a
+    tuned value is always one the Param accepts."""
+
+    types: tuple[str, ...] = ()
+
+    def validate(self, p: Param) -> None:
+        """Raise ValueError when this space does not fit parameter ``p``."""
+        if p.type not in self.types:
+            raise ValueError(
+                f"parameter {p.name}: a {type(self).__name__} needs a parameter of type "
+                f"{' or '.join(self.types)}, not {p.type}"
+            )
+
+    def describe(self) -> str:
+        raise NotImplementedError
+
+
+def _bounds_fit(space, p: Param) -> None:
+    lo, hi = space.low, space.high
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f"parameter {p.name}: space bounds {lo!r} .. {hi!r} are not low < high")
+    if (p.min is not None and lo < p.min) or (p.max is not None and hi > p.max):
+        raise ValueError(
+            f"parameter {p.name}: space {space.describe()} leaves the parameter's range "
+            f"[{p.min}, {p.max}]"
+        )
+
+
+@dataclass(frozen=True)
+class Range(Space):
+    """Real values, sampled uniformly in [low, high]."""
+
+    low: float
+    high: float
+    types = ("float",)
+
+    def validate(self, p: Param) -> None:
+        super().validate(p)
+        _bounds_fit(self, p)
+
+    def describe(self) -> str:
+        return f"{self.low:g}..{self.high:g}"
+
+
+@dataclass(frozen=True)
+class LogRange(Range):
+    """Positive real values, sampled uniformly in log(value) (gains, weights, tolerances)."""
+
+    def validate(self, p: Param) -> None:
+        super().validate(p)
+        if self.low <= 0:
+            raise ValueError(f"parameter {p.name}: a LogRange needs low > 0, got {self.low!r}")
+
+    def describe(self) -> str:
+        return f"log {self.low:g}..{self.high:g}"
+
+
+@dataclass(frozen=True)
+class IntRange(Space):
+    """Integers in [low, high] (``log``: sampled uniformly in log(value), low ≥ 1)."""
+
+    low: int
+    high: int
+    log: bool = False
+    types = ("int",)
+
+    def validate(self, p: Param) -> None:
+        super().validate(p)
+        if not all(isinstance(x, int) and not isinstance(x, bool) for x in (self.low, self.high)):
+            raise ValueError(f"parameter {p.name}: IntRange bounds must be integers")
+        _bounds_fit(self, p)
+        if self.log and self.low < 1:
+            raise ValueError(f"parameter {p.name}: a log IntRange needs low >= 1")
+
+    def describe(self) -> str:
+        return f"{'log ' if self.log else ''}int {self.low}..{self.high}"
+
+
+class Choice(Space):
+    """One of the listed values (each one the Param accepts)."""
+
+    types = ("int", "float", "str", "bool")
+
+    def __init__(self, *values: Any):
+        self.values = tuple(values)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Choice) and other.values == self.values
+
+    def __hash__(self) -> int:
+        return hash(self.values)
+
+    def __repr__(self) -> str:
+        return f"Choice{self.values!r}"
+
+    def validate(self, p: Param) -> None:
+        super().validate(p)
+        if len(self.values) < 2 or len(set(self.values)) != len(self.values):
+            raise ValueError(f"parameter {p.name}: a Choice needs two or more distinct values")
+        for v in self.values:
+            try:
+                p.check(v, "space")
+            except InputError as e:
+                raise ValueError(f"parameter {p.name}: Choice value {v!r}: {e}") from None
+
+    def describe(self) -> str:
+        return "one of " + ", ".join(map(_fmt, self.values))
+
+
 @dataclass(frozen=True)
 class Param:
-    """A typed, documented parameter of an instance or a method."""
+    """A typed, documented parameter of an instance or a method. ``space``: a method
+    parameter's search space for ``trajbench tune`` (None: not tuned), checked here against
+    the parameter's own type and bounds."""
 
     name: str
     type: str  # one of PARAM_TYPES
@@ -109,6 +227,13 @@ class Param:
     choices: tuple | None = None
     min: float | None = None  # inclusive lower bound for numbers (and every list element)
     max: float | None = None
+    space: Space | None = None
+
+    def __post_init__(self) -> None:
+        if self.space is not None:
+            if not isinstance(self.space, Space):
+                raise ValueError(f"parameter {self.name}: space {self.space!r} is not a Space")
+            self.space.validate(self)
 
     def check(self, value: Any, where: str) -> Any:
         """Return ``value`` converted to the parameter's type, or raise InputError."""

@@ -235,6 +235,8 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
                 "times as long (a test of the regression gate, not a measurement)"
             )
         meta["families"] = family_records(jobs)
+        if suite.tuning:  # a tuned.toml: the study behind its tuned rows (bench/tune/)
+            meta["tuning"] = suite.tuning
     write_json(run_dir / "run.json", meta)
     print(
         f"run {run_id}: {len(jobs)} case × repeat jobs "

@@ -56,6 +56,7 @@ class Suite:
     user_instances: dict[tuple[str, str], dict] = field(default_factory=dict)  # (family, name)
     timeout: float = 600.0  # seconds per case × repeat unless --timeout says otherwise
     robots: dict[str, dict] = field(default_factory=dict)  # [[robot]] name -> definition
+    tuning: dict = field(default_factory=dict)  # [tuning] of a tuned.toml (bench/tune/)
 
 
 @dataclass
@@ -189,7 +190,7 @@ def _robots(data: dict, where: str) -> dict[str, dict]:
 
 
 def parse_toml_suite(data: dict, where: str) -> Suite:
-    allowed = ("name", "repeat", "settings", "timeout", "robot", "instance", "case")
+    allowed = ("name", "repeat", "settings", "timeout", "robot", "instance", "case", "tuning")
     for k in data:
         if k not in allowed:
             raise InputError(f"{where}: " + unknown_message("top-level key", k, allowed))
@@ -248,8 +249,17 @@ def parse_toml_suite(data: dict, where: str) -> Suite:
         raise InputError(
             f"{where}: 'timeout' must be a positive number of seconds, got {timeout!r}"
         )
+    tuning = data.get("tuning", {})  # written by trajbench tune, recorded in run.json
+    if not isinstance(tuning, dict):
+        raise InputError(f"{where}: 'tuning' must be a table ([tuning]), got {tuning!r}")
     return Suite(
-        name, sels, repeat=repeat, user_instances=user, timeout=float(timeout), robots=robots
+        name,
+        sels,
+        repeat=repeat,
+        user_instances=user,
+        timeout=float(timeout),
+        robots=robots,
+        tuning=tuning,
     )
 
 

@@ -27,7 +27,7 @@ from collections.abc import Callable
 import numpy as np
 
 from bench.backends.nlp import nlp_backend
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, Param, Range
 from problems.kinematics import sx_manipulability
 from problems.redundancy.instance import NLPCheck, RedundancyOutput, tube_bounds
 from problems.redundancy.steps import run_steps
@@ -59,6 +59,7 @@ NLP_PARAMS = (
         "tracking box half-width at every point, as a fraction of the instance tolerance",
         min=0.0,
         max=1.0,
+        space=Range(0.5, 0.99),
     ),
     Param(
         "objective",
@@ -66,6 +67,7 @@ NLP_PARAMS = (
         "sum_w",
         "maximise the mean of w or of log w over knots and interior points",
         choices=("sum_w", "sum_log_w"),
+        space=Choice("sum_w", "sum_log_w"),
     ),
 )
 

@@ -24,7 +24,7 @@ from time import perf_counter_ns
 import numpy as np
 
 from bench.backends.qp import QP
-from bench.registry import Ctx, Param
+from bench.registry import Ctx, LogRange, Param, Range
 from bench.settings import solver_options
 from problems.redundancy.instance import RedundancyOutput, StepQP
 
@@ -66,9 +66,21 @@ PINK_PARAMS = (
         choices=("manipulability", "posture"),
     ),
     Param(
-        "cost", "float", 1e-3, "weight of the secondary task (the frame task has cost 1)", min=0.0
+        "cost",
+        "float",
+        1e-3,
+        "weight of the secondary task (the frame task has cost 1)",
+        min=0.0,
+        space=LogRange(1e-5, 1.0),
     ),
-    Param("rate", "float", 0.1, "ManipulabilityTask manipulability_rate", min=0.0),
+    Param(
+        "rate",
+        "float",
+        0.1,
+        "ManipulabilityTask manipulability_rate",
+        min=0.0,
+        space=LogRange(1e-3, 10.0),
+    ),
     Param(
         "gain",
         "float",
@@ -76,6 +88,7 @@ PINK_PARAMS = (
         "ManipulabilityTask gain (enters pink's QP only as gain·rate)",
         min=0.0,
         max=1.0,
+        space=Range(0.05, 1.0),
     ),
     Param("warm_start", "bool", True, "pass the previous solution to the QP solver (initvals)"),
     Param(

@@ -12,7 +12,7 @@ import numpy as np
 
 from bench.backends import make_qp
 from bench.backends.qp import QP
-from bench.registry import Ctx, Param
+from bench.registry import Ctx, LogRange, Param, Range
 from problems.redundancy.instance import RedundancyInstance, RedundancyOutput, StepQP
 from problems.redundancy.laws import DamperBounds, damper_bounds
 from problems.redundancy.steps import run_steps
@@ -28,15 +28,22 @@ QP_PARAMS = (
         choices=("auto", "always", "never"),
     ),
     Param("slack_weight", "float", 1e4, "λ, weight of ½‖δ‖² in the slack variant", min=1e-6),
-    Param("eta", "float", 1.0, "velocity-damper gain η (rad/s)", min=1e-6),
-    Param("rho_i", "float", 0.9, "damper influence distance ρi (rad)", min=1e-6),
-    Param("rho_s", "float", 0.05, "damper stopping distance ρs (rad)", min=0.0),
+    Param(
+        "eta", "float", 1.0, "velocity-damper gain η (rad/s)", min=1e-6, space=LogRange(0.1, 10.0)
+    ),
+    Param(
+        "rho_i", "float", 0.9, "damper influence distance ρi (rad)", min=1e-6, space=Range(0.2, 1.5)
+    ),
+    Param(
+        "rho_s", "float", 0.05, "damper stopping distance ρs (rad)", min=0.0, space=Range(0.0, 0.15)
+    ),
     Param(
         "k_w",
         "float",
         None,
         "manipulability gain (default: the instance's k_w); the sweep parameter of the front",
         min=0.0,
+        space=LogRange(1e-1, 1e5),
     ),
 )
 

@@ -44,7 +44,7 @@ from time import perf_counter_ns
 import numpy as np
 
 from bench.backends.qp import QP
-from bench.registry import Ctx, Param
+from bench.registry import Ctx, LogRange, Param, Range
 from problems.redundancy.instance import (
     RedundancyInstance,
     RedundancyOutput,
@@ -55,7 +55,14 @@ from problems.redundancy.qp import SLACK_BOUND
 from problems.redundancy.tube_kernel import make_kernel
 
 TUBE_PARAMS = (
-    Param("k_w", "float", 1000.0, "gain of the manipulability term −k_w∇wᵀq̇", min=0.0),
+    Param(
+        "k_w",
+        "float",
+        1000.0,
+        "gain of the manipulability term −k_w∇wᵀq̇",
+        min=0.0,
+        space=LogRange(10.0, 1e6),
+    ),
     Param(
         "tube",
         "float",
@@ -63,6 +70,7 @@ TUBE_PARAMS = (
         "tracking box half-width as a fraction of the instance tolerance (0: exact tracking)",
         min=0.0,
         max=1.0,
+        space=Range(0.0, 0.95),
     ),
     Param(
         "beta",
@@ -71,6 +79,7 @@ TUBE_PARAMS = (
         "a step covers at most this fraction of the distance to a position limit",
         min=1e-3,
         max=1.0,
+        space=Range(0.1, 1.0),
     ),
     Param(
         "horizon",
@@ -80,6 +89,7 @@ TUBE_PARAMS = (
         "cost per unit k_w (0: first order only)",
         min=0.0,
         max=10.0,
+        space=Range(0.0, 2.0),
     ),
     Param("drift", "bool", True, "feed the second-order drift ½Δt·J̇q̇ forward"),
     Param(

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from bench.registry import Ctx, Param
+from bench.registry import Ctx, LogRange, Param
 from problems.redundancy.instance import RedundancyOutput
 from problems.redundancy.steps import run_steps
 
@@ -17,6 +17,7 @@ GP_PARAMS = (
         None,
         "null-space gain (default: the instance's k_w); the sweep parameter of the front",
         min=0.0,
+        space=LogRange(1e-2, 1e3),
     ),
 )
 
