@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, Param
 from problems import codegen as cg
 from problems.min_time import collocation_nlp as mc
 from problems.min_time.instance import MinTimeInstance, MinTimeOutput, on_path, toppra_problem
@@ -34,6 +34,7 @@ PARAMS = (
         "initial guess: 'none' (the 3-4-5 baseline) or 'path' (the toppra solution, "
         "computed in the timed solve, and Ipopt's warm-start options)",
         choices=("none", "path"),
+        space=Choice("none", "path"),
     ),
     Param(
         "codegen",

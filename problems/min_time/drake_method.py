@@ -38,7 +38,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, Param
 from problems.min_time.instance import MinTimeInstance, MinTimeOutput, cannot_honour, on_path
 
 PINNED = "1.51.1"
@@ -52,6 +52,7 @@ PARAMS = (
         "(both ends of every interval, toppra's and the suite's) or 'collocation' (the grid "
         "points only)",
         choices=DISCRETISATIONS,
+        space=Choice(*DISCRETISATIONS),
     ),
     Param(
         "gridpoints",

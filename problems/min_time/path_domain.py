@@ -21,7 +21,7 @@ from time import perf_counter_ns
 import numpy as np
 
 from bench.backends.nlp import nlp_backend
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, Param
 from bench.settings import solver_options
 from problems.min_time import socp
 from problems.min_time.instance import MinTimeInstance, MinTimeOutput, cannot_honour, on_path
@@ -38,6 +38,7 @@ PARAMS = (
         "Clarabel only: 'default' (the solver's own settings under the preset) or 'fast' "
         "(iterative refinement of the KKT solves off; the preset's tolerances unchanged)",
         choices=tuple(socp.CLARABEL_TUNINGS),
+        space=Choice(*socp.CLARABEL_TUNINGS),
     ),
     Param(
         "build",
@@ -47,6 +48,7 @@ PARAMS = (
         "symbolic factorisation): 'solve' (inside the timed solve) or 'setup' (in prepare, "
         "reused by every solve() call: the timed region is its iterations only)",
         choices=("solve", "setup"),
+        space=Choice("solve", "setup"),
     ),
 )
 

@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 from bench.backends import toppra_backend
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, Param
 from problems.min_time.instance import (
     MinTimeInstance,
     MinTimeOutput,
@@ -28,6 +28,7 @@ PARAMS = (
         True,
         "give toppra the problem in O(1) units (time unit 1/√B, joints by their extent) and "
         "scale the result back; false: the raw problem",
+        space=Choice(True, False),
     ),
 )
 

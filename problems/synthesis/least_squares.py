@@ -11,7 +11,7 @@ import numpy as np
 
 from bench.backends import make_qp
 from bench.backends.qp import ls_to_qp
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, Param
 from problems.synthesis.instance import SynthesisInstance, SynthesisOutput, singular_message
 from problems.synthesis.reference import orientation_sign, qp_bounds
 
@@ -23,6 +23,7 @@ QP_LS_PARAMS = (
         "task: k2, k3 > 0 in the task's angles; auto: mount each link along the "
         "unconstrained answer's sign (ψ+π / φ+π, seed after 4.65)",
         choices=("task", "auto"),
+        space=Choice("task", "auto"),
     ),
 )
 

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from bench.backends.nlp import nlp_backend
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, IntRange, LogRange, Param
 from bench.verdicts import KKT, nlp_kkt
 from problems.synthesis import fourbar as fb
 from problems.synthesis.instance import SynthesisInstance, SynthesisOutput, singular_message
@@ -30,6 +30,7 @@ NLP_PARAMS = (
         "assembly margin: (S − C²)/S ≥ margin on the ψ grid (4.74 discriminant, normalised)",
         min=0.0,
         max=0.5,
+        space=LogRange(1e-4, 0.1),
     ),
     Param(
         "mu_min_deg",
@@ -40,7 +41,13 @@ NLP_PARAMS = (
         max=89.0,
     ),
     Param(
-        "grid", "int", 181, "ψ samples of the assembly/transmission constraints", min=2, max=5000
+        "grid",
+        "int",
+        181,
+        "ψ samples of the assembly/transmission constraints",
+        min=2,
+        max=5000,
+        space=IntRange(31, 721, log=True),
     ),
     Param(
         "sqp_qpsol",
@@ -48,6 +55,7 @@ NLP_PARAMS = (
         "qpoases",
         "QP solver inside casadi:sqpmethod (qrqp is the harness default)",
         choices=("qpoases", "qrqp"),
+        space=Choice("qpoases", "qrqp"),
     ),
 )
 NLP_BACKENDS = ("casadi:ipopt", "casadi:sqpmethod")

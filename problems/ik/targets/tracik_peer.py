@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, LogRange, Param
 from problems.ik.common import wrap_into_limits
 from problems.ik.targets.instance import IkTargetsOutput
 from problems.ik.targets.urdf_export import BASE, TIP, chain_urdf
@@ -53,6 +53,7 @@ TRACIK_PARAMS = (
         "TRAC-IK solve type: Speed returns the first solution; Distance (closest to the "
         "seed) and Manip1 (most manipulable) use the whole timeout",
         choices=SOLVE_TYPES,
+        space=Choice(*SOLVE_TYPES),
     ),
     Param(
         "eps",
@@ -61,6 +62,7 @@ TRACIK_PARAMS = (
         "TRAC-IK's per-component twist tolerance (0: min(tolerance)/√3, so that its success "
         "implies the suite's)",
         min=0.0,
+        space=LogRange(1e-9, 1e-5),
     ),
 )
 #: catalog robots the suite loads from a URDF: (file under example-robot-data, base, tip)

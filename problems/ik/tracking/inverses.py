@@ -9,18 +9,39 @@ from collections.abc import Callable
 
 import numpy as np
 
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, LogRange, Param
 from problems.ik.common import chiaverini_damping, nakamura_damping
 from problems.ik.tracking.instance import IkTrackingOutput
 from problems.ik.tracking.loop import closed_loop
 from problems.kinematics import dls_step, manipulability
 
-DLS_PARAMS = (Param("k", "float", 0.05, "damping factor k", min=0.0),)
+DLS_PARAMS = (Param("k", "float", 0.05, "damping factor k", min=0.0, space=LogRange(1e-3, 1.0)),)
 ADAPTIVE_PARAMS = (
-    Param("schedule", "str", "chiaverini", "damping schedule", choices=("chiaverini", "nakamura")),
-    Param("lam_max", "float", 0.05, "largest damping factor", min=0.0),
-    Param("sigma0", "float", 0.1, "Chiaverini: σ_min threshold", min=1e-12),
-    Param("w0", "float", 0.1, "Nakamura: manipulability threshold", min=1e-12),
+    Param(
+        "schedule",
+        "str",
+        "chiaverini",
+        "damping schedule",
+        choices=("chiaverini", "nakamura"),
+        space=Choice("chiaverini", "nakamura"),
+    ),
+    Param("lam_max", "float", 0.05, "largest damping factor", min=0.0, space=LogRange(1e-3, 1.0)),
+    Param(
+        "sigma0",
+        "float",
+        0.1,
+        "Chiaverini: σ_min threshold",
+        min=1e-12,
+        space=LogRange(1e-3, 1.0),
+    ),
+    Param(
+        "w0",
+        "float",
+        0.1,
+        "Nakamura: manipulability threshold",
+        min=1e-12,
+        space=LogRange(1e-3, 1.0),
+    ),
 )
 
 

@@ -9,11 +9,11 @@ import numpy as np
 
 from bench.backends import make_qp
 from bench.backends.qp import QP
-from bench.registry import Ctx, Param
+from bench.registry import Ctx, LogRange, Param
 from problems.ik.tracking.instance import IkTrackingOutput
 from problems.ik.tracking.loop import closed_loop
 
-QP_PARAMS = (Param("k", "float", 0.05, "damping factor k", min=0.0),)
+QP_PARAMS = (Param("k", "float", 0.05, "damping factor k", min=0.0, space=LogRange(1e-3, 1.0)),)
 
 
 def prepare_qp(ctx: Ctx) -> Callable[[], IkTrackingOutput]:
