@@ -39,6 +39,7 @@ from .doc import Doc, Figure, Para, Raw, Section, Table, render_html, render_md
 from .exports import family_counts, write_summary, write_tables
 from .section import SectionContext
 from .tables import failures, generic_quality, status_counts, summary
+from .tuning import tuning_tables
 
 ExtraSection = tuple  # (title, markdown, [png paths])
 
@@ -288,6 +289,9 @@ def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
     except Exception as e:  # noqa: BLE001
         algos.add(_broken("algorithm comparison", e))
     sec.add(algos)
+    tuned = tuning_tables(run.meta, fam, df, _caption(rec, rec.primary))
+    if tuned:  # a tune's study folder or a run of its tuned.toml (report/tuning.py)
+        sec.add(Section("Tuning: every method with the same budget", level=3).add(*tuned))
     runs = Section("Runs: verdicts and times", level=3)
     runs.add(summary(df, peers=rec.peers), status_counts(df, rec.peers), failures(df, rec.peers))
     sec.add(runs)
@@ -302,6 +306,11 @@ def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
         qual.add(_broken(f"{fam} quality section", e))
     sec.add(qual)
     return sec, picks
+
+
+def _caption(rec: FamilyRecord, name: str) -> str:
+    m = rec.metric(name) if name else None
+    return (m.caption or m.name) if m is not None else name
 
 
 def _broken(what: str, e: Exception) -> Para:

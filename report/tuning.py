@@ -92,7 +92,155 @@ def method_summary(rows: pd.DataFrame, direction: str) -> pd.DataFrame:
                 "trials": int(studies["trials"].sum()),
                 "tuning_wall_s": float(studies["tuning_wall_s"].sum()),
                 "won": ", ".join(sorted(set(g["won"]))),
-                "params": g["params"].iloc[0] if g["trained_on"].max() > 1 else "per instance",
+                "params": g["params"].iloc[0]
+                if g["trained_on"].max() > 1 or len(g) == 1
+                else "per instance",
             }
         )
     return pd.DataFrame(out)
+
+
+# ---------------------------------------------------------------- the report's tuning parts
+
+
+def _num(v, digits: int = 4) -> str:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return "–"
+    return "–" if not math.isfinite(x) else f"{x:.{digits}g}"
+
+
+def _share(v) -> str:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return "–"
+    return "–" if not math.isfinite(x) else f"{100 * x:.0f} %"
+
+
+def _values(params) -> str:
+    if not isinstance(params, dict) or not params:
+        return "defaults" if not isinstance(params, str) else params
+    return ", ".join(f"{k}={_num(v) if isinstance(v, float) else v}" for k, v in params.items())
+
+
+def reached_at(log: list[dict], direction: str, tol: tuple[float, float]) -> int | None:
+    """The first trial after which the best admissible value so far lies within ``tol``
+    ((rel, abs), the primary metric's) of the study's final best: the trials the method
+    needed (None: no admissible trial)."""
+    ok = [
+        (t["number"], t["value"]) for t in log if t.get("admissible") and t.get("value") is not None
+    ]
+    if not ok:
+        return None
+    best = max(v for _, v in ok) if direction == "higher" else min(v for _, v in ok)
+    lim = tol[1] + tol[0] * abs(best)
+    return next(n for n, v in ok if abs(v - best) <= lim)
+
+
+def tuning_tables(meta: dict, fam: str, df: pd.DataFrame, caption_metric: str = "") -> list:
+    """The report's tuning tables of family ``fam``: for a run of a tuned suite, the default
+    and tuned rows per method on the test instances; for a study folder (``kind = "tune"``),
+    what the tuning cost and how soon each method got there. [] when the run is neither."""
+    from .doc import Table
+
+    tu = meta.get("tuning") or meta.get("study")
+    if not isinstance(tu, dict) or tu.get("family") != fam:
+        return []
+    primary = tu.get("primary", "")
+    what = caption_metric or primary
+    head = (
+        f"{tu.get('label', '')}; every method, peers included, the same budget of "
+        f"{tu.get('trials')} trials (trial 0 its defaults; sampler {tu.get('sampler')}, seed "
+        f"{tu.get('seed')}); objective: {tu.get('objective', '')}"
+    )
+    if "tuning" in meta:
+        rows = tuned_rows(tu, df)
+        if rows.empty:
+            return []
+        summ = method_summary(rows, tu.get("direction", "higher"))
+        body = [
+            [
+                f"`{r['method']}`",
+                f"`{r['backend']}`",
+                str(r["instances"]),
+                _num(r["default_median"]),
+                _num(r["tuned_median"]),
+                f"{r['better']} / {r['worse']}",
+                f"{_share(r['default_meets_task'])} → {_share(r['tuned_meets_task'])}",
+                f"{_num(r['default_time_s'], 3)} → {_num(r['tuned_time_s'], 3)}",
+                f"{r['trials']} ({_num(r['tuning_wall_s'], 3)} s)",
+                r["won"],
+                _values(r["params"]),
+            ]
+            for _, r in summ.iterrows()
+        ]
+        return [
+            Table(
+                [
+                    "method",
+                    "backend",
+                    "test instances",
+                    f"default {what} (median)",
+                    f"tuned {what} (median)",
+                    "tuned better / worse (instances)",
+                    "meets task (default → tuned)",
+                    "solve time s (median, default → tuned)",
+                    "trials (tuning's case time)",
+                    "won",
+                    "tuned values",
+                ],
+                body,
+                f"Default and tuned parameters on the test instances — {head}. Verdict "
+                '`meets_task` per row; medians over the test instances; "won": default = the '
+                "defaults stayed best on the training set, none = no admissible trial (the "
+                "defaults kept), nothing to tune = no declared space.",
+            )  # fmt: skip
+        ]
+    tol = (0.0, 0.0)
+    rec = next((m for m in meta.get("families", {}).get(fam, {}).get("metrics", [])
+                if m.get("name") == primary), {})  # fmt: skip
+    if rec.get("tolerance"):
+        tol = tuple(rec["tolerance"])
+    body = []
+    for st in tu.get("studies", []):
+        log = st.get("trial_log", [])
+        n_inst = len(st["instances"])
+        where = st["instances"][0] if n_inst == 1 else f"{n_inst} instances"
+        n = reached_at(log, tu.get("direction", "higher"), tol)
+        body.append(
+            [
+                f"`{st['method']}`",
+                where,
+                str(st.get("trials", 0)),
+                str(st.get("admissible", 0)),
+                _num(st.get("default_value")),
+                _num(st.get("value")),
+                "–" if n is None else str(n),
+                _num(st.get("case_wall_time_s"), 3),
+                st.get("won", ""),
+                _values(st.get("params")),
+            ]
+        )
+    return [
+        Table(
+            [
+                "method",
+                "tuned on",
+                "trials",
+                "admissible",
+                f"default {what}",
+                f"best {what}",
+                "trials to its best (within tolerance)",
+                "case time s",
+                "won",
+                "values",
+            ],
+            body,
+            f'The tuning as a benchmark — {head}. "Trials to its best": the first trial '
+            f"after which the best admissible value so far lies within the tolerance of "
+            f"{primary} (rel {tol[0]:g}, abs {tol[1]:g}) of the study's best; case time: the "
+            "wall time of the study's cases, summed. Verdict `meets_task` (admissible).",
+        )  # fmt: skip
+    ]

@@ -325,3 +325,25 @@ def test_a_family_without_a_primary_metric_cannot_be_tuned(tmp_path, capsys, mon
     monkeypatch.setenv("TRAJBENCH_TEST_BACKENDS", "1")  # the harness's test family joins
     assert main(["tune", "--family", "testqp", "--out", str(tmp_path)]) == 2
     assert "testqp declares no primary metric" in capsys.readouterr().err
+
+
+def test_the_report_shows_default_and_tuned_rows_and_the_tunings_cost(per_instance):
+    from report.build import build_report
+    from report.tuning import tuning_tables
+
+    ev, study = per_instance / "serial-eval", per_instance / "serial"
+    meta = json.loads((ev / "run.json").read_text())
+    df = pd.read_csv(ev / "redundancy.csv", dtype={"meets_task": str})
+    (table,) = tuning_tables(meta, FAMILY, df)
+    row = next(r for r in table.rows if r[0] == "`gradient_projection`")
+    csv = df.set_index("method")["w_gain_vs_pinv_pct"]
+    gp = next(s for s in meta["tuning"]["studies"] if s["method"] == "gradient_projection")
+    assert row[3] == f"{csv['gradient_projection']:.4g}" and row[4] == f"{csv[gp['tuned']]:.4g}"
+    assert row[8].startswith(f"{gp['trials']} (") and "4 trials" in table.caption
+    smeta = json.loads((study / "run.json").read_text())
+    (cost,) = tuning_tables(smeta, FAMILY, pd.DataFrame())
+    row = next(r for r in cost.rows if r[0] == "`gradient_projection`")
+    assert row[2] == "4" and row[6] in {str(t) for t in range(4)}
+    md = build_report(ev).read_text()
+    assert "### Tuning: every method with the same budget" in md
+    assert f"`{gp['tuned']}`" in md  # the tuned row is in the report's other tables too
