@@ -89,10 +89,13 @@ def table(summary: pd.DataFrame, value: str) -> str:
 def redundancy(a) -> Path:
     n_train, n_test = (4, 6) if a.quick else (a.train, a.test)
     trials = 8 if a.quick else a.trials
-    train, test = a.out / "red_train.toml", a.out / "red_test.toml"
-    for path, n, seed in ((train, n_train, TRAIN_SEED), (test, n_test, TEST_SEED)):
-        sh("generate", "--family", "redundancy", "--robot", a.robots, "--count", str(n),
-           "--seed", str(seed), out=path)  # fmt: skip
+    train, test = a.train_suite, a.test_suite
+    if train is None or test is None:  # generated: counts per robot
+        train, test = a.out / "red_train.toml", a.out / "red_test.toml"
+        k = len(a.robots.split(","))
+        for path, n, seed in ((train, n_train, TRAIN_SEED), (test, n_test, TEST_SEED)):
+            sh("generate", "--family", "redundancy", "--robot", a.robots, "--count",
+               str(-(-n // k)), "--seed", str(seed), out=path)  # fmt: skip
     study, ev = tune(a.out, "red", "--family", "redundancy", "--tune-on", str(train),
                      "--evaluate-on", str(test), "--method", a.methods, "--trials", str(trials),
                      "--seed", str(a.seed), "--workers", str(a.workers))  # fmt: skip
@@ -103,13 +106,22 @@ def redundancy(a) -> Path:
     print(table(summ, "w gain %"))
     ours = summ[summ["method"].isin(OUR_PER_STEP)]
     if not ours.empty and "pink" in set(summ["method"]):
-        best = ours.sort_values("tuned_median", ascending=False).iloc[0]["method"]
-        a_ = rows[rows["method"] == best].set_index("instance")["tuned_value"]
-        p_ = rows[rows["method"] == "pink"].set_index("instance")["tuned_value"]
-        ge = int((a_ >= p_).sum())
-        worst = float((a_ - p_).min())
-        print(f"\nour best per-step method tuned: {best}; ≥ pink tuned on {ge}/{len(a_)} test "
-              f"instances (worst difference {worst:+.3g} points)")  # fmt: skip
+        # our best per-step method: the highest tuned median among those meeting the task on
+        # the most test instances
+        best = ours.sort_values(["tuned_meets_task", "tuned_median"], ascending=False)
+        best = best.iloc[0]["method"]
+        a_ = rows[rows["method"] == best].set_index("instance")
+        p_ = rows[rows["method"] == "pink"].set_index("instance")
+        ok = a_["tuned_meets_task"] & p_["tuned_meets_task"]
+        ge = int(((a_["tuned_value"] >= p_["tuned_value"]) & a_["tuned_meets_task"]).sum())
+        diff = a_["tuned_value"] - p_["tuned_value"]
+        print(f"\nour best per-step method tuned: {best}; ≥ pink tuned (and meeting the task) on "
+              f"{ge}/{len(a_)} test instances; both meet it on {int(ok.sum())}; worst "
+              f"difference {diff.min():+.3g} points, median {diff.median():+.3g}")  # fmt: skip
+        both = pd.DataFrame({best: a_["tuned_value"], "pink": p_["tuned_value"],
+                             "difference": diff, f"{best} meets task": a_["tuned_meets_task"],
+                             "pink meets task": p_["tuned_meets_task"]})  # fmt: skip
+        print("\n" + both.to_markdown(floatfmt=".4g"))
     worse = summ[~(summ["tuned_median"] > summ["default_median"])]
     for _, r in worse.iterrows():
         print(f"tuning did not raise the test median of {r['method']}: default "
@@ -254,6 +266,8 @@ def main() -> None:
     p.add_argument("--train", type=int, default=12, help="redundancy training instances")
     p.add_argument("--test", type=int, default=36, help="redundancy test instances")
     p.add_argument("--robots", default=RED_ROBOTS)
+    p.add_argument("--train-suite", type=Path, help="redundancy training suite (no generate)")
+    p.add_argument("--test-suite", type=Path, help="redundancy test suite (no generate)")
     p.add_argument("--methods", default="pinv,gradient_projection,qp,qp_tube,pink")
     p.add_argument("--instance", default="panda_line_coarse", help="timing / dask instance")
     p.add_argument("--workers", type=int, default=2)

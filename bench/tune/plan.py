@@ -1,7 +1,8 @@
 """What a tune tunes: the methods (one study each per set of training instances), their
 search spaces, the training and test instances.
 
-- **Methods.** The cases the suite and the filters select for the family (as ``trajbench run``
+- **Methods.** The cases the suite (``--suite``; default ``quick``, or ``all`` — every method —
+  with ``--tune-on`` or a filter) and the filters select for the family (as ``trajbench run``
   would expand them): one study per method, on the method's default backend when the
   selection runs it there (else the first selected backend, or the one ``--backend`` names),
   from the selection's plain spec of the method when it has one (else its first spec, whose
@@ -179,8 +180,6 @@ def make_plan(
         timeout=flt.timeout,
     )
     src_name = suite or ("all" if tune_on or flt.selects else "quick")
-    if tune_on and suite is None and tune_on.endswith(".toml"):
-        src_name = tune_on  # a generated suite: its cases name the methods
     src = load_suite(src_name, flt)
     jobs = expand(src, flt)
     by_method: dict[str, list[tuple[str, str, str]]] = {}
@@ -191,6 +190,12 @@ def make_plan(
         if key not in by_method.setdefault(name, []):
             by_method[name].append(key)
         insts.setdefault(j.instance, {k: _thaw(v) for k, v in j.params})
+    for m in flt.method or []:
+        if parse_method_spec(m)[0] not in by_method:
+            raise InputError(
+                f"--method {m}: suite {src.name} runs no such case of family {fam.name}"
+                f" (it runs {', '.join(by_method)})"
+            )
     if tune_on:
         train = instance_set(tune_on, fam, src, "--tune-on")
         test = instance_set(evaluate_on, fam, src, "--evaluate-on") if evaluate_on else train
