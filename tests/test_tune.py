@@ -307,6 +307,7 @@ def test_the_same_study_on_dask_asks_and_gets_the_same_trials(per_instance):
         (("--tune-on", "planar3r_lin"), "did you mean 'planar3r_line'"),
         (("--sampler", "grid", "--method", "qp_tube"), "a grid of 29 points cannot cover"),
         (("--scheduler", "127.0.0.1:1"), "--scheduler needs --executor dask"),
+        (("--suite", "quick", "--method", "pinv,ruckig"), "runs no such case"),
     ],
 )
 def test_bad_input_is_one_line(tmp_path, capsys, args, says):
