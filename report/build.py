@@ -39,7 +39,7 @@ from .doc import Doc, Figure, Para, Raw, Section, Table, render_html, render_md
 from .exports import family_counts, write_summary, write_tables
 from .section import SectionContext
 from .tables import failures, generic_quality, status_counts, summary
-from .tuning import tuning_tables
+from .tuning import tuning_blocks
 
 ExtraSection = tuple  # (title, markdown, [png paths])
 
@@ -289,7 +289,7 @@ def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
     except Exception as e:  # noqa: BLE001
         algos.add(_broken("algorithm comparison", e))
     sec.add(algos)
-    tuned = tuning_tables(run.meta, fam, df, _caption(rec, rec.primary))
+    tuned = tuning_blocks(ctx, run.meta, fam, df)
     if tuned:  # a tune's study folder or a run of its tuned.toml (report/tuning.py)
         sec.add(Section("Tuning: every method with the same budget", level=3).add(*tuned))
     runs = Section("Runs: verdicts and times", level=3)
@@ -306,11 +306,6 @@ def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
         qual.add(_broken(f"{fam} quality section", e))
     sec.add(qual)
     return sec, picks
-
-
-def _caption(rec: FamilyRecord, name: str) -> str:
-    m = rec.metric(name) if name else None
-    return (m.caption or m.name) if m is not None else name
 
 
 def _broken(what: str, e: Exception) -> Para:

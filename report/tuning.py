@@ -244,3 +244,56 @@ def tuning_tables(meta: dict, fam: str, df: pd.DataFrame, caption_metric: str = 
             "wall time of the study's cases, summed. Verdict `meets_task` (admissible).",
         )  # fmt: skip
     ]
+
+
+def best_so_far(log: list[dict], direction: str) -> list[float]:
+    """After each trial, the best admissible value so far (NaN before the first)."""
+    out, best = [], math.nan
+    for t in log:
+        v = t.get("value")
+        if t.get("admissible") and v is not None:
+            better = (v > best) if direction == "higher" else (v < best)
+            best = v if math.isnan(best) or better else best
+        out.append(best)
+    return out
+
+
+def tuning_blocks(ctx, meta: dict, fam: str, df: pd.DataFrame) -> list:
+    """The tables of :func:`tuning_tables` and, for a study folder, one figure per training
+    set (at most four): each method's best admissible value so far against the trial number,
+    so that a method that needs many trials to get where another starts says so. ``ctx``:
+    the family's report.section.SectionContext (the drawing kit)."""
+    m = ctx.record.metric(ctx.record.primary) if ctx.record.primary else None
+    caption = (m.caption or m.name) if m is not None else ""
+    out = tuning_tables(meta, fam, df, caption)
+    tu = meta.get("study")
+    if not out or "tuning" in meta or not isinstance(tu, dict):
+        return out
+    direction = tu.get("direction", "higher")
+    sets: dict[tuple, list[dict]] = {}
+    for st in tu.get("studies", []):
+        if st.get("trial_log"):
+            sets.setdefault(tuple(st["instances"]), []).append(st)
+    for train, studies in list(sets.items())[:4]:
+        fig, (ax,) = ctx.subplots(1, ncols=1, w=7.0, h=3.8)
+        for i, st in enumerate(studies[:8]):
+            y = best_so_far(st["trial_log"], direction)
+            ax.step(range(len(y)), y, where="post", label=st["method"], **ctx.style(i))
+        ax.set_xlabel("trial (0 = the defaults)")
+        ax.set_ylabel(f"best admissible {caption or tu.get('primary')}")
+        where = train[0] if len(train) == 1 else f"{len(train)} training instances"
+        ax.set_title(where, fontsize=10, loc="left")
+        ax.grid(alpha=0.3)
+        ctx.legend(ax)
+        out.append(
+            ctx.figure(
+                fig,
+                f"tuning_{where}",
+                f"Tuning on {where}: each method's best admissible value so far "
+                f"({tu.get('primary')}, the median over the training instances) against the "
+                f"trial number, {tu.get('trials')} trials each; a line starts at the first "
+                "admissible trial.",
+                verdict="Verdict: `meets_task` on every training instance (admissible).",
+            )
+        )
+    return out

@@ -348,3 +348,6 @@ def test_the_report_shows_default_and_tuned_rows_and_the_tunings_cost(per_instan
     md = build_report(ev).read_text()
     assert "### Tuning: every method with the same budget" in md
     assert f"`{gp['tuned']}`" in md  # the tuned row is in the report's other tables too
+    figs = json.loads((build_report(study).parent / "figures.json").read_text())
+    (fig,) = [v for k, v in figs.items() if "tuning" in k]
+    assert fig["max_curves"] == 1 == fig["max_legend"]  # gp's best so far; pinv has no trial
