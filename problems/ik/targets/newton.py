@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, LogRange, Param
 from problems.ik import codegen
 from problems.ik.common import LM_DEFAULT_K, LM_SCHEDULES, lm_coefficients, lm_schedule
 from problems.ik.targets.attempts import (
@@ -24,7 +24,7 @@ from problems.ik.targets.attempts import (
 from problems.ik.targets.instance import IkTargetsOutput
 from problems.kinematics import dls_step
 
-DLS_PARAMS = (Param("lam", "float", 0.05, "damping λ", min=0.0),)
+DLS_PARAMS = (Param("lam", "float", 0.05, "damping λ", min=0.0, space=LogRange(1e-3, 1.0)),)
 #: the damping gain of an LM schedule (0 = that schedule's default)
 LM_K = Param(
     "k",
@@ -33,8 +33,17 @@ LM_K = Param(
     "damping gain of the schedule (0 = the schedule's default: "
     "wampler 1e-3, chan 0.1, sugihara 1e-3)",
     min=0.0,
+    space=LogRange(1e-4, 1.0),
 )
-LM_PARAMS = (Param("schedule", "str", "chan", "damping schedule", choices=LM_SCHEDULES), LM_K)
+LM_SCHEDULE = Param(
+    "schedule",
+    "str",
+    "chan",
+    "damping schedule",
+    choices=LM_SCHEDULES,
+    space=Choice(*LM_SCHEDULES),
+)
+LM_PARAMS = (LM_SCHEDULE, LM_K)
 
 
 def damped_step(lam_of_E: Callable[[float], float]) -> Step:

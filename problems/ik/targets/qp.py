@@ -9,11 +9,11 @@ import numpy as np
 
 from bench.backends import make_qp
 from bench.backends.qp import QP
-from bench.registry import Ctx, Param
+from bench.registry import Ctx, LogRange, Param
 from problems.ik.targets.attempts import iterative_attempt, run_targets
 from problems.ik.targets.instance import IkTargetsOutput
 
-QP_PARAMS = (Param("k", "float", 0.1, "Chan damping gain", min=0.0),)
+QP_PARAMS = (Param("k", "float", 0.1, "Chan damping gain", min=0.0, space=LogRange(1e-3, 1.0)),)
 
 
 def prepare_qp(ctx: Ctx) -> Callable[[], IkTargetsOutput]:

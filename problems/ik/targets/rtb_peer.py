@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, Param
 from problems.ik.common import LM_SCHEDULES, rtb_ets
 from problems.ik.targets.attempts import run_targets
 from problems.ik.targets.instance import IkTargetsOutput
@@ -38,7 +38,14 @@ from problems.ik.targets.newton import LM_K, lm_gain
 
 BACKEND = "rtb:ik_LM"
 RTB_PARAMS = (
-    Param("schedule", "str", "chan", "rtb damping method", choices=LM_SCHEDULES),
+    Param(
+        "schedule",
+        "str",
+        "chan",
+        "rtb damping method",
+        choices=LM_SCHEDULES,
+        space=Choice(*LM_SCHEDULES),
+    ),
     LM_K,
     Param(
         "restarts",
@@ -47,6 +54,7 @@ RTB_PARAMS = (
         "restart loop: rtb's own inside one C++ call (slimit), or one call per attempt from "
         "the suite's restart configurations",
         choices=("cpp", "python"),
+        space=Choice("cpp", "python"),
     ),
 )
 
