@@ -146,7 +146,8 @@ def ik(a) -> Path:
                   'backends = ["casadi:codegen", "rtb:ik_LM", "trac_ik:pytracik"]']  # fmt: skip
         files[name] = a.out / f"ik_{name}.toml"
         files[name].write_text("\n".join(lines) + "\n")
-    study, ev = tune(a.out, "ik", "--family", "ik_targets", "--tune-on", str(files["train"]),
+    study, ev = tune(a.out, "ik", "--family", "ik_targets", "--suite", str(files["train"]),
+                     "--tune-on", str(files["train"]),
                      "--evaluate-on", str(files["test"]), "--trials", str(trials), "--seed",
                      str(a.seed), "--workers", str(a.workers))  # fmt: skip
     meta, df = evaluation(ev)
