@@ -39,7 +39,7 @@ from .doc import Doc, Figure, Para, Raw, Section, Table, render_html, render_md
 from .exports import family_counts, write_summary, write_tables
 from .section import SectionContext
 from .tables import failures, generic_quality, status_counts, summary
-from .tuning import tuning_blocks
+from .tuning import annotate_algorithms, annotate_picks, tuning_blocks
 
 ExtraSection = tuple  # (title, markdown, [png paths])
 
@@ -284,8 +284,9 @@ def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
     sec.add(solvers)
     algos = Section("Algorithms: methods on their best backend", level=3)
     try:
-        algos.add(*algorithm_blocks(df, rec, run.extra, outdir, ctx.prefix))
-        picks = (picks[0], algorithm_picks(fam, df, rec))
+        blocks = algorithm_blocks(df, rec, run.extra, outdir, ctx.prefix)
+        algos.add(*annotate_algorithms(blocks, run.meta, fam, df))  # tuned rows named
+        picks = (picks[0], annotate_picks(algorithm_picks(fam, df, rec), run.meta, fam, df))
     except Exception as e:  # noqa: BLE001
         algos.add(_broken("algorithm comparison", e))
     sec.add(algos)

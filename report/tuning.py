@@ -297,3 +297,96 @@ def tuning_blocks(ctx, meta: dict, fam: str, df: pd.DataFrame) -> list:
             )
         )
     return out
+
+
+# ---------------------------------------------------------------- default and tuned rows named
+
+
+def _roles(tuning: dict, rows: pd.DataFrame) -> dict[tuple[str, str, str], dict]:
+    """(instance, method label, backend) -> what that row is in a run of a tuned suite:
+    ``role`` default / tuned / default = tuned, the budget, and the primary's difference
+    tuned − default on that instance."""
+    out: dict[tuple[str, str, str], dict] = {}
+    for r in rows.itertuples():
+        n = f"{r.trials} trials" + (f" on {r.trained_on} instances" if r.trained_on > 1 else "")
+        diff = r.tuned_value - r.default_value
+        same = r.tuned == r.default
+        base = {"budget": n, "diff": diff, "default_value": r.default_value,
+                "tuned_value": r.tuned_value, "won": r.won}  # fmt: skip
+        if same:
+            out[(r.instance, r.default, r.backend)] = base | {"role": "default = tuned"}
+        else:
+            out[(r.instance, r.default, r.backend)] = base | {"role": "default"}
+            out[(r.instance, r.tuned, r.backend)] = base | {"role": "tuned"}
+    return out
+
+
+def _bare(cell: str) -> str:
+    """A method cell without its markup (bold, the peer mark, notes in parentheses)."""
+    s = cell.replace("**", "").replace(" *(peer)*", "")
+    return s.split(" (", 1)[0].split(" — ", 1)[0].strip()
+
+
+def _note(info: dict, fmt) -> str:
+    if info["role"] == "tuned":
+        return f"tuned ({info['budget']}; {fmt(info['diff'])} vs its default)"
+    if info["role"] == "default":
+        return f"default (its tuned row: {fmt(info['diff'])})"
+    why = {"default": "the defaults stayed best", "none": "no admissible trial",
+           "nothing to tune": "nothing to tune"}.get(info["won"], info["won"])  # fmt: skip
+    return f"default = tuned ({why})"
+
+
+def _signed(v: float) -> str:
+    return "–" if not math.isfinite(v) else f"{v:+.3g}"
+
+
+def annotate_algorithms(blocks: list, meta: dict, fam: str, df: pd.DataFrame) -> list:
+    """In a run of a tuned suite, each row of the Algorithms table names what it is: the
+    method's default row, its tuned row (the budget, the difference on that instance), or
+    both at once. Other runs: ``blocks`` unchanged."""
+    from .doc import Table
+
+    tu = meta.get("tuning")
+    if not isinstance(tu, dict) or tu.get("family") != fam:
+        return blocks
+    roles = _roles(tu, tuned_rows(tu, df))
+    for b in blocks:
+        back = [h for h in getattr(b, "headers", []) if "backend" in h]
+        if not isinstance(b, Table) or not ({"instance", "method"} <= set(b.headers) and back):
+            continue
+        i, m, k = b.headers.index("instance"), b.headers.index("method"), b.headers.index(back[0])
+        for row in b.rows:
+            backend = row[k].split(" · ")[0].strip("`")
+            info = roles.get((row[i].strip("`"), _bare(row[m]), backend))
+            if info is not None:
+                row[m] = f"{row[m]} — {_note(info, _signed)}"
+        b.caption += (
+            f" Tuned rows (a run of a tuned suite: {tu.get('label', '')}): each method's "
+            "default row and its tuned row, named so, with the budget and the difference of "
+            "the primary metric on the instance (tuned − default)."
+        )
+    return blocks
+
+
+def annotate_picks(picks: list, meta: dict, fam: str, df: pd.DataFrame) -> list:
+    """The overview's best algorithm per instance, in a run of a tuned suite: whether the
+    best (and the runner-up) is a method's default or tuned row, and by how much the tuned
+    row differs from the default there."""
+    import dataclasses
+
+    tu = meta.get("tuning")
+    if not isinstance(tu, dict) or tu.get("family") != fam:
+        return picks
+    roles = _roles(tu, tuned_rows(tu, df))
+    out = []
+    for p in picks:
+        changes = {}
+        for field in ("best", "runner_up"):
+            text = getattr(p, field, "")
+            label, _, backend = str(text).partition(" · ")
+            info = roles.get((p.what, _bare(label), backend.split(" ")[0]))
+            if info is not None:
+                changes[field] = f"{text} — {_note(info, _signed)}"
+        out.append(dataclasses.replace(p, **changes) if changes else p)
+    return out

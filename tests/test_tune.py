@@ -348,6 +348,19 @@ def test_the_report_shows_default_and_tuned_rows_and_the_tunings_cost(per_instan
     md = build_report(ev).read_text()
     assert "### Tuning: every method with the same budget" in md
     assert f"`{gp['tuned']}`" in md  # the tuned row is in the report's other tables too
+    algos = md.split("### Algorithms", 1)[1].split("\n\n*Table", 1)[0]
+    tuned = next(ln for ln in algos.splitlines() if f"{gp['tuned']}" in ln)
+    default = next(ln for ln in algos.splitlines() if "| gradient_projection" in ln
+                   or "**gradient_projection**" in ln)  # fmt: skip
+    pinv = next(ln for ln in algos.splitlines() if "| pinv" in ln or "**pinv**" in ln)
+    diff = csv[gp["tuned"]] - csv["gradient_projection"]
+    if gp["won"] == "tuned":
+        assert f"— tuned (4 trials; {diff:+.3g} vs its default)" in tuned
+        assert f"— default (its tuned row: {diff:+.3g})" in default
+    assert "— default = tuned (nothing to tune)" in pinv
+    overview = md.split("### Algorithms", 1)[0]
+    best = next(ln for ln in overview.splitlines() if ln.startswith(f"| redundancy | {INSTANCE}"))
+    assert " — tuned (" in best or " — default" in best  # which of the two won, and by how much
     figs = json.loads((build_report(study).parent / "figures.json").read_text())
     (fig,) = [v for k, v in figs.items() if "tuning" in k]
     assert fig["max_curves"] == 1 == fig["max_legend"]  # gp's best so far; pinv has no trial
