@@ -270,6 +270,18 @@ def tuning_blocks(ctx, meta: dict, fam: str, df: pd.DataFrame) -> list:
     if not out or "tuning" in meta or not isinstance(tu, dict):
         return out
     direction = tu.get("direction", "higher")
+    out.insert(
+        0,
+        ctx.para(
+            f"**A tune's study folder.** Every row of this family's tables and every point of "
+            f"its figures is a trial of an equal-budget tune ({tu.get('label', '')}): each "
+            f"method, peers included, ran the same {tu.get('trials')} trials per study (its "
+            "defaults first). So a method's best admissible row here — in the Algorithms "
+            f"ranking, in the family's own best-run tables and on its quality–cost fronts — is "
+            f"its best admissible point after {tu.get('trials')} trials, against the same for "
+            "every other method; a method with no declared space has its one default row."
+        ),
+    )
     sets: dict[tuple, list[dict]] = {}
     for st in tu.get("studies", []):
         if st.get("trial_log"):
