@@ -162,7 +162,7 @@ def ik(a) -> Path:
 
 def timing(a) -> Path:
     study, _ = tune(a.out, "timing", "--family", "redundancy", "--suite", "quick", "--instance",
-                    a.instance, "--trials", "30", "--seed", str(a.seed), "--workers", "2",
+                    a.instance, "--method", a.methods, "--trials", "30", "--seed", str(a.seed), "--workers", "2",
                     "--no-evaluate")  # fmt: skip
     meta = json.loads((study / "run.json").read_text())
     st = meta["study"]
@@ -204,6 +204,8 @@ def dask(a) -> None:
             "quick",
             "--instance",
             a.instance,
+            "--method",
+            a.methods,
             "--trials",
             str(8 if a.quick else 30),
             "--seed",
