@@ -155,10 +155,68 @@ def package_version(dist: str) -> str:
         return ""
 
 
+#: DAQP's exit flags (daqp's ``exitflag``; its documentation, "Exit flags"), for the
+#: backends that reach DAQP directly or through casadi
+DAQP_EXIT = {
+    1: "optimal",
+    2: "soft optimal",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "nonconvex",
+    -6: "overdetermined initial active set",
+}
+
+
+def no_status_text(interface: str, extra: str = "") -> str:
+    """The status a backend records when the interface it calls keeps no status text of its
+    solver: said in so many words, never a bare "None" (issue 28 §8)."""
+    return f"{interface} reports no status text" + (f": {extra}" if extra else "")
+
+
 def exc_text(exc: BaseException) -> str:
     """One line: the exception type and the last line of its message (≤ 300 characters)."""
     text = str(exc).strip().splitlines()
     return f"exception {type(exc).__name__}: {text[-1] if text else ''}"[:300]
+
+
+@contextlib.contextmanager
+def captured_output():
+    """Send the process's stdout/stderr (file descriptors 1, 2) to a temporary file for a while
+    and yield a list that holds, once the block ends, what was written there (one string):
+    for a solver that says a thing only by printing it (SuperSCS's status through casadi)."""
+    import ctypes
+    import io
+    import sys
+    import tempfile
+
+    libc = ctypes.CDLL(None)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001, S110 - a closed stream has nothing to flush
+            pass
+    libc.fflush(None)
+    saved = [os.dup(1), os.dup(2)]
+    streams = (sys.stdout, sys.stderr)
+    py = io.StringIO()  # casadi prints through Python's sys.stdout where it is redirected
+    out: list[str] = []
+    with tempfile.TemporaryFile() as tmp:
+        try:
+            os.dup2(tmp.fileno(), 1)
+            os.dup2(tmp.fileno(), 2)
+            sys.stdout = sys.stderr = py
+            yield out
+        finally:
+            sys.stdout, sys.stderr = streams
+            libc.fflush(None)
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            tmp.seek(0)
+            out.append(tmp.read().decode("utf-8", "replace") + py.getvalue())
 
 
 @contextlib.contextmanager
