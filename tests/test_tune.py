@@ -358,6 +358,9 @@ def test_the_report_shows_default_and_tuned_rows_and_the_tunings_cost(per_instan
         assert f"— tuned (4 trials; {diff:+.3g} vs its default)" in tuned
         assert f"— default (its tuned row: {diff:+.3g})" in default
     assert "— default = tuned (nothing to tune)" in pinv
+    from report.consistency import check_markdown
+
+    assert check_markdown(md) == []  # the tuning's tables read back without contradiction
     overview = md.split("### Algorithms", 1)[0]
     best = next(ln for ln in overview.splitlines() if ln.startswith(f"| redundancy | {INSTANCE}"))
     assert " — tuned (" in best or " — default" in best  # which of the two won, and by how much
