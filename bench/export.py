@@ -225,7 +225,7 @@ def export_qp_testset(
     (data / f"{NAME}.json").write_text(
         json.dumps(
             {
-                "made": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                "made": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
                 "command": info.get("command", ""),
                 "commit": info.get("commit", ""),
                 "versions": info.get("versions", {}),

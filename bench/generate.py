@@ -154,26 +154,31 @@ def _default_backend_groups(fam: Family) -> dict[str, list[str]]:
 
 
 def toml_value(v: Any) -> str:
-    """A parameter value as TOML text that reads back to the same value (floats by repr)."""
+    """A parameter value as TOML text that reads back to the same value (floats by repr,
+    inline tables for dicts; None has no TOML form and is left out of lists and tables).
+    The one TOML writer of the suite: generated suites, ``tuned.toml``, the CLI's sweeps."""
     if isinstance(v, bool):
         return "true" if v else "false"
-    if isinstance(v, float):
-        if math.isinf(v):
-            return "-inf" if v < 0 else "inf"
-        return "nan" if math.isnan(v) else repr(v)
     if isinstance(v, int):
         return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        return repr(v) if math.isfinite(v) else ("inf" if v > 0 else "-inf")
     if isinstance(v, str):
         return json.dumps(v, ensure_ascii=False)
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v if x is not None) + "]"
     if isinstance(v, dict):
-        return (
-            "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items() if x is not None) + " }"
-        )
-    if isinstance(v, np.generic):
-        return toml_value(v.item())
+        inner = ", ".join(f"{toml_key(k)} = {toml_value(x)}" for k, x in v.items() if x is not None)
+        return "{ " + inner + " }" if inner else "{}"
     raise TypeError(f"no TOML form for {v!r}")
+
+
+def toml_key(k: str) -> str:
+    """A TOML key: bare where TOML allows it, else quoted."""
+    bare = k.replace("_", "").replace("-", "").isalnum() and k.isascii()
+    return k if bare else json.dumps(k)
 
 
 def instance_name(family: str, robot: str, seed: int, index: int) -> str:

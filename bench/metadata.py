@@ -172,7 +172,7 @@ def run_metadata(
     dirty = bool(_git("status", "--porcelain", "--untracked-files=no"))
     return {
         "run_id": run_id,
-        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "commit": commit,
         "dirty": dirty,
         "machine": machine(),

@@ -148,7 +148,7 @@ def _on_signals():
 
 
 def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
 def plan(opts: RunOptions) -> str:
@@ -247,6 +247,8 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
                 "times as long (a test of the regression gate, not a measurement)"
             )
         meta["families"] = family_records(jobs)
+        if suite.tuning:  # a tuned.toml: the study behind its tuned rows (bench/tune/)
+            meta["tuning"] = suite.tuning
     write_json(run_dir / "run.json", meta)
     from .estimate import estimate
 
@@ -287,9 +289,7 @@ def start_run(opts: RunOptions, argv: list[str]) -> Path:
         meta.update(workers=info.workers, scheduler=info.scheduler)
     meta["worker_processes"] = info.processes or {}
     if opts.rerun:
-        from .rerun_log import write_family_recording
-
-        from .rerun_log import LAST_CUT
+        from .rerun_log import LAST_CUT, write_family_recording
 
         rrds, cut = [], {}
         for fam in sorted({j.family for j in jobs}):

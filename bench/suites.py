@@ -69,6 +69,7 @@ class Suite:
     # cases drawn only when the suite is expanded (the nightly's generated share): a function
     # returning the suite whose selections and instances join this one's (:meth:`complete`)
     more: Callable[[], Suite] | None = None
+    tuning: dict = field(default_factory=dict)  # [tuning] of a tuned.toml (bench/tune/)
 
     def complete(self) -> Suite:
         """This suite with its deferred cases (``more``) joined, drawn once; itself."""
@@ -277,7 +278,7 @@ def _robots(data: dict, where: str) -> dict[str, dict]:
 
 
 def parse_toml_suite(data: dict, where: str) -> Suite:
-    allowed = ("name", "repeat", "settings", "timeout", "robot", "instance", "case")
+    allowed = ("name", "repeat", "settings", "timeout", "robot", "instance", "case", "tuning")
     for k in data:
         if k not in allowed:
             raise InputError(f"{where}: " + unknown_message("top-level key", k, allowed))
@@ -342,8 +343,17 @@ def parse_toml_suite(data: dict, where: str) -> Suite:
         raise InputError(
             f"{where}: 'timeout' must be a positive number of seconds, got {timeout!r}"
         )
+    tuning = data.get("tuning", {})  # written by trajbench tune, recorded in run.json
+    if not isinstance(tuning, dict):
+        raise InputError(f"{where}: 'tuning' must be a table ([tuning]), got {tuning!r}")
     return Suite(
-        name, sels, repeat=repeat, user_instances=user, timeout=float(timeout), robots=robots
+        name,
+        sels,
+        repeat=repeat,
+        user_instances=user,
+        timeout=float(timeout),
+        robots=robots,
+        tuning=tuning,
     )
 
 

@@ -41,6 +41,7 @@ from .doc import Doc, Figure, Para, Raw, Section, Table, render_html, render_md
 from .exports import family_counts, write_summary, write_tables
 from .section import SectionContext
 from .tables import failures, generic_quality, status_counts, summary
+from .tuning import annotate_algorithms, annotate_picks, tuning_blocks
 
 ExtraSection = tuple  # (title, markdown, [png paths])
 #: the report's words and abbreviations, spelled out once at the top of the overview
@@ -314,11 +315,15 @@ def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
     sec.add(solvers)
     algos = Section("Algorithms: methods on their best backend", level=3)
     try:
-        algos.add(*algorithm_blocks(df, rec, run.extra, outdir, ctx.prefix))
-        picks = (picks[0], algorithm_picks(fam, df, rec))
+        blocks = algorithm_blocks(df, rec, run.extra, outdir, ctx.prefix)
+        algos.add(*annotate_algorithms(blocks, run.meta, fam, df))  # tuned rows named
+        picks = (picks[0], annotate_picks(algorithm_picks(fam, df, rec), run.meta, fam, df))
     except Exception as e:  # noqa: BLE001
         algos.add(_broken("algorithm comparison", e))
     sec.add(algos)
+    tuned = tuning_blocks(ctx, run.meta, fam, df)
+    if tuned:  # a tune's study folder or a run of its tuned.toml (report/tuning.py)
+        sec.add(Section("Tuning: every method with the same budget", level=3).add(*tuned))
     runs = Section("Runs: verdicts and times", level=3)
     runs.add(summary(df, peers=rec.peers), status_counts(df, rec.peers), failures(df, rec.peers))
     sec.add(runs)

@@ -43,7 +43,7 @@ VERSION = 3
 _EPS = float(np.finfo(float).eps)
 _PREC2 = _EPS ** (1.0 / 3.0)  # pinocchio TaylorSeriesExpansion<double>::precision<2>()
 
-_LIBS: dict[str, "CompiledLM"] = {}
+_LIBS: dict[str, CompiledLM] = {}
 
 
 # ============================================================================ compiler

@@ -104,9 +104,7 @@ class CollocationNLP:
         rows = second_order_rows(inst, path_coefficients(inst, grid))
         self.T0 = T0 = 1.0 / math.sqrt(time_scale(rows))
         self.straight = straight = bool(inst.straight)
-        self.select = sel = {
-            k: tuple(v) for k, v in (select or binding_rows(inst, grid)).items()
-        }
+        self.select = sel = {k: tuple(v) for k, v in (select or binding_rows(inst, grid)).items()}
         qd, qdd, qddd, tau = inst.qd_max, inst.qdd_max, inst.qddd_max, inst.tau_max
         # ---------------- per-interval function F(τ̃, z_k, z_{k+1}, u_k) -> rows
         nz = self.order  # (s, ṽ[, ã])

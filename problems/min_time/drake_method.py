@@ -41,7 +41,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, IntRange, Param
 from problems.min_time.instance import MinTimeInstance, MinTimeOutput, cannot_honour, on_path
 from problems.robots.urdf import UrdfSource, rpy_of
 
@@ -56,6 +56,7 @@ PARAMS = (
         "(both ends of every interval, toppra's and the suite's) or 'collocation' (the grid "
         "points only)",
         choices=DISCRETISATIONS,
+        space=Choice(*DISCRETISATIONS),
     ),
     Param(
         "gridpoints",
@@ -64,6 +65,7 @@ PARAMS = (
         "number of uniform grid points (0 = the path-domain methods' default, 1000)",
         min=0,
         max=100000,
+        space=IntRange(100, 4000, log=True),
     ),
 )
 

@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from bench.backends import toppra_backend
-from bench.registry import Param
+from bench.registry import IntRange, Param
 from problems.min_time.cartesian import CARTESIAN_ONLY, joint_waypoints
 from problems.min_time.checks import check_trajectory
 from problems.min_time.path_data import (
@@ -90,7 +90,9 @@ REFERENCE_GRIDPOINTS = 4000
 
 def grid_param(default: int, what: str) -> Param:
     """A method's ``gridpoints`` parameter (its discretisation of the path, or of time)."""
-    return Param("gridpoints", "int", default, what, min=3, max=100000)
+    return Param(
+        "gridpoints", "int", default, what, min=3, max=100000, space=IntRange(100, 4000, log=True)
+    )
 
 
 def method_grid(inst: MinTimeInstance, n: int) -> np.ndarray:

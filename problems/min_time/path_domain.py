@@ -21,7 +21,7 @@ from time import perf_counter_ns
 import numpy as np
 
 from bench.backends.nlp import nlp_backend
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, Param
 from bench.settings import solver_options
 from problems.min_time import socp, toppra_method
 from problems.min_time.instance import (
@@ -47,6 +47,7 @@ PARAMS = (
         "preset's tolerances unchanged, the same durations on every built-in instance) or "
         "'default' (the solver's own settings under the preset)",
         choices=tuple(socp.CLARABEL_TUNINGS),
+        space=Choice(*socp.CLARABEL_TUNINGS),
     ),
     Param(
         "build",
@@ -57,6 +58,7 @@ PARAMS = (
         "constraints there, reused by every solve() call: the timed region is its iterations "
         "only) or 'solve' (inside the timed solve)",
         choices=("solve", "setup"),
+        space=Choice("solve", "setup"),
     ),
 )
 

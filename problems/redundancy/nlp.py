@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from bench.backends.nlp import nlp_backend
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, IntRange, Param, Range
 from bench.verdicts import KKT, nlp_kkt
 from problems import codegen
 from problems.kinematics import sx_manipulability
@@ -59,6 +59,7 @@ NLP_PARAMS = (
         "path knots of the NLP (subsampled from the control grid)",
         min=3,
         max=400,
+        space=IntRange(50, 400, log=True),
     ),
     Param(
         "checks",
@@ -75,6 +76,7 @@ NLP_PARAMS = (
         "tracking box half-width at every point, as a fraction of the instance tolerance",
         min=0.0,
         max=1.0,
+        space=Range(0.5, 0.99),
     ),
     Param(
         "start",
@@ -106,6 +108,7 @@ NLP_PARAMS = (
         "sum_w",
         "maximise the mean of w or of log w over knots and interior points",
         choices=("sum_w", "sum_log_w"),
+        space=Choice("sum_w", "sum_log_w"),
     ),
 )
 

@@ -24,7 +24,7 @@ from time import perf_counter_ns
 import numpy as np
 
 from bench.backends.qp import QP
-from bench.registry import Ctx, Param
+from bench.registry import Ctx, LogRange, Param, Range
 from bench.settings import solver_options
 from problems.redundancy.instance import RedundancyOutput, StepQP
 from problems.redundancy.scales import scales
@@ -80,6 +80,7 @@ PINK_PARAMS = (
         "cost is this / w(q₀), so that its residual weighs the same whatever w's magnitude "
         "(scale-free); a PostureTask takes it as is",
         min=0.0,
+        space=LogRange(1e-5, 1.0),
     ),
     Param(
         "rate",
@@ -89,6 +90,7 @@ PINK_PARAMS = (
         "ManipulabilityTask's manipulability_rate (w per step of pink's Δq) is this × w(q₀) "
         "(scale-free; pink's own default 0.1 is ≈ 1 × a Panda's w)",
         min=0.0,
+        space=LogRange(1e-2, 100.0),
     ),
     Param(
         "gain",
@@ -97,6 +99,7 @@ PINK_PARAMS = (
         "ManipulabilityTask gain (enters pink's QP only as gain·rate)",
         min=0.0,
         max=1.0,
+        space=Range(0.05, 1.0),
     ),
     Param("warm_start", "bool", True, "pass the previous solution to the QP solver (initvals)"),
     Param(

@@ -12,7 +12,7 @@ import numpy as np
 
 from bench.backends import make_qp
 from bench.backends.qp import QP
-from bench.registry import Ctx, Param
+from bench.registry import Ctx, LogRange, Param, Range
 from problems.redundancy.instance import RedundancyInstance, RedundancyOutput, StepQP
 from problems.redundancy.laws import DamperBounds, damper_bounds
 from problems.redundancy.resolved_rate import K_PARAM
@@ -32,9 +32,15 @@ QP_PARAMS = (
         choices=("auto", "always", "never"),
     ),
     Param("slack_weight", "float", 1e4, "λ, weight of ½‖δ‖² in the slack variant", min=1e-6),
-    Param("eta", "float", 1.0, "velocity-damper gain η (rad/s)", min=1e-6),
-    Param("rho_i", "float", 0.9, "damper influence distance ρi (rad)", min=1e-6),
-    Param("rho_s", "float", 0.05, "damper stopping distance ρs (rad)", min=0.0),
+    Param(
+        "eta", "float", 1.0, "velocity-damper gain η (rad/s)", min=1e-6, space=LogRange(0.1, 10.0)
+    ),
+    Param(
+        "rho_i", "float", 0.9, "damper influence distance ρi (rad)", min=1e-6, space=Range(0.2, 1.5)
+    ),
+    Param(
+        "rho_s", "float", 0.05, "damper stopping distance ρs (rad)", min=0.0, space=Range(0.0, 0.15)
+    ),
     K_PARAM,
     Param(
         "gain",
@@ -43,6 +49,7 @@ QP_PARAMS = (
         "manipulability gain as a share of the joint speed limits: k_w = gain × min_i "
         "q̇max_i / |∂w/∂q_i(q₀)| (as gradient_projection's; scale-free); the front's parameter",
         min=0.0,
+        space=LogRange(0.01, 100.0),
     ),
     Param(
         "k_w",

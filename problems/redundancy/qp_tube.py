@@ -55,7 +55,7 @@ from time import perf_counter_ns
 import numpy as np
 
 from bench.backends.qp import QP
-from bench.registry import Ctx, Param
+from bench.registry import Ctx, IntRange, LogRange, Param, Range
 from problems.redundancy.explore import explore_settings
 from problems.redundancy.instance import (
     RedundancyInstance,
@@ -86,6 +86,7 @@ TUBE_PARAMS = (
         "fastest-pushed joint at gain × its limit (> 1: the climb runs at the speed limits; "
         "scale-free: w's magnitude cancels)",
         min=0.0,
+        space=LogRange(1.0, 1000.0),
     ),
     Param(
         "k_w",
@@ -101,6 +102,7 @@ TUBE_PARAMS = (
         "tracking box half-width as a fraction of the instance tolerance (0: exact tracking)",
         min=0.0,
         max=1.0,
+        space=Range(0.0, 0.95),
     ),
     Param(
         "beta",
@@ -109,6 +111,7 @@ TUBE_PARAMS = (
         "a step covers at most this fraction of the distance to a position limit",
         min=1e-3,
         max=1.0,
+        space=Range(0.1, 1.0),
     ),
     Param(
         "horizon",
@@ -118,6 +121,7 @@ TUBE_PARAMS = (
         "h = horizon × T adds ½ h q̇ᵀ(−∇²w)₊q̇ to the cost per unit k_w (0: first order only)",
         min=0.0,
         max=1.0,
+        space=Range(0.0, 0.2),
     ),
     Param(
         "explore",
@@ -128,6 +132,7 @@ TUBE_PARAMS = (
         "the greedy climb only)",
         min=0.0,
         max=1.0,
+        space=Range(0.0, 0.5),
     ),
     Param("drift", "bool", True, "feed the second-order drift ½Δt·J̇q̇ forward"),
     Param(
@@ -139,6 +144,7 @@ TUBE_PARAMS = (
         "the previous step's)",
         min=0,
         max=5,
+        space=IntRange(0, 3),
     ),
     Param(
         "kernel",

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from bench.registry import Ctx, Param
+from bench.registry import Ctx, LogRange, Param
 from problems.redundancy.instance import RedundancyOutput
 from problems.redundancy.scales import CLIK_SHARE, speed_gain
 from problems.redundancy.steps import run_steps
@@ -34,6 +34,7 @@ GP_PARAMS = (
         "q̇max_i / |∂w/∂q_i(q₀)|, so that k_w ∇w at the start moves the fastest-pushed joint "
         "at that share of its limit (scale-free: w's magnitude cancels); the front's parameter",
         min=0.0,
+        space=LogRange(0.01, 100.0),
     ),
     Param(
         "k_w",

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dposv as _dposv
 
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, IntRange, LogRange, Param
 from problems.ik import codegen
 from problems.ik.common import LM_SCHEDULES, lm_coefficients
 from problems.ik.targets.attempts import Attempt, run_targets, solve_target
@@ -60,7 +60,14 @@ from problems.kinematics import PLANAR_POSE, fk_jacobian_function, pose_error
 #: default gain k of each schedule on the scale-free error E (position in units of the reach)
 LM_DEFAULT_K = {"wampler": 1e-3, "chan": 0.003, "sugihara": 1e-3}
 LM_PARAMS = (
-    Param("schedule", "str", "chan", "damping schedule", choices=LM_SCHEDULES),
+    Param(
+        "schedule",
+        "str",
+        "chan",
+        "damping schedule",
+        choices=LM_SCHEDULES,
+        space=Choice(*LM_SCHEDULES),
+    ),
     Param(
         "k",
         "float",
@@ -69,6 +76,7 @@ LM_PARAMS = (
         "of the length `scale`; 0 = the schedule's default: chan 0.003, wampler 1e-3, "
         "sugihara 1e-3)",
         min=0.0,
+        space=LogRange(1e-4, 1.0),
     ),
     Param(
         "limits",
@@ -78,6 +86,7 @@ LM_PARAMS = (
         "held at the limit and the step re-solved for the others; reject = free steps, an "
         "answer outside the limits is rejected (rtb ik_LM's way)",
         choices=("active", "reject"),
+        space=Choice("active", "reject"),
     ),
     Param(
         "stall",
@@ -87,6 +96,7 @@ LM_PARAMS = (
         "count of iterations, the same for every robot",
         min=0,
         max=64,
+        space=IntRange(0, 32),
     ),
     Param(
         "scale",

@@ -9,12 +9,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from bench.registry import Ctx, Param
+from bench.registry import Ctx, LogRange, Param
 from problems.ik.targets.attempts import Step, iterative_attempt, run_targets
 from problems.ik.targets.instance import IkTargetsOutput
 from problems.kinematics import dls_step
 
-DLS_PARAMS = (Param("lam", "float", 0.05, "damping λ", min=0.0),)
+DLS_PARAMS = (Param("lam", "float", 0.05, "damping λ", min=0.0, space=LogRange(1e-3, 1.0)),)
 
 
 def damped_step(lam_of_E: Callable[[float], float]) -> Step:

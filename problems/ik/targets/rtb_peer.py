@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, LogRange, Param
 from problems.ik.common import LM_SCHEDULES, rtb_ets
 from problems.ik.targets.attempts import run_targets
 from problems.ik.targets.instance import IkTargetsOutput
@@ -40,13 +40,21 @@ BACKEND = "rtb:ik_LM"
 #: as in Haviland & Corke's comparison (rtb's ik_LM signature defaults k = 1.0)
 RTB_DEFAULT_K = {"wampler": 1e-3, "chan": 0.1, "sugihara": 1e-3}
 RTB_PARAMS = (
-    Param("schedule", "str", "chan", "rtb damping method", choices=LM_SCHEDULES),
+    Param(
+        "schedule",
+        "str",
+        "chan",
+        "rtb damping method",
+        choices=LM_SCHEDULES,
+        space=Choice(*LM_SCHEDULES),
+    ),
     Param(
         "k",
         "float",
         0.0,
         "rtb's damping gain (0 = chan 0.1, wampler 1e-3, sugihara 1e-3)",
         min=0.0,
+        space=LogRange(1e-4, 10.0),
     ),
     Param(
         "restarts",
@@ -55,6 +63,7 @@ RTB_PARAMS = (
         "restart loop: rtb's own inside one C++ call (slimit), or one call per attempt from "
         "the suite's restart configurations",
         choices=("cpp", "python"),
+        space=Choice("cpp", "python"),
     ),
 )
 

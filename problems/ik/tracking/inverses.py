@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.registry import Ctx, Param
+from bench.registry import Choice, Ctx, LogRange, Param
 from problems.ik.common import chiaverini_damping, nakamura_damping
 from problems.ik.tracking.instance import IkTrackingInstance, IkTrackingOutput
 from problems.ik.tracking.loop import closed_loop
@@ -29,6 +29,7 @@ GAIN = Param(
     "would leave without feed-forward, speed/G, is tol_pos/gain), capped at 0.5/dt for the "
     "Euler loop's stability: 20 /s on the built-in instances",
     min=0.0,
+    space=LogRange(0.1, 5.0),
 )
 DLS_PARAMS = (
     GAIN,
@@ -39,13 +40,35 @@ DLS_PARAMS = (
         "damping factor, in units of ℓ = 100 × tol_pos (the length the task's tolerance "
         "sets; 1 m at the built-ins' 1 cm): k ℓ (m, the units of J's position rows)",
         min=0.0,
+        space=LogRange(1e-3, 1.0),
     ),
 )
 ADAPTIVE_PARAMS = (
     GAIN,
-    Param("schedule", "str", "chiaverini", "damping schedule", choices=("chiaverini", "nakamura")),
-    Param("lam_max", "float", 0.05, "largest damping factor, in units of ℓ (as k)", min=0.0),
-    Param("sigma0", "float", 0.1, "Chiaverini: σ_min threshold, in units of ℓ", min=1e-12),
+    Param(
+        "schedule",
+        "str",
+        "chiaverini",
+        "damping schedule",
+        choices=("chiaverini", "nakamura"),
+        space=Choice("chiaverini", "nakamura"),
+    ),
+    Param(
+        "lam_max",
+        "float",
+        0.05,
+        "largest damping factor, in units of ℓ (as k)",
+        min=0.0,
+        space=LogRange(1e-3, 1.0),
+    ),
+    Param(
+        "sigma0",
+        "float",
+        0.1,
+        "Chiaverini: σ_min threshold, in units of ℓ",
+        min=1e-12,
+        space=LogRange(1e-3, 1.0),
+    ),
     Param(
         "w0",
         "float",
@@ -53,6 +76,7 @@ ADAPTIVE_PARAMS = (
         "Nakamura: manipulability threshold, in units of ℓ^p (p = the task's position rows, "
         "the length dimension of w)",
         min=1e-12,
+        space=LogRange(1e-3, 1.0),
     ),
 )
 
