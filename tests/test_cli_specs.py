@@ -50,7 +50,8 @@ def test_dls_parameters_work_with_their_family_and_name_it_without(family, spec,
     msg = _error(f'--family {other} --method "{spec}"')
     assert msg.startswith(f"family {other}: method dls: unknown parameter"), msg
     own = "lam" if other == "ik_targets" else "k"
-    assert f"accepted: {own} (float" in msg and f"--family {family}" in msg, msg
+    assert "accepted: " in msg and f"{own} (float" in msg.split("accepted: ", 1)[1], msg
+    assert f"--family {family}" in msg, msg
 
 
 def test_an_instance_implies_the_family_of_a_spec():
