@@ -577,6 +577,28 @@ def test_tracik_is_judged_by_the_suite(solve_type):
     assert not np.isfinite(out.q[~out.claimed]).any()  # a failed call's q is never used
 
 
+@pytest.mark.parametrize(
+    ("solve_type", "share"),
+    [("Speed", 1.0), ("Distance", 0.9), ("Manip1", 0.9), ("Distance=1", 1.0)],
+)
+def test_tracik_timeout_leaves_the_whole_timeout_solve_types_time_to_answer(
+    solve_type, share, monkeypatch
+):
+    """Distance and Manip1 search until TRAC-IK's timeout and then answer: their timeout is
+    0.9 of the budget (timeout_share), Speed's the whole budget; an explicit share wins."""
+    pytest.importorskip("pytracik")
+    import problems.ik.targets.tracik_peer as tp
+
+    seen = []
+    real = tp.make_solver
+    monkeypatch.setattr(tp, "make_solver", lambda r, t, *a: seen.append(t) or real(r, t, *a))
+    st, _, explicit = solve_type.partition("=")
+    spec = f"tracik(solve_type={st}" + (f",timeout_share={explicit})" if explicit else ")")
+    ctx, solve = _prep("ur5_100", spec, targets=2, time_budget=0.05)
+    assert seen == [pytest.approx(share * 0.05, rel=1e-12)]
+    assert f"timeout {share * 0.05:g} s" in solve().solver_status
+
+
 def test_tracik_refuses_planar_robots():
     pytest.importorskip("pytracik")
     res = run_inline("ik_targets", "planar3r_100", "tracik", overrides={"targets": 2})

@@ -90,6 +90,28 @@ def _planar3r() -> Robot:
     )  # fmt: skip
 
 
+def _planar3r_fold() -> Robot:
+    """The planar 3R with joint ranges of ±2π: the seed's tracking example where the wrist
+    passes over the shoulder (ik_tracking's ``shoulder`` path) folds joint 2 to π and takes
+    joint 3 to −4.7 rad, outside planar3r's ±2.8 (chosen so its links never fold)."""
+    two_pi = 2.0 * math.pi
+    table = DHTable(
+        rows=_rod_rows(3),
+        q_min=(-two_pi,) * 3, q_max=(two_pi,) * 3, qd_max=(2.0,) * 3, tau_max=(80.0, 40.0, 15.0),
+        gravity=(0.0, -9.81, 0.0),
+    )  # fmt: skip
+    return _dh_robot(
+        "planar3r_fold", table,
+        q_nominal=(0.3, 0.9, 0.9), has_dynamics=True, planar=True,
+        source="seed §2.3.4 planar 3R (a = 1 m), uniform-rod dynamics (docs/references.md#robots)",
+        limits_source=(
+            "chosen by the suite: q ∈ [−2π, 2π] rad (one turn each way, so that the links may "
+            "fold onto each other over the shoulder), |q̇| ≤ 2 rad/s; torques as planar3r's"
+        ),
+        description="planar3r with ±2π joint ranges (ik_tracking's shoulder path folds it).",
+    )  # fmt: skip
+
+
 def _puma560() -> Robot:
     """Puma 560, standard DH, kinematics + dynamics of Corke & Armstrong-Hélouvry (1994),
     exactly as roboticstoolbox-python 1.5.0 ``models.DH.Puma560`` (so it can be
@@ -252,6 +274,7 @@ def _ur5() -> Robot:
 _BUILDERS: dict[str, Callable[[], Robot]] = {
     "planar2r": _planar2r,
     "planar3r": _planar3r,
+    "planar3r_fold": _planar3r_fold,
     "puma560": _puma560,
     "stanford": _stanford,
     "iiwa14": _iiwa14,

@@ -133,9 +133,15 @@ class RosterRobot:
         return len(self.joints)
 
 
+#: catalog robots that are variants of a roster robot for one built-in instance, not arms of
+#: their own (the generated suite would run every family on the same arm twice)
+VARIANTS = {"planar3r_fold": "planar3r with ±2π ranges, for ik_tracking's shoulder path"}
+
+
 def roster_names() -> tuple[str, ...]:
-    """The roster's names, the catalog first (no robot is loaded)."""
-    return tuple(list_robots()) + tuple(n for n in ERD_ARMS if n not in list_robots())
+    """The roster's names, the catalog first (no robot is loaded); :data:`VARIANTS` left out."""
+    catalog = [n for n in list_robots() if n not in VARIANTS]
+    return tuple(catalog) + tuple(n for n in ERD_ARMS if n not in list_robots())
 
 
 @cache

@@ -12,7 +12,9 @@ from our initial guess, its own random restarts inside the call until the timeou
   TRAC-IK's FK against ours on 100 random q to 1e-9 and refuses the robot otherwise.
 * The bindings' URDF parser reads Panda's ``<safety_controller>`` as zero limits and stores
   all limits as float: the model's limits are set again, as doubles (``set_joint_limits``).
-* Budget: ``timeout`` = the instance's ``time_budget`` (wall clock, TRAC-IK's own check).
+* Budget: ``timeout`` = the instance's ``time_budget`` (wall clock, TRAC-IK's own check) for
+  ``Speed``; for ``Distance`` and ``Manip1``, which always search until the timeout, 0.9 of it
+  (``timeout_share``), as their users set a deadline: the answer must come within the budget.
 * Stop test: TRAC-IK stops when every component of the twist error (target frame) is below
   ``eps``, so ``eps = min(tol_p, tol_o)/√3`` (the default, ``eps = 0``) makes its success
   imply the suite's per-norm test; the suite's FK decides success anyway.
@@ -38,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from bench.registry import Choice, Ctx, LogRange, Param
+from bench.registry import Choice, Ctx, LogRange, Param, Range
 from problems.ik.common import wrap_into_limits
 from problems.ik.targets.instance import IkTargetsOutput
 from problems.ik.targets.urdf_export import BASE, TIP, chain_urdf
@@ -65,8 +67,22 @@ TRACIK_PARAMS = (
         min=0.0,
         space=LogRange(1e-9, 1e-5),
     ),
+    Param(
+        "timeout_share",
+        "float",
+        None,
+        "TRAC-IK's timeout as a share of the time budget (default: 1 for Speed, which "
+        "returns at its first solution; 0.9 for Distance and Manip1, which search until the "
+        "timeout and then join their two threads, so that their answer comes within the "
+        "budget the suite judges)",
+        min=0.05,
+        max=1.0,
+        space=Range(0.5, 1.0),
+    ),
 )
 FK_TOL = 1e-9
+#: the default timeout share of the solve types that use the whole timeout
+WHOLE_TIMEOUT_SHARE = 0.9
 
 
 @dataclass(frozen=True)
@@ -147,7 +163,11 @@ def prepare_tracik(ctx: Ctx) -> Callable[[], IkTargetsOutput]:
         raise ValueError(f"TRAC-IK cannot run {r.name}: planar (x, y, φ) tasks need a 6-D pose")
     mp = ctx.method_params
     eps = mp["eps"] or min(inst.tol_pos, inst.tol_rot) / math.sqrt(3.0)
-    s = make_solver(r, inst.time_budget, eps, mp["solve_type"])
+    share = mp["timeout_share"]
+    if share is None:
+        share = 1.0 if mp["solve_type"] == "Speed" else WHOLE_TIMEOUT_SHARE
+    timeout = share * inst.time_budget
+    s = make_solver(r, timeout, eps, mp["solve_type"])
     N, n = inst.n_targets, r.n
     poses = [
         (*T[:3, 3].tolist(), *pin.Quaternion(T[:3, :3]).coeffs().tolist()) for T in inst.targets
@@ -172,7 +192,7 @@ def prepare_tracik(ctx: Ctx) -> Callable[[], IkTargetsOutput]:
         zeros = np.zeros(N, dtype=int)
         out = IkTargetsOutput(q_out, t_out, zeros, zeros.copy(), ok_out)
         out.counts_known = False
-        out.solver_status = f"eps {eps:.4g}, timeout {inst.time_budget:g} s"
+        out.solver_status = f"eps {eps:.4g}, timeout {timeout:g} s"
         return out
 
     return solve

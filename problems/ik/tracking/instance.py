@@ -33,15 +33,15 @@ from problems.ik.common import lm_damping
 from problems.kinematics import PLANAR_POSE, dls_step, fk_jacobian_function, pose_error
 from problems.robots import Robot, load_robot
 
-PATHS = {"shoulder": "planar3r", "wrist": "puma560", "boundary": "ur5", "line": ""}
+PATHS = {"shoulder": "planar3r_fold", "wrist": "puma560", "boundary": "ur5", "line": ""}
 
 PARAMS = (
-    Param("robot", "robot", "planar3r", "robot: a name or a [[robot]] table (line path: any)"),
+    Param("robot", "robot", "planar3r_fold", "robot: a name or a [[robot]] table (line path: any)"),
     Param(
         "path",
         "str",
         "shoulder",
-        "path geometry: shoulder | wrist | boundary (for planar3r, puma560, ur5) | line (any)",
+        "path geometry: shoulder | wrist | boundary (for planar3r_fold, puma560, ur5) | line (any)",
         choices=tuple(PATHS),
     ),
     Param(
