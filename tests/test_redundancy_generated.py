@@ -307,6 +307,7 @@ def test_nightly_gives_every_front_method_the_same_points_per_instance():
     """Issue 24 §5: in the nightly, every method with a front (peers included) runs the same
     number of parameter points per instance on its front backend at the default preset, so
     that the report's best point per method is chosen with equal chance everywhere."""
+    from bench.registry import get_family
     from bench.suites import Filters, expand, load_suite
 
     flt = Filters(family=[FAM])
@@ -321,6 +322,10 @@ def test_nightly_gives_every_front_method_the_same_points_per_instance():
         per.setdefault(inst, {})
         per[inst][name] = max(per[inst].get(name, 0), len(specs))
     fronts = {"gradient_projection", "qp", "qp_tube", "pink"}
+    builtin = set(get_family(FAM).instances)
+    assert builtin & set(per)
     for inst, sizes in per.items():
         got = {sizes[m] for m in fronts}
-        assert len(got) == 1 and got.pop() > 1, (inst, sizes)
+        # the built-in instances have fronts; the nightly's generated share runs every method
+        # at its defaults only (one point each: the same chance too)
+        assert len(got) == 1 and (got.pop() > 1) == (inst in builtin), (inst, sizes)

@@ -98,9 +98,9 @@ def test_a_label_states_every_parameter_it_was_given_also_at_its_default():
     from bench.registry import get_family, resolve_method
 
     fam = get_family("redundancy")
-    default = next(p.default for p in fam.methods["qp_tube"].params if p.name == "k_w")
+    default = next(p.default for p in fam.methods["qp_tube"].params if p.name == "beta")
     assert resolve_method(fam, "qp_tube")[2] == "qp_tube"
-    assert resolve_method(fam, f"qp_tube(k_w={default:g})")[2] == f"qp_tube(k_w={default:g})"
+    assert resolve_method(fam, f"qp_tube(beta={default:g})")[2] == f"qp_tube(beta={default:g})"
     assert resolve_method(fam, "qp_tube(tube=0.9,k_w=10)")[2] == "qp_tube(k_w=10,tube=0.9)"
 
 
@@ -108,16 +108,18 @@ def test_labels_of_older_runs_match_the_labels_that_state_default_values():
     from bench.registry import align_labels, get_family, match_label, method_defaults
 
     d = method_defaults(get_family("redundancy"))
-    assert d["qp_tube"]["k_w"] == "1000"
-    assert match_label("qp_tube(k_w=1000)", d) == "qp_tube"
-    assert match_label("qp_tube(k_w=1000,tube=0.9)", d) == "qp_tube(tube=0.9)"
+    beta = next(p.default for p in get_family("redundancy").methods["qp_tube"].params
+                if p.name == "beta")  # fmt: skip
+    assert d["qp_tube"]["beta"] == f"{beta:g}"
+    assert match_label(f"qp_tube(beta={beta:g})", d) == "qp_tube"
+    assert match_label(f"qp_tube(beta={beta:g},tube=0.5)", d) == "qp_tube(tube=0.5)"
     assert match_label("qp_tube(k_w=10)", d) == "qp_tube(k_w=10)"
     old = {
         ("redundancy", "i", "qp_tube", "b", "default"): 1,
         ("redundancy", "i", "pinv", "b", "default"): 2,
     }
     new = {
-        ("redundancy", "i", "qp_tube(k_w=1000)", "b", "default"): 3,
+        ("redundancy", "i", f"qp_tube(beta={beta:g})", "b", "default"): 3,
         ("redundancy", "i", "pinv", "b", "default"): 4,
     }
     assert set(align_labels(old, new, {"redundancy": d})) == set(new)

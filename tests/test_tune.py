@@ -226,14 +226,16 @@ def test_tune_records_the_study_and_runs_each_trial_as_a_case(per_instance):
     assert by["pinv"]["won"] == "nothing to tune" and by["pinv"]["trials"] == 0
     gp = by["gradient_projection"]
     assert gp["budget"] == 4 and gp["trials"] == 4 and gp["sampler"] == "grid"
-    assert gp["space"] == {"k_w": {"kind": "log", "type": "float", "low": 0.01, "high": 1000.0}}
+    assert gp["space"] == {"gain": {"kind": "log", "type": "float", "low": 0.01, "high": 100.0}}
     log = gp["trial_log"]
     assert [t["origin"] for t in log][0] == "default" and len(log) == 4
     rows = pd.read_csv(d / "redundancy.csv")
-    assert len(rows) == 4 and rows["method"].is_unique  # one case per trial, labelled by it
+    # one case per distinct trial, labelled by it (a grid point at the default repeats trial 0)
+    distinct = [t for t in log if not t["origin"].startswith("repeat of trial")]
+    assert len(rows) == len(distinct) >= 3 and rows["method"].is_unique
     for t in log:  # every trial's value is its case's primary metric
-        label = "gradient_projection" if t["origin"] == "default" else (
-            f"gradient_projection(k_w={t['params']['k_w']:g})"
+        label = "gradient_projection" if t["params"] == log[0]["params"] else (
+            f"gradient_projection(gain={t['params']['gain']:g})"
         )  # fmt: skip
         row = rows[rows["method"] == label].iloc[0]
         assert t["value"] == pytest.approx(row["w_gain_vs_pinv_pct"], rel=1e-12)
