@@ -199,7 +199,8 @@ def test_rtb_cpp_answers_after_the_budget_are_not_successes():
     assert oc.metrics["reached_late"] == ref.sum()
 
 
-@pytest.mark.parametrize("robot", ["planar3r", "puma560", "iiwa14", "panda", "ur5"])
+# tiago_pro: a prismatic torso and a revolute joint about an unaligned axis
+@pytest.mark.parametrize("robot", ["planar3r", "puma560", "iiwa14", "panda", "ur5", "tiago_pro"])
 def test_rtb_model_has_the_same_kinematics(robot):
     pytest.importorskip("roboticstoolbox")
     r = load_robot(robot)

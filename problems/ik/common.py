@@ -116,7 +116,8 @@ def rtb_ets(robot):
             ets.append(axis_et(qlim=ql))
             continue
         if kind in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
-            a = np.asarray(j.axis, float)  # rotate z onto the axis, move about z, rotate back
+            # the generic JointModel hides its axis: the concrete model has it
+            a = np.asarray(j.extract().axis, float)  # rotate z onto the axis, move about z, back
             G = np.eye(4)
             G[:3, :3] = _rotation_z_to(a)
             ets.append(ET.SE3(M @ G))
