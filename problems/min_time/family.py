@@ -125,10 +125,17 @@ _GRID_STUDY = [
 SUITES = {
     "quick": [
         {"instances": _SMALL + ["panda_spline"], "methods": ["toppra", "poly345", "cycloidal"]},
-        {
-            "instances": _SMALL + ["panda_spline"],
+        {  # the timed backend comparison (Ipopt on the two feasible small paths only: at the
+            # default 1000-point grid it takes ~1.5 s per case, the quick suite's largest share)
+            "instances": ["single_joint_trapezoid", "planar2r_spline"],
             "methods": ["convex"],
             "backends": ["casadi:ipopt", "direct:clarabel-socp"],
+            "repeat": QUICK_TIMING_REPEAT,
+        },
+        {
+            "instances": ["planar2r_infeasible", "panda_spline"],
+            "methods": ["convex"],
+            "backends": ["direct:clarabel-socp"],
             "repeat": QUICK_TIMING_REPEAT,
         },
         {"instances": ["planar2r_spline", "planar2r_infeasible"], "methods": ["collocation"]},
