@@ -178,7 +178,7 @@ def replay(out: Path, base_id: str, new_id: str, factors) -> dict:
     cases; see the module doc)."""
     from dataclasses import replace
 
-    from bench import noise
+    from bench.gate import noise
     from bench.gate.compare import load_run, timing_input
     from bench.gate.history import noise_for
 
