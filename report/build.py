@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import sys
 import time
 import traceback
@@ -344,7 +345,8 @@ def family_section(run: Run, fam: str, df: pd.DataFrame, outdir: Path):
 
 def _broken(what: str, e: Exception) -> Para:
     print(f"trajbench report: warning: {what} could not be built: {e!r}", file=sys.stderr)
-    traceback.print_exc(file=sys.stderr)
+    if os.environ.get("TRAJBENCH_TRACEBACK"):  # the one warning line, unless asked for more
+        traceback.print_exc(file=sys.stderr)
     return Para(
         f"**The {what} could not be built** ({type(e).__name__}: {e}); the tables above "
         f"are unaffected."

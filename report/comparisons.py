@@ -297,7 +297,8 @@ def solver_ranking(P: Problems, limit: float) -> dict[tuple[str, str], list[Solv
                 for i, r in enumerate(rows):
                     r.rank = rows[i - 1].rank if i and r.solved == rows[i - 1].solved else i + 1
             groups.append(SolverGroup(m, s, probs, rows, sub, timed))
-        out[(m, s)] = groups
+        if groups:  # backends that share no problem are not compared (no group to rank)
+            out[(m, s)] = groups
     return out
 
 

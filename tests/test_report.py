@@ -556,6 +556,20 @@ def test_the_overview_never_crowns_a_backend_that_solved_nothing():
     assert picks["n"].best == "x" and picks["n"].runner_up == "y"
 
 
+def test_backends_that_share_no_problem_are_not_ranked():
+    """A method on two backends that ran disjoint problems (the nightly's generated share
+    beside a built-in sweep) has no group to rank: no pick, no crash (the full nightly's
+    report lost its solver comparison to ``max()`` of an empty list)."""
+    from report.comparisons import solver_picks, solver_ranking
+
+    rows = [("m", "x", f"p{i}", True, 1.0) for i in range(2)]
+    rows += [("m", "y", f"q{i}", True, 2.0) for i in range(2)]
+    rows += [("n", b, f"p{i}", True, 1.0 + j) for j, b in enumerate("xy") for i in range(2)]
+    P = _problems(rows)
+    assert set(solver_ranking(P, 60.0)) == {("n", "default")}
+    assert [p.what for p in solver_picks("f", P, 60.0)] == ["n"]
+
+
 def test_one_problem_gets_no_profile(tmp_path):
     from report.comparisons import profile_figures
 
