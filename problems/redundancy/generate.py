@@ -206,11 +206,21 @@ def generate(rng: np.random.Generator, robot: str | dict) -> dict:
     except ValueError as exc:
         if "out of reach" not in str(exc):
             raise
+    return _first_kept(
+        lambda: draw(rng, robot, r), r, ATTEMPTS, "reachable redundancy instance",
+        "the path needs joint speeds beyond the limits or leaves the workspace",
+    )  # fmt: skip
+
+
+def _first_kept(draw_one, r, attempts: int, what: str, unfollowable: str) -> dict:
+    """The first of ``attempts`` draws that a limit-aware IK follows inside the limits
+    (:func:`_followable`) and the family's ``validate`` accepts; ValueError with the last
+    reason when none is."""
     last = ""
-    for _ in range(ATTEMPTS):
-        p = draw(rng, robot, r)
+    for _ in range(attempts):
+        p = draw_one()
         if not _followable(p, r, task_rows(p["task"], r.planar)):
-            last = "the path needs joint speeds beyond the limits or leaves the workspace"
+            last = unfollowable
             continue
         try:
             validate(p)
@@ -218,9 +228,7 @@ def generate(rng: np.random.Generator, robot: str | dict) -> dict:
             last = str(exc)
             continue
         return p
-    raise ValueError(
-        f"no reachable redundancy instance for robot {r.name} in {ATTEMPTS} draws: {last}"
-    )
+    raise ValueError(f"no {what} for robot {r.name} in {attempts} draws: {last}")
 
 
 #: the goal-reaching set after Haviland & Corke 2020 (docs/references.md): the tool's peak
@@ -247,8 +255,8 @@ def generate_goal_line(rng: np.random.Generator, robot: str | dict = "panda") ->
     r = load_robot(robot)
     if len(task_rows("pose", r.planar)) >= r.n:
         raise ValueError(f"robot {r.name} (n = {r.n}) has no redundancy for a pose task")
-    last = ""
-    for _ in range(GOAL_ATTEMPTS):
+
+    def draw_goal() -> dict:
         q0 = rng.uniform(r.q_min, r.q_max)
         qg = rng.uniform(r.q_min, r.q_max)
         T0, Tg = r.fk(q0), r.fk(qg)
@@ -272,13 +280,9 @@ def generate_goal_line(rng: np.random.Generator, robot: str | dict = "panda") ->
             displacement=[round(float(x), 4) for x in d],
             rotation=[round(float(x), 4) for x in rot],
         )
-        if not _followable(p, r, task_rows("pose", r.planar)):
-            last = "the line leaves the joint limits or needs joint speeds beyond them"
-            continue
-        try:
-            validate(p)
-        except ValueError as exc:
-            last = str(exc)
-            continue
         return p
-    raise ValueError(f"no reachable goal line for robot {r.name} in {GOAL_ATTEMPTS} draws: {last}")
+
+    return _first_kept(
+        draw_goal, r, GOAL_ATTEMPTS, "reachable goal line",
+        "the line leaves the joint limits or needs joint speeds beyond them",
+    )  # fmt: skip
